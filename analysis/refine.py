@@ -25,6 +25,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from analysis.errors import FitError
+from analysis.kernels import pole_rows, residue_rows
 
 CHI2_TOL = 0.02
 """Decrease of chi^2 (in units of the noise variance) that ends the refinement. Gauss-Newton
@@ -108,13 +109,20 @@ def physical_jacobian(prepared, poles, residues, constant):
     Returns
     -------
     ndarray of float, shape (2 m [- 1], 4 n [+ 1])
-        ``d r / d theta`` with ``r = sqrt(2) (d - M) / sigma`` stacked (real, imaginary).
+        ``d r / d theta`` with ``r = sqrt(2) (d - M) / sigma`` stacked (real, imaginary); the
+        columns are those of :func:`mode_jacobian`, built by ``analysis.kernels``.
     """
-    w, _, wt, has_zero = _weighted(prepared)
-    cols = -mode_jacobian(w, poles, residues)
+    problem = _Problem(prepared, constant)
+    p = np.asarray(poles, dtype=complex).ravel()
+    basis_t = problem.basis_t(p)
+    n = p.size
+    d_t = problem.pole_rows(p, np.asarray(residues, dtype=complex).ravel())
+    jac_t = np.empty((4 * n + int(constant), problem.rows))
+    jac_t[0 : 4 * n : 4], jac_t[1 : 4 * n : 4] = d_t[0::2], d_t[1::2]
+    jac_t[2 : 4 * n : 4], jac_t[3 : 4 * n : 4] = basis_t[0 : 2 * n : 2], basis_t[1 : 2 * n : 2]
     if constant:
-        cols = np.hstack([cols, -np.ones((w.size, 1), dtype=complex)])
-    return _stack(cols, wt, has_zero)
+        jac_t[-1] = basis_t[-1]
+    return np.negative(jac_t, out=jac_t).T
 
 
 def covariance_from_jacobian(jac, scale=1.0):
@@ -152,50 +160,45 @@ def covariance_from_jacobian(jac, scale=1.0):
     return scale**2 * inv / np.outer(norms, norms)
 
 
+def _row_norms(matrix):
+    """Euclidean norm of each row of a real matrix."""
+    return np.sqrt(np.einsum("ij,ij->i", matrix, matrix))
+
+
 class _Problem:
-    """The weighted data and the linear basis of the residues for given poles."""
+    """The weighted data and the linear basis of the residues for given poles.
+
+    Matrices are held transposed, one row per parameter (``*_t``), as ``analysis.kernels``
+    builds them.
+    """
 
     def __init__(self, prepared, constant):
         self.w, d, self.wt, self.has_zero = _weighted(prepared)
         self.y = _stack(d, self.wt, self.has_zero)
         self.constant = constant
+        self.rows = self.y.size
 
-    def basis(self, poles):
-        """Weighted real columns of ``Re A_n``, ``Im A_n`` (and ``c0``), ``M = basis @ beta``,
-        with the kernels ``g = 1/(w - p)`` and ``h = 1/(w + p*)`` they are made of.
-
-        Built directly in the stacked (real parts, imaginary parts) layout of ``_stack``:
-        the ``Re A`` column is ``g - h``, the ``Im A`` column ``i (g + h)``.
-        """
-        g = 1.0 / (self.w[:, None] - poles)
-        h = 1.0 / (self.w[:, None] + np.conj(poles))
-        diff, total = g - h, g + h
-        m, n = g.shape
-        rows = 2 * m - 1 if self.has_zero else 2 * m
-        out = np.empty((rows, 2 * n + int(self.constant)))
-        wt = self.wt[:, None]
-        wt_im = wt[:-1] if self.has_zero else wt
-        out[:m, 0 : 2 * n : 2] = diff.real * wt
-        out[:m, 1 : 2 * n : 2] = -total.imag * wt
-        out[m:, 0 : 2 * n : 2] = diff.imag[: rows - m] * wt_im
-        out[m:, 1 : 2 * n : 2] = total.real[: rows - m] * wt_im
+    def basis_t(self, poles):
+        """Weighted real rows of ``Re A_n``, ``Im A_n`` (and ``c0``): ``M = basis_t.T @ beta``."""
+        out = residue_rows(self.w, self.wt, poles, self.rows, extra=int(self.constant))
         if self.constant:
-            out[:m, -1] = self.wt
-            out[m:, -1] = 0.0
-        return out, g, h
+            m = self.w.size
+            out[-1, :m] = self.wt
+            out[-1, m:] = 0.0
+        return out
 
     def project(self, poles):
-        """Linear coefficients, residual, basis and Cholesky factor of its normal matrix.
+        """Linear coefficients, residual, and what ``orthogonal`` and ``pole_rows`` need.
 
-        Normal equations on column-scaled ``B`` (condition of ``B^T B`` checked), which for
+        Normal equations on row-scaled ``B^T`` (condition of ``B^T B`` checked), which for
         the few tens of columns here is several times faster than a QR of ``B``.
         """
-        basis, g, h = self.basis(poles)
-        norms = _column_norms(basis)
+        basis_t = self.basis_t(poles)
+        norms = _row_norms(basis_t)
         if not np.all(np.isfinite(norms)) or np.any(norms == 0):
             raise FitError("a pole left the data's reach (no influence on the band); fewer poles are needed")
-        scaled = basis / norms
-        gram = scaled.T @ scaled
+        scaled_t = basis_t / norms[:, None]
+        gram = scaled_t @ scaled_t.T
         try:
             factor = cho_factor(gram)
         except np.linalg.LinAlgError:
@@ -203,28 +206,23 @@ class _Problem:
         diag = np.diag(factor[0])
         if diag.min() ** 2 <= diag.max() ** 2 / MAX_CONDITION:
             raise FitError("two poles coincide or nearly; fewer poles are needed")
-        beta = cho_solve(factor, scaled.T @ self.y) / norms
-        return beta, self.y - basis @ beta, (scaled, factor, norms, g, h)
+        beta = cho_solve(factor, scaled_t @ self.y) / norms
+        return beta, self.y - beta @ basis_t, (scaled_t, factor, norms)
 
     @staticmethod
-    def orthogonal(projection, columns):
-        """``columns`` minus their least-squares projection on the basis."""
-        scaled, factor = projection[:2]
-        return columns - scaled @ cho_solve(factor, scaled.T @ columns)
+    def orthogonal(projection, rows_t):
+        """``rows_t`` (one vector per row) minus their least-squares projection on the basis."""
+        scaled_t, factor = projection[:2]
+        return rows_t - cho_solve(factor, scaled_t @ rows_t.T).T @ scaled_t
 
     def unpack(self, poles, beta):
         n = poles.size
         residues = beta[: 2 * n : 2] + 1j * beta[1 : 2 * n : 2]
         return residues, float(beta[2 * n]) if self.constant else 0.0
 
-    def pole_columns(self, projection, residues):
-        """Weighted derivatives of the model w.r.t. ``Re p_n, Im p_n`` at fixed residues
-        (``mode_jacobian``'s first two columns, from the kernels of ``projection``)."""
-        g, h = projection[3], projection[4]
-        g2, h2 = g * g, h * h
-        ag, ah = residues * g2, np.conj(residues) * h2
-        cols = np.stack([ag + ah, 1j * (ag - ah)], axis=-1).reshape(g2.shape[0], -1)
-        return _stack(cols, self.wt, self.has_zero)
+    def pole_rows(self, poles, residues):
+        """Weighted rows of ``dM/dRe p_n``, ``dM/dIm p_n`` at fixed residues (interleaved)."""
+        return pole_rows(self.w, self.wt, poles, residues, self.rows)
 
 
 def degenerate_pole(prepared, poles, constant=False):
@@ -338,23 +336,23 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
     problem = _Problem(prepared, constant)
     beta, r, proj = problem.project(p)
     cost = float(r @ r)
-    lam = 1e-3
+    lam, grow = 1e-3, 2.0
     iterations = 0
     for iterations in range(1, max_iter + 1):
         residues, _ = problem.unpack(p, beta)
-        d = problem.pole_columns(proj, residues)
-        jac = problem.orthogonal(proj, d)
-        scale = _column_norms(jac)
+        jac_t = problem.orthogonal(proj, problem.pole_rows(p, residues))
+        scale = _row_norms(jac_t)
         scale[scale == 0] = 1.0
-        js = jac / scale
-        jtj = js.T @ js
-        grad = js.T @ r
+        js_t = jac_t / scale[:, None]
+        jtj = js_t @ js_t.T
+        grad = js_t @ r
         improved = False
         while lam < 1e8:
             try:
-                step = np.linalg.solve(jtj + lam * np.diag(np.diag(jtj)), grad) / scale
+                scaled_step = np.linalg.solve(jtj + lam * np.diag(np.diag(jtj)), grad)
             except np.linalg.LinAlgError:
-                step = np.full(grad.size, np.nan)
+                scaled_step = np.full(grad.size, np.nan)
+            step = scaled_step / scale
             trial = p + step[0::2] + 1j * step[1::2]
             if np.all(trial.imag < 0):
                 try:
@@ -364,12 +362,19 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
                 if t_r is not None and float(t_r @ t_r) < cost:
                     improved = True
                     break
-            lam *= 10.0
+            lam *= grow
+            grow *= 2.0
         if not improved:
             break
         decrease = cost - float(t_r @ t_r)
+        # Damping as Nielsen (1999): shrink it as far as the linear model predicted the
+        # decrease well, never below a third. Dividing by 10 after every success had each
+        # iteration of a long valley pay a rejected undamped step.
+        predicted = float(scaled_step @ (2.0 * grad - jtj @ scaled_step))
+        rho = decrease / predicted if predicted > 0 else 0.0
+        lam = max(lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 1e-7)
+        grow = 2.0
         p, beta, r, proj, cost = trial, t_beta, t_r, t_proj, float(t_r @ t_r)
-        lam = max(lam / 10.0, 1e-7)
         if decrease <= CHI2_TOL * cost / max(r.size - 4 * p.size, 1):
             break
     residues, c0 = problem.unpack(p, beta)

@@ -10,7 +10,7 @@ from analysis.errors import AnalysisError, FitError
 from analysis.model import oscillator_pole, pole_expansion
 from analysis.poles import DEFAULTS, fit_poles, noise_level
 from analysis.prepare import prepare
-from analysis.refine import mode_jacobian, refine
+from analysis.refine import _stack, _weighted, mode_jacobian, physical_jacobian, refine
 from analysis.result import assemble_fit, characteristic_index
 from analysis.spectrum import Spectrum
 from analysis.synthetic import noisy_spectrum, standard_grid_hz, tungsten_case
@@ -31,6 +31,19 @@ def test_mode_jacobian_matches_finite_differences():
         unpack = lambda x: (x[0::4] + 1j * x[1::4], x[2::4] + 1j * x[3::4])  # noqa: E731
         numeric = (pole_expansion(w, *unpack(hi)) - pole_expansion(w, *unpack(lo))) / (2 * steps[k])
         np.testing.assert_allclose(jac[:, k], numeric, rtol=1e-5, atol=1e-9 * np.abs(numeric).max())
+
+
+def test_compiled_jacobian_is_the_stacked_mode_jacobian():
+    # The fits use analysis.kernels; mode_jacobian is the reference the test above checks.
+    case = tungsten_case(1e-3, seed=2, remainder=3)
+    prepared = prepare(case.spectrum)
+    w, _, wt, has_zero = _weighted(prepared)
+    for constant in (False, True):
+        expected = -_stack(mode_jacobian(w, case.poles, case.residues), wt, has_zero)
+        if constant:
+            expected = np.hstack([expected, -_stack(np.ones(w.size, dtype=complex), wt, has_zero)[:, None]])
+        got = physical_jacobian(prepared, case.poles, case.residues, constant)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
 
 
 def test_noiseless_oscillator_is_recovered_exactly():

@@ -1,0 +1,94 @@
+"""Compiled kernels of the pole model: the weighted basis of the residues and the pole
+derivatives, one pass over the grid each.
+
+The fits spend their time building these matrices (a few thousand grid points by a few
+tens of poles) dozens of times per spectrum; in numpy each of the ~25 elementwise steps is
+a pass over memory, and the whole costs ten times what one fused loop does (measured
+270 us against 27 us for six poles on the standard grid). The matrices are returned
+transposed, one row per parameter, in the stacked layout of ``analysis.refine._stack``:
+the weighted real parts of the model at every grid point, then the weighted imaginary
+parts at the first ``rows - m`` points (``M(0)`` is real and comes last in the grid).
+
+With ``g = 1/(w - p) = x1 + i y1`` and ``h = 1/(w + p*) = x2 + i y2`` (paper Eq. pd,
+mirrored), the residue columns are ``dM/dRe A = g - h``, ``dM/dIm A = i (g + h)`` and the
+pole columns ``dM/dRe p = A g^2 + A* h^2``, ``dM/dIm p = i (A g^2 - A* h^2)``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def _rows(w, wt, pr, pi, ar, ai, rows, derivative, out):  # pragma: no cover - compiled
+    """Residue rows (``derivative`` false, ``ar``/``ai`` unused) or pole rows into ``out``."""
+    m = w.size
+    for k in range(pr.size):
+        a, c = pr[k], pi[k]
+        c2 = c * c
+        for j in range(m):
+            wm, wp = w[j] - a, w[j] + a
+            u1 = 1.0 / (wm * wm + c2)
+            u2 = 1.0 / (wp * wp + c2)
+            x1, x2, y1, y2 = wm * u1, wp * u2, c * u1, c * u2
+            if derivative:
+                g_re, g_im = x1 * x1 - y1 * y1, 2.0 * x1 * y1
+                h_re, h_im = x2 * x2 - y2 * y2, 2.0 * x2 * y2
+                s_re, d_re = g_re + h_re, g_re - h_re
+                s_im, d_im = g_im + h_im, g_im - h_im
+                re0, re1 = ar[k] * s_re - ai[k] * d_im, -(ar[k] * d_im + ai[k] * s_re)
+                im0, im1 = ar[k] * s_im + ai[k] * d_re, ar[k] * d_re - ai[k] * s_im
+            else:
+                re0, re1, im0, im1 = x1 - x2, -(y1 + y2), y1 - y2, x1 + x2
+            out[2 * k, j] = re0 * wt[j]
+            out[2 * k + 1, j] = re1 * wt[j]
+            if m + j < rows:
+                out[2 * k, m + j] = im0 * wt[j]
+                out[2 * k + 1, m + j] = im1 * wt[j]
+
+
+def residue_rows(w, wt, poles, rows, extra=0):
+    """Weighted stacked rows of ``dM/dRe A_n``, ``dM/dIm A_n`` (interleaved per pole).
+
+    Parameters
+    ----------
+    w, wt : ndarray of float, shape (m,)
+        Grid (rad/s) and weights of its points.
+    poles : ndarray of complex, shape (n,)
+        Poles, rad/s.
+    rows : int
+        Length of the stacked vector (``m`` real parts, then ``rows - m`` imaginary parts).
+    extra : int
+        Rows left for the caller after the ``2 n`` (uninitialised).
+
+    Returns
+    -------
+    ndarray of float, shape (2 n + extra, rows)
+    """
+    out = np.empty((2 * poles.size + extra, rows))
+    pr, pi = np.ascontiguousarray(poles.real), np.ascontiguousarray(poles.imag)
+    _rows(w, wt, pr, pi, pr, pi, rows, False, out)
+    return out
+
+
+def pole_rows(w, wt, poles, residues, rows):
+    """Weighted stacked rows of ``dM/dRe p_n``, ``dM/dIm p_n`` at fixed residues (interleaved).
+
+    Parameters
+    ----------
+    w, wt : ndarray of float, shape (m,)
+        Grid (rad/s) and weights of its points.
+    poles, residues : ndarray of complex, shape (n,)
+        Poles (rad/s) and residues (kg rad/s).
+    rows : int
+        Length of the stacked vector.
+
+    Returns
+    -------
+    ndarray of float, shape (2 n, rows)
+    """
+    out = np.empty((2 * poles.size, rows))
+    _rows(w, wt, np.ascontiguousarray(poles.real), np.ascontiguousarray(poles.imag),
+          np.ascontiguousarray(residues.real), np.ascontiguousarray(residues.imag), rows, True, out)
+    return out
