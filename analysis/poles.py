@@ -62,9 +62,6 @@ FAR = 4.0
 """Background candidates beyond ``FAR`` times the top of the band are dropped: in the band
 they are indistinguishable from the nearer ones (degenerate fits)."""
 
-PURSUIT_POINTS = 400
-"""About how many grid points the residual search uses."""
-
 MAX_FAILURES = 2
 """Residual seeds in a row that may fail to lower the BIC before the search stops."""
 
@@ -314,26 +311,30 @@ class _Pursuit:
     """
 
     def __init__(self, prepared):
-        # The seeds are a few grid steps wide at least, so a coarser grid finds them as well.
-        self.step = max(1, prepared.omega_pos.size // PURSUIT_POINTS)
-        self.seeds, self.k1, self.k2, gram = _seed_bank(prepared.omega_pos[:: self.step].tobytes())
-        self.inv_var = prepared.sigma_pos[:: self.step] ** -2.0
+        # All grid points: on a thinned grid a seed's noise gain is that of the thinned grid
+        # while its signal gain shrinks with it, so weak features drowned (and the gains,
+        # scaled back up, made noise look like structure: most proposals were refused).
+        self.seeds, self.k1, self.k2, gram = _seed_bank(prepared.omega_pos.tobytes())
+        self.inv_var = prepared.sigma_pos**-2.0
         self.g11, self.g22, self.g12 = (part.T @ self.inv_var for part in gram)
         self.alive = np.ones(self.seeds.size, dtype=bool)
+        # Pure noise lifts the best of S seeds' two-parameter fits by about 2 ln S (the
+        # largest of S chi^2(2) draws; neighbours are correlated, so a little less).
+        self.noise_gain = 2.0 * np.log(self.seeds.size)
 
     def best(self, residual):
         """The live seed (rad/s) that explains most of ``residual`` (kg, on ``omega_pos``)
-        and its chi^2 decrease scaled to the full grid; ``(None, 0)`` when none is left."""
+        and its chi^2 decrease; ``(None, 0)`` when none is left."""
         if not np.any(self.alive):
             return None, 0.0
-        r = residual[:: self.step] * self.inv_var
+        r = residual * self.inv_var
         v1 = (r @ self.k1).real
         v2 = (r @ self.k2).real
         gain = (self.g22 * v1**2 - 2.0 * self.g12 * v1 * v2 + self.g11 * v2**2) / (self.g11 * self.g22 - self.g12**2)
         gain[~self.alive] = -np.inf
         k = int(np.argmax(gain))
-        # Real and imaginary parts each count (2 |d|^2 / sigma^2); the grid is thinned by step.
-        return self.seeds[k], 2.0 * self.step * float(gain[k])
+        # Real and imaginary parts each count (2 |d|^2 / sigma^2).
+        return self.seeds[k], 2.0 * float(gain[k])
 
     def retire(self, seed):
         """Never propose ``seed`` or its neighbours within its half-width again."""
@@ -342,7 +343,7 @@ class _Pursuit:
 
 @functools.lru_cache(maxsize=8)
 def _seed_bank(omega_bytes):
-    """Seeds of ``_seed_grid`` and their unweighted pair kernels on a (thinned) grid, cached:
+    """Seeds of ``_seed_grid`` and their unweighted pair kernels on the grid, cached:
     a campaign fits many spectra on the same grid."""
     w = np.frombuffer(omega_bytes, dtype=float)
     seeds = _seed_grid((float(w[0]), float(w[-1])))
@@ -424,8 +425,11 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     for _ in range(max_rounds):
         model = pole_expansion(prepared.omega_pos, best.poles, best.residues) + best.constant
         seed, gain = pursuit.best(prepared.mass_pos - model)
-        # Worth a refinement only if one pair's linear fit already pays most of its BIC price.
-        if seed is None or gain / best.noise_scale**2 < 3.0 * np.log(n_data) or failures == MAX_FAILURES:
+        # Worth a refinement if one pair's linear fit explains more than noise would: the
+        # refinement moves all poles and may gain much more (the BIC decides). Proposing only
+        # what pays most of the BIC price (3 ln n) left the remainder's features under the
+        # main peak unmodelled: omega* then 6.5 CRB off at 1e-3 noise (docs/bench/analysis.md).
+        if seed is None or gain / best.noise_scale**2 < pursuit.noise_gain or failures == MAX_FAILURES:
             break
         # A seed that does not pay its way is not tried again, nor are its close neighbours.
         pursuit.retire(seed)

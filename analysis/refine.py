@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from analysis.errors import FitError
 from analysis.kernels import pole_rows, residue_rows
@@ -160,11 +160,6 @@ def covariance_from_jacobian(jac, scale=1.0):
     return scale**2 * inv / np.outer(norms, norms)
 
 
-def _row_norms(matrix):
-    """Euclidean norm of each row of a real matrix."""
-    return np.sqrt(np.einsum("ij,ij->i", matrix, matrix))
-
-
 class _Problem:
     """The weighted data and the linear basis of the residues for given poles.
 
@@ -188,32 +183,32 @@ class _Problem:
         return out
 
     def project(self, poles):
-        """Linear coefficients, residual, and what ``orthogonal`` and ``pole_rows`` need.
+        """Linear coefficients, residual, and what ``orthogonal`` needs.
 
-        Normal equations on row-scaled ``B^T`` (condition of ``B^T B`` checked), which for
-        the few tens of columns here is several times faster than a QR of ``B``.
+        Normal equations of ``B`` with its columns scaled to unit norm (the condition of
+        ``B^T B`` checked), which for the few tens of columns here is several times faster
+        than a QR of ``B``; the scaling is applied to the Gram matrix, not to ``B``.
         """
         basis_t = self.basis_t(poles)
-        norms = _row_norms(basis_t)
+        gram = basis_t @ basis_t.T
+        norms = np.sqrt(np.diag(gram))
         if not np.all(np.isfinite(norms)) or np.any(norms == 0):
             raise FitError("a pole left the data's reach (no influence on the band); fewer poles are needed")
-        scaled_t = basis_t / norms[:, None]
-        gram = scaled_t @ scaled_t.T
-        try:
-            factor = cho_factor(gram)
-        except np.linalg.LinAlgError:
-            raise FitError("two poles coincide; fewer poles are needed") from None
-        diag = np.diag(factor[0])
+        factor, info = dpotrf(gram / np.outer(norms, norms), lower=False, clean=False)
+        if info != 0:
+            raise FitError("two poles coincide; fewer poles are needed")
+        diag = np.diag(factor)
         if diag.min() ** 2 <= diag.max() ** 2 / MAX_CONDITION:
             raise FitError("two poles coincide or nearly; fewer poles are needed")
-        beta = cho_solve(factor, scaled_t @ self.y) / norms
-        return beta, self.y - beta @ basis_t, (scaled_t, factor, norms)
+        beta = dpotrs(factor, (basis_t @ self.y) / norms)[0] / norms
+        return beta, self.y - beta @ basis_t, (basis_t, factor, norms)
 
     @staticmethod
     def orthogonal(projection, rows_t):
         """``rows_t`` (one vector per row) minus their least-squares projection on the basis."""
-        scaled_t, factor = projection[:2]
-        return rows_t - cho_solve(factor, scaled_t @ rows_t.T).T @ scaled_t
+        basis_t, factor, norms = projection
+        coef = dpotrs(factor, (basis_t @ rows_t.T) / norms[:, None])[0] / norms[:, None]
+        return rows_t - coef.T @ basis_t
 
     def unpack(self, poles, beta):
         n = poles.size
@@ -341,11 +336,12 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
     for iterations in range(1, max_iter + 1):
         residues, _ = problem.unpack(p, beta)
         jac_t = problem.orthogonal(proj, problem.pole_rows(p, residues))
-        scale = _row_norms(jac_t)
+        # Scaled to unit columns (Marquardt's scaling), applied to the products.
+        jtj = jac_t @ jac_t.T
+        scale = np.sqrt(np.diag(jtj))
         scale[scale == 0] = 1.0
-        js_t = jac_t / scale[:, None]
-        jtj = js_t @ js_t.T
-        grad = js_t @ r
+        jtj /= np.outer(scale, scale)
+        grad = (jac_t @ r) / scale
         improved = False
         while lam < 1e8:
             try:
