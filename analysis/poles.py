@@ -65,6 +65,9 @@ they are indistinguishable from the nearer ones (degenerate fits)."""
 MAX_FAILURES = 2
 """Residual seeds in a row that may fail to lower the BIC before the search stops."""
 
+BATCH = 4
+"""Most separate residual features proposed together in one round of the search."""
+
 QUICK_ITERATIONS = 5
 """Iterations of the first refinement, enough to tell spurious AAA poles from modes."""
 
@@ -322,19 +325,27 @@ class _Pursuit:
         # largest of S chi^2(2) draws; neighbours are correlated, so a little less).
         self.noise_gain = 2.0 * np.log(self.seeds.size)
 
-    def best(self, residual):
-        """The live seed (rad/s) that explains most of ``residual`` (kg, on ``omega_pos``)
-        and its chi^2 decrease; ``(None, 0)`` when none is left."""
-        if not np.any(self.alive):
-            return None, 0.0
+    def best(self, residual, count=1, strong=np.inf):
+        """Live seeds (rad/s) that explain most of ``residual`` (kg, on ``omega_pos``), best
+        first, with their chi^2 decreases: the best one, then up to ``count - 1`` more whose
+        gain reaches ``strong`` and which lie two half-widths clear of every better one
+        (separate features, each judged alone). ``([], [])`` when no seed is left.
+        """
         r = residual * self.inv_var
         v1 = (r @ self.k1).real
         v2 = (r @ self.k2).real
         gain = (self.g22 * v1**2 - 2.0 * self.g12 * v1 * v2 + self.g11 * v2**2) / (self.g11 * self.g22 - self.g12**2)
-        gain[~self.alive] = -np.inf
-        k = int(np.argmax(gain))
         # Real and imaginary parts each count (2 |d|^2 / sigma^2).
-        return self.seeds[k], 2.0 * float(gain[k])
+        gain = np.where(self.alive, 2.0 * gain, -np.inf)
+        seeds, gains = [], []
+        for k in np.argsort(gain)[::-1][: 8 * count]:
+            if len(seeds) == count or gain[k] == -np.inf or (seeds and gain[k] < strong):
+                break
+            seed = self.seeds[k]
+            if all(abs(seed - s) > 2.0 * (abs(seed.imag) + abs(s.imag)) for s in seeds):
+                seeds.append(seed)
+                gains.append(float(gain[k]))
+        return seeds, gains
 
     def retire(self, seed):
         """Never propose ``seed`` or its neighbours within its half-width again."""
@@ -353,6 +364,24 @@ def _seed_bank(omega_bytes):
     # conj(k) so that r @ k is the inner product sum conj(k) r.
     gram = (np.abs(k1) ** 2, np.abs(k2) ** 2, (np.conj(k1) * k2).real)
     return seeds, np.conj(k1), np.conj(k2), gram
+
+
+def _trial(fit, prepared, best, seeds, n_data, min_z, star):
+    """Refine the poles of ``best`` with ``seeds`` added: ``(refined, False)`` if that lowers
+    the BIC and keeps ``star`` resolved (``_star_resolved``), else ``(None, miss)``.
+
+    ``miss`` is false when the refinement had to drop a pole (a seed that duplicates one of
+    the model says nothing about the structure left), true when the model did not pay.
+    """
+    n = best.poles.size
+    try:
+        trial = _robust_refine(fit, prepared, np.append(best.poles, seeds))
+    except FitError:
+        return None, True
+    complete = trial.poles.size == n + len(seeds)
+    if _bic(trial, n_data) < _bic(best, n_data) and _star_resolved(prepared, trial, min_z, star):
+        return trial, False
+    return None, complete
 
 
 def _robust_refine(fit, prepared, poles):
@@ -423,29 +452,36 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     pursuit = _Pursuit(prepared)
     failures = 0
     for _ in range(max_rounds):
+        if failures == MAX_FAILURES:
+            break
         model = pole_expansion(prepared.omega_pos, best.poles, best.residues) + best.constant
-        seed, gain = pursuit.best(prepared.mass_pos - model)
+        scale = best.noise_scale**2
+        seeds, gains = pursuit.best(prepared.mass_pos - model, BATCH, 3.0 * np.log(n_data) * scale)
         # Worth a refinement if one pair's linear fit explains more than noise would: the
         # refinement moves all poles and may gain much more (the BIC decides). Proposing only
         # what pays most of the BIC price (3 ln n) left the remainder's features under the
         # main peak unmodelled: omega* then 6.5 CRB off at 1e-3 noise (docs/bench/analysis.md).
-        if seed is None or gain / best.noise_scale**2 < pursuit.noise_gain or failures == MAX_FAILURES:
+        if not seeds or gains[0] < pursuit.noise_gain * scale:
             break
-        # A seed that does not pay its way is not tried again, nor are its close neighbours.
-        pursuit.retire(seed)
-        try:
-            trial = _robust_refine(quick, prepared, np.append(best.poles, seed))
-        except FitError:
-            trial = None
-        if trial is None or _bic(trial, n_data) >= best_bic or not _star_resolved(prepared, trial, min_z, star):
-            # A seed that duplicates a pole of the model (the refinement had to drop one) says
-            # nothing about the structure left, so it is no miss; max_rounds still bounds it.
-            failures += trial is None or trial.poles.size > best.poles.size
+        trial = None
+        if len(seeds) > 1:
+            # Separate features that each pay most of their BIC price, at once: a spectrum of
+            # many modes needs tens of poles, and a refinement per pole was most of its time.
+            trial, _ = _trial(quick, prepared, best, seeds, n_data, min_z, star)
+        if trial is None:
+            seeds = seeds[:1]
+            trial, miss = _trial(quick, prepared, best, seeds, n_data, min_z, star)
+        # A seed that does not pay its way is not tried again, nor are its close neighbours;
+        # one that does is modelled now.
+        for seed in seeds:
+            pursuit.retire(seed)
+        if trial is None:
+            failures += miss
             continue
         best, best_bic, failures = trial, _bic(trial, n_data), 0
         star = _star(prepared, best)
         accepted.append(best.poles)
-        notes.append(f"added a pole found in the residual ({best.poles.size} poles)")
+        notes.append(f"added {len(seeds)} pole(s) found in the residual ({best.poles.size} poles)")
     if best.n_iterations == QUICK_ITERATIONS:
         # Converge the model found; should that be degenerate, or split the main peak into an
         # undetermined pair (_star_resolved), the quick fit stands.

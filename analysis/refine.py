@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf, dpotrs
+from scipy.linalg.lapack import dpocon, dpotrf, dpotri, dpotrs
 
 from analysis.errors import FitError
 from analysis.kernels import pole_rows, residue_rows
@@ -126,7 +126,7 @@ def physical_jacobian(prepared, poles, residues, constant):
 
 
 def covariance_from_jacobian(jac, scale=1.0):
-    """``scale^2 (J^T J)^-1`` via the eigendecomposition of the column-normalised ``J^T J``.
+    """``scale^2 (J^T J)^-1`` (see :func:`covariance_from_fisher`).
 
     Parameters
     ----------
@@ -144,19 +144,45 @@ def covariance_from_jacobian(jac, scale=1.0):
     FitError
         A parameter without influence, or two parameters with the same one (degenerate model).
     """
-    if jac.shape[1] == 0:
+    return covariance_from_fisher(jac.T @ jac, scale)
+
+
+def covariance_from_fisher(fisher, scale=1.0):
+    """``scale^2 F^-1`` of a Fisher matrix ``F = J^T J``, through the Cholesky factor of ``F``
+    scaled to unit diagonal, whose condition number is estimated (LAPACK ``dpocon``).
+
+    Parameters
+    ----------
+    fisher : ndarray of float, shape (k, k)
+        ``J^T J`` of the unit-variance residual vector.
+    scale : float
+        Noise scale factor (1 when the weights are the true noise).
+
+    Returns
+    -------
+    ndarray of float, shape (k, k)
+
+    Raises
+    ------
+    FitError
+        A parameter without influence, or two parameters with the same one (degenerate model:
+        estimated condition above ``MAX_CONDITION``).
+    """
+    if fisher.shape[0] == 0:
         return np.zeros((0, 0))
-    norms = _column_norms(jac)
-    if np.any(norms == 0) or not np.all(np.isfinite(norms)):
+    norms = np.sqrt(np.diag(fisher))
+    if np.any(norms == 0) or not np.all(np.isfinite(fisher)):
         raise FitError("a fitted parameter has no influence on the data (degenerate model); drop that pole")
-    scaled = jac / norms
-    eigval, eigvec = np.linalg.eigh(scaled.T @ scaled)
-    if eigval[0] <= eigval[-1] / MAX_CONDITION:
+    scaled = fisher / np.outer(norms, norms)
+    factor, info = dpotrf(scaled, lower=False, clean=True)
+    rcond = dpocon(factor, np.max(np.sum(np.abs(scaled), axis=0)))[0] if info == 0 else 0.0
+    if not rcond * MAX_CONDITION >= 1.0:
         raise FitError(
-            f"the pole model is degenerate (condition {eigval[-1] / max(eigval[0], 1e-300):.2g} of "
+            f"the pole model is degenerate (condition {1.0 / max(rcond, 1e-300):.2g} of "
             "J^T J): two poles describe the same feature; fewer poles are needed"
         )
-    inv = (eigvec / eigval) @ eigvec.T
+    inv = dpotri(factor, lower=False)[0]
+    inv = np.triu(inv) + np.triu(inv, 1).T
     return scale**2 * inv / np.outer(norms, norms)
 
 
@@ -204,11 +230,18 @@ class _Problem:
         return beta, self.y - beta @ basis_t, (basis_t, factor, norms)
 
     @staticmethod
-    def orthogonal(projection, rows_t):
-        """``rows_t`` (one vector per row) minus their least-squares projection on the basis."""
+    def normal_equations(projection, rows_t, residual):
+        """``J J^T`` and ``J r`` of ``J = rows_t (I - P)``, the rows with their least-squares
+        projection on the basis removed, without forming ``J``.
+
+        ``J J^T = D D^T - (B D^T)^T G^-1 (B D^T)`` with ``G = B B^T``, and ``J r = D r`` since
+        the residual of the projection is orthogonal to the basis: two products over the
+        grid instead of three.
+        """
         basis_t, factor, norms = projection
-        coef = dpotrs(factor, (basis_t @ rows_t.T) / norms[:, None])[0] / norms[:, None]
-        return rows_t - coef.T @ basis_t
+        cross = basis_t @ rows_t.T
+        coef = dpotrs(factor, cross / norms[:, None])[0] / norms[:, None]
+        return rows_t @ rows_t.T - cross.T @ coef, rows_t @ residual
 
     def unpack(self, poles, beta):
         n = poles.size
@@ -335,13 +368,12 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
     iterations = 0
     for iterations in range(1, max_iter + 1):
         residues, _ = problem.unpack(p, beta)
-        jac_t = problem.orthogonal(proj, problem.pole_rows(p, residues))
+        jtj, grad = problem.normal_equations(proj, problem.pole_rows(p, residues), r)
         # Scaled to unit columns (Marquardt's scaling), applied to the products.
-        jtj = jac_t @ jac_t.T
-        scale = np.sqrt(np.diag(jtj))
+        scale = np.sqrt(np.maximum(np.diag(jtj), 0.0))
         scale[scale == 0] = 1.0
         jtj /= np.outer(scale, scale)
-        grad = (jac_t @ r) / scale
+        grad /= scale
         improved = False
         while lam < 1e8:
             try:
