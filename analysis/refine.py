@@ -126,24 +126,8 @@ def physical_jacobian(prepared, poles, residues, constant):
 
 
 def covariance_from_jacobian(jac, scale=1.0):
-    """``scale^2 (J^T J)^-1`` (see :func:`covariance_from_fisher`).
-
-    Parameters
-    ----------
-    jac : ndarray of float, shape (m, k)
-        Jacobian of the unit-variance residual vector.
-    scale : float
-        Noise scale factor (1 when the weights are the true noise).
-
-    Returns
-    -------
-    ndarray of float, shape (k, k)
-
-    Raises
-    ------
-    FitError
-        A parameter without influence, or two parameters with the same one (degenerate model).
-    """
+    """``scale^2 (J^T J)^-1`` of a Jacobian ``jac`` (m, k) of the unit-variance residual:
+    :func:`covariance_from_fisher` of ``J^T J``, with its parameters and errors."""
     return covariance_from_fisher(jac.T @ jac, scale)
 
 
