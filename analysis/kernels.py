@@ -20,32 +20,40 @@ import numba
 import numpy as np
 
 
+@numba.njit(cache=True, inline="always")
+def _entry(w, a, c, ar, ai, derivative):  # pragma: no cover - compiled
+    """Real and imaginary parts of the two rows of one pole at one frequency."""
+    wm, wp = w - a, w + a
+    u1 = 1.0 / (wm * wm + c * c)
+    u2 = 1.0 / (wp * wp + c * c)
+    x1, x2, y1, y2 = wm * u1, wp * u2, c * u1, c * u2
+    if not derivative:
+        return x1 - x2, -(y1 + y2), y1 - y2, x1 + x2
+    g_re, g_im = x1 * x1 - y1 * y1, 2.0 * x1 * y1
+    h_re, h_im = x2 * x2 - y2 * y2, 2.0 * x2 * y2
+    s_re, d_re = g_re + h_re, g_re - h_re
+    s_im, d_im = g_im + h_im, g_im - h_im
+    return ar * s_re - ai * d_im, -(ar * d_im + ai * s_re), ar * s_im + ai * d_re, ar * d_re - ai * s_im
+
+
 @numba.njit(cache=True)
 def _rows(w, wt, pr, pi, ar, ai, rows, derivative, out):  # pragma: no cover - compiled
     """Residue rows (``derivative`` false, ``ar``/``ai`` unused) or pole rows into ``out``."""
     m = w.size
+    im_rows = rows - m
     for k in range(pr.size):
-        a, c = pr[k], pi[k]
-        c2 = c * c
-        for j in range(m):
-            wm, wp = w[j] - a, w[j] + a
-            u1 = 1.0 / (wm * wm + c2)
-            u2 = 1.0 / (wp * wp + c2)
-            x1, x2, y1, y2 = wm * u1, wp * u2, c * u1, c * u2
-            if derivative:
-                g_re, g_im = x1 * x1 - y1 * y1, 2.0 * x1 * y1
-                h_re, h_im = x2 * x2 - y2 * y2, 2.0 * x2 * y2
-                s_re, d_re = g_re + h_re, g_re - h_re
-                s_im, d_im = g_im + h_im, g_im - h_im
-                re0, re1 = ar[k] * s_re - ai[k] * d_im, -(ar[k] * d_im + ai[k] * s_re)
-                im0, im1 = ar[k] * s_im + ai[k] * d_re, ar[k] * d_re - ai[k] * s_im
-            else:
-                re0, re1, im0, im1 = x1 - x2, -(y1 + y2), y1 - y2, x1 + x2
+        # Branch-free inner loops (the points with an imaginary row, then the rest), so that
+        # they vectorise.
+        for j in range(im_rows):
+            re0, re1, im0, im1 = _entry(w[j], pr[k], pi[k], ar[k], ai[k], derivative)
             out[2 * k, j] = re0 * wt[j]
             out[2 * k + 1, j] = re1 * wt[j]
-            if m + j < rows:
-                out[2 * k, m + j] = im0 * wt[j]
-                out[2 * k + 1, m + j] = im1 * wt[j]
+            out[2 * k, m + j] = im0 * wt[j]
+            out[2 * k + 1, m + j] = im1 * wt[j]
+        for j in range(im_rows, m):
+            re0, re1, im0, im1 = _entry(w[j], pr[k], pi[k], ar[k], ai[k], derivative)
+            out[2 * k, j] = re0 * wt[j]
+            out[2 * k + 1, j] = re1 * wt[j]
 
 
 def residue_rows(w, wt, poles, rows, extra=0):
