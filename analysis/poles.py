@@ -371,11 +371,14 @@ def _trial(fit, prepared, best, seeds, n_data, min_z, star):
     the BIC and keeps ``star`` resolved (``_star_resolved``), else ``(None, miss)``.
 
     ``miss`` is false when the refinement had to drop a pole (a seed that duplicates one of
-    the model says nothing about the structure left), true when the model did not pay.
+    the model says nothing about the structure left), true when the model did not pay. A
+    degenerate batch is refused at once rather than thinned a pole per refinement: the best
+    seed alone is tried next.
     """
     n = best.poles.size
     try:
-        trial = _robust_refine(fit, prepared, np.append(best.poles, seeds))
+        trial = (_robust_refine(fit, prepared, np.append(best.poles, seeds)) if len(seeds) == 1
+                 else fit(np.append(best.poles, seeds)))
     except FitError:
         return None, True
     complete = trial.poles.size == n + len(seeds)
