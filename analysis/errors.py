@@ -13,5 +13,17 @@ class FitError(AnalysisError):
     """A pole extraction could not produce an answer it can vouch for."""
 
 
+class DegenerateModelError(FitError):
+    """A refinement converged to a model whose parameters the data cannot all determine.
+
+    ``poles`` holds where it converged (rad/s), so that a caller can drop the pole that makes
+    the model degenerate and refine again from there rather than from the start.
+    """
+
+    def __init__(self, message, poles):
+        super().__init__(message)
+        self.poles = poles
+
+
 class InputFormatError(AnalysisError):
     """A text input file does not follow the documented format."""

@@ -52,7 +52,7 @@ import numpy as np
 import scipy
 from scipy.interpolate import AAA
 
-from analysis.errors import AnalysisError, FitError
+from analysis.errors import AnalysisError, DegenerateModelError, FitError
 from analysis.model import pole_expansion
 from analysis.prepare import prepare
 from analysis.refine import degenerate_pole, refine
@@ -64,6 +64,10 @@ they are indistinguishable from the nearer ones (degenerate fits)."""
 
 MAX_FAILURES = 2
 """Residual seeds in a row that may fail to lower the BIC before the search stops."""
+
+MAX_DROPS = 8
+"""Most poles the converging refinement may drop to leave a degenerate model (each costs a
+full refinement; beyond, the quick fit stands)."""
 
 BATCH = 4
 """Most separate residual features proposed together in one round of the search."""
@@ -387,15 +391,20 @@ def _trial(fit, prepared, best, seeds, n_data, min_z, star):
     return None, complete
 
 
-def _robust_refine(fit, prepared, poles):
-    """``fit(poles)``; when the model is degenerate, drop the pole that makes it so and retry."""
+def _robust_refine(fit, prepared, poles, max_drops=None):
+    """``fit(poles)``; when the model is degenerate, drop the pole that makes it so and retry
+    (at most ``max_drops`` times, then FitError)."""
+    drops = 0
     while True:
         try:
             return fit(poles)
-        except FitError:
-            if poles.size <= 1:
+        except FitError as exc:
+            if poles.size <= 1 or drops == max_drops:
                 raise
+            # From where a degenerate model converged, the rest converges in a few steps.
+            poles = exc.poles if isinstance(exc, DegenerateModelError) else poles
             poles = np.delete(poles, degenerate_pole(prepared, poles, fit.keywords["constant"]))
+            drops += 1
 
 
 def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_background, max_rounds, max_iter, constant):
@@ -486,14 +495,16 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         accepted.append(best.poles)
         notes.append(f"added {len(seeds)} pole(s) found in the residual ({best.poles.size} poles)")
     if best.n_iterations == QUICK_ITERATIONS:
-        # Converge the model found; should that be degenerate, or split the main peak into an
-        # undetermined pair (_star_resolved), the quick fit stands.
+        # Converge the model found, without the few poles that make it degenerate should it be
+        # (a quick fit that stands in for a converged one put omega* 6 std off on a steel
+        # packing); should more be needed, or the main peak split into an undetermined pair
+        # (_star_resolved), the quick fit stands.
         try:
-            full = fit(best.poles)
+            full = _robust_refine(fit, prepared, best.poles, MAX_DROPS)
             # Pruning trials need no converged fit; only a changed model is converged again.
             pruned = _prune(quick, prepared, full, sigma, min_z, n_data, notes)
             if pruned is not full:
-                full = fit(pruned.poles)
+                full = _robust_refine(fit, prepared, pruned.poles, MAX_DROPS)
         except FitError:
             full = None
         if full is not None and _star_resolved(prepared, full, min_z, star):

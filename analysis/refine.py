@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dpocon, dpotrf, dpotri, dpotrs
 
-from analysis.errors import FitError
+from analysis.errors import DegenerateModelError, FitError
 from analysis.kernels import pole_rows, residue_rows
 
 CHI2_TOL = 0.02
@@ -337,8 +337,10 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
 
     Raises
     ------
+    DegenerateModelError
+        The refinement converged to a degenerate model (carrying where it converged).
     FitError
-        Coinciding poles or a degenerate model.
+        Coinciding poles.
     """
     p = np.asarray(poles, dtype=complex).ravel().copy()
     if p.size == 0 or np.any(p.imag >= 0) or not np.all(np.isfinite(p)):
@@ -394,7 +396,10 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
     residues = np.where(flip, -np.conj(residues), residues)
     dof = max(r.size - 4 * p.size - int(constant), 1)
     noise_scale = 1.0 if prepared.noise_known else float(np.sqrt(cost / dof))
-    cov = covariance_from_jacobian(physical_jacobian(prepared, p, residues, constant), noise_scale)
+    try:
+        cov = covariance_from_jacobian(physical_jacobian(prepared, p, residues, constant), noise_scale)
+    except FitError as exc:
+        raise DegenerateModelError(str(exc), p) from None
     return Refined(
         poles=p, residues=residues, constant=c0, covariance=cov, chi2=cost, dof=dof,
         noise_scale=noise_scale, noise_known=prepared.noise_known, n_iterations=iterations,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from analysis.crb import cramer_rao
-from analysis.errors import AnalysisError, FitError
+from analysis.errors import AnalysisError, DegenerateModelError, FitError
 from analysis.model import oscillator_pole, pole_expansion
 from analysis.poles import DEFAULTS, fit_poles, noise_level
 from analysis.prepare import prepare
@@ -79,6 +79,19 @@ def test_refine_refuses_undamped_or_coinciding_poles():
         refine(prepared, [case.poles[0].conjugate()])
     with pytest.raises(FitError, match="coincide|degenerate"):
         refine(prepared, [case.poles[1], case.poles[1]])
+
+
+def test_a_degenerate_converged_model_says_where_it_converged():
+    # Two broad pairs far above the band look alike in it: the refinement converges, the
+    # covariance cannot be formed, and the error carries the poles a repair starts from.
+    case = tungsten_case(1e-3, seed=0)
+    far = [5e5 - 4e5j, 5.5e5 - 4e5j]
+    with pytest.raises(DegenerateModelError, match="degenerate") as caught:
+        refine(prepare(case.spectrum), np.append(case.poles, far))
+    converged = caught.value.poles
+    assert converged.size == case.poles.size + 2 and np.all(converged.imag < 0)
+    main = converged[np.argmin(np.abs(converged - case.omega_star))]
+    assert abs(main - case.omega_star) < abs(case.omega_star.imag) / 10
 
 
 def test_crb_scales_with_the_noise_and_needs_it():
