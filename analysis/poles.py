@@ -18,13 +18,18 @@ weighted least-squares sense instead of interpolating them:
    positive frequencies and ``M(0) = M0`` (``analysis.refine``). A background pair above the
    band follows the broad tail of strongly damped modes there; a polynomial would need many
    terms, and a constant (option) correlates with the modes.
-4. **Order selection** - a matched filter of the residual against a bank of trial pairs
-   (widths Q = 2.5, 8, 25 across the band, broad pairs above it) proposes the pair that would
-   explain most of it; it is kept if the refined model lowers the Bayesian information
-   criterion and keeps the characteristic residue resolved (a pole that splits the main peak
-   into an undetermined pair is refused). Up to ``max_rounds`` proposals (24: samples with
-   many modes need 15-30 poles before the residual reaches the noise), stopping after
-   ``MAX_FAILURES`` misses in a row.
+4. **Order selection** - a matched filter of the residual (on every grid point) against a bank
+   of trial pairs (widths Q = 2.5, 8, 25 across the band, broad pairs above it) proposes the
+   pair that would explain most of it, when that is more than the best of the bank's fits
+   to pure noise (``2 ln S`` for ``S`` seeds), together with up to ``BATCH - 1`` further
+   separate features that each pay most of their BIC price; the proposal is kept if the
+   refined model lowers the Bayesian information criterion and keeps the characteristic
+   residue resolved (a pole that splits the main peak into an undetermined pair is refused),
+   else the best seed is tried alone. Up to ``max_rounds`` proposals (samples with many modes
+   need 15-40 poles before the residual reaches the noise), stopping after ``MAX_FAILURES``
+   misses in a row. The model found is then converged; should it be degenerate, the pole the
+   null vector points at is dropped and the refinement resumed from where it converged (at
+   most ``MAX_DROPS`` times).
 5. **Uncertainty** - covariance ``(J^T J)^-1`` of the weighted residual at the solution, scaled
    by the given noise or by the residual's (Gauss-Markov; the Cramer-Rao bound of the fitted
    model, ``analysis.crb``), marginalised over the background pairs; Birge-scaled when the

@@ -64,7 +64,7 @@ def cases():
     """The benchmark cases: tungsten preset at four noise levels, with remainder/background,
     and two hard pole sets."""
     out = [Case(f"tungsten {n:g}", lambda s, n=n: tungsten_case(n, seed=s)) for n in (1e-4, 1e-3, 1e-2, 3e-2)]
-    out += [Case(f"+remainder50 {n:g}", lambda s, n=n: tungsten_case(n, seed=s, remainder=50)) for n in (1e-3, 1e-2)]
+    out += [Case(f"+remainder50 {n:g}", lambda s, n=n: tungsten_case(n, seed=s, remainder=50)) for n in (1e-4, 1e-3, 1e-2)]
     out += [Case(f"+background {n:g}", lambda s, n=n: tungsten_case(n, seed=s, background=3)) for n in (1e-3, 1e-2)]
     out.append(Case("+rem50+bg 1e-2", lambda s: tungsten_case(1e-2, seed=s, remainder=50, background=3)))
     main = oscillator_pole(0.06, 5780.0, 7.9)
@@ -229,66 +229,66 @@ DISCUSSION = """## Reading the table; why these defaults
 
 * **Default method** (`analysis.poles`): AAA on the reflected data (300 of the 2981 points) for
   candidate poles, spurious-pole screening, variable-projection Levenberg-Marquardt of all poles
-  and residues on all points, then a matched-filter search of the residual for missing pairs
-  accepted by the BIC. On the clean preset it sits at the bound (rms ~1.0 CRB at every noise
-  level) with an honest std (pull and cover ~1).
+  and residues on all points (Nielsen's damping update; residue basis and pole derivatives in
+  compiled loops, `analysis.kernels`), then a matched-filter search of the whole residual for
+  missing pairs: a seed is tried when its linear fit explains more than the best of the bank's
+  370 seeds does on pure noise (2 ln 370 = 11.8 chi^2 units), with up to three further separate
+  features that each pay most of their BIC price, and kept when the refined model lowers the
+  BIC. On the clean preset it sits at the bound (rms ~1.0 CRB at every noise level) with an
+  honest std (pull and cover ~1).
+* **Remainder under the main peak** (`+remainder50`): 50 tiny modes on the parabola, peaks
+  1e-4..1e-3 of `max |M|`; seven of them lie within three half-widths of `omega*` with widths
+  like its own. They are not identifiable: the `oracle` rows (the five true modes, remainder
+  unmodelled) are biased by 7 CRB at 1e-3 and 73 CRB at 1e-4 noise while their residual is at
+  the noise (chi^2/dof 1.00), and with the nearest remainder mode free the bound on `omega*`
+  is 11-12 times larger (two: 45 times; the seven nearest: 830 times). So no extractor that
+  fits a finite set of poles can be unbiased to 0.5 CRB here: the bound that treats the
+  remainder as known is not attainable. The default models what the residual shows (6 poles at 1e-3, 14 at 1e-4) and
+  halves the oracle's error at 1e-3 (rms 5 against 7 CRB) and thirds it at 1e-4 (23 against 73;
+  the width `Im omega*` keeps most of it: hidden modes broaden the apparent peak). In physical
+  units that is 0.2 Hz on a 365 Hz half-width at 1e-4 (3.5e-5 of `|omega*|`). The reported std
+  does not cover it (cover 2.3-2.7 at 1e-3, 7.6 on `Im` at 1e-4): nothing in the data moves
+  `omega*` along the model orders. At 1e-2 noise the same remainder is harmless (1.0 CRB).
+  Proposing only seeds that pay most of the BIC price (3 ln n, before) left the remainder's
+  visible features unmodelled: 6.5 / 4.8 cover at 1e-3.
 * **Plant presets** (`plant ...` rows: the simulated plant's `SampleModel`, 78-108 modes, at the
   demo's noise 4e-5 kg): here the CRB (six resolvable modes free, the rest known) is not the
   yardstick; `cover` is. The model is always truncated: tiny modes under the main peak, with
-  its width, are absorbed into `omega*` and leave no trace in the residual (chi^2/dof ~ 1 with
-  `omega*` off by 5-35 Hz, 10-30 statistical std). Diagnosis (`SampleModel.poles_residues`):
-  at 1 MPa tungsten has 17 true modes within three half-widths of `omega*`, each 150-2200
-  noise units against the main mode's 1.3e5. Where the search stopped early (8 rounds, 2 misses:
-  chi^2/dof 36-2700 for glass and steel below 1 MPa) resolvable structure was also left; 24
-  rounds, with seeds that merely duplicate a pole of the model not counted as misses, bring
-  most runs to chi^2/dof 1-3 (a few at 44.8 kPa stay at 12-2200: there all 108 steel modes stand 20 or
-  more noise units high, 22 of them sharper than the seed bank's Q 25, more than 24 rounds
-  can add; the Birge factor scales their std). What remains is
-  covered by the **model-order term**:
-  the largest move of `omega*` across the models the search accepted, beyond 2 statistical
-  std, is added to its variance (`analysis.poles._order_spread`). Over the three presets at
-  44.8 kPa-6.39 MPa (24 runs: 44.8 kPa, 0.3, 1 and 6.39 MPa, two draws each, built
-  like the `plant` rows) the rms of error/std went from 31 / 13 (Re / Im) to 0.85 / 0.47,
-  every run within 2.5 std; the std is conservative where the search moved `omega*` much
-  (glass 0.3 MPa, cover 0.1), and the demo's Omega' fits pass (e2e `test_presets`). On other
-  packings (`SampleModel.preset(name, seed=1..4)`, six stresses 44.8 kPa-6.39 MPa each, 72
-  runs) the rms of error/std is 0.2-0.9 and every run within 1.1 std at 4e-5 kg; within 2.7
-  std at 2e-4 kg and 3.0 std at 1e-5 kg (one seed each). So the std covers the error but is
-  often 2-3x larger than it: the order spread is an upper estimate, not a calibrated one.
-  Two guards keep `omega*` the main mode: an addition may move it by less than its
-  half-width, not hand the role to another pole (a broad pole absorbing background had taken
-  it over, 2.5 kHz off, on a glass packing), and the main residue is vouched for against the
-  noise, not the Birge-scaled std (a mode 8e4 times above the noise had been refused).
-* `max_rounds=0` (no residual search, AAA's poles only) is 1.5-3x faster but misses broad
-  secondary modes and the background: 4-17 CRB at 1e-2 and 3e-2 noise and with a background.
-  The search buys the accuracy, so it stays on (at most 24 proposals, stopping after 2 misses
-  in a row; the synthetic cases stop long before 24).
-* `aaa_terms`: 12 is 10-20 % faster on the clean preset but worse with a background (1.3-1.5
-  against 1.2-1.3 CRB); 30 is no better than 20 at up to twice the time. `aaa_points=600`: the
-  same accuracy as 300, slower (and up to 10x slower when BLAS threads contend, which is why
-  fits run BLAS single-threaded). `min_z=3` gives the same rows as 4; 4 is kept as the more
+  its width, are absorbed into `omega*` (17 true modes within three half-widths of `omega*` for
+  tungsten at 1 MPa, each 150-2200 noise units against the main mode's 1.3e5). What the search
+  cannot resolve is covered by the **model-order term**: the largest move of `omega*` across
+  the models the search accepted, beyond 2 statistical std, is added to its variance
+  (`analysis.poles._order_spread`). Over 48 packings (three presets, seeds 0-3, 44.8 kPa /
+  0.3 / 1 / 6.39 MPa, one draw each at 4e-5 kg) the rms of error/std is 0.56 / 0.42 (Re / Im),
+  every run within 2.5 std, median `|error| / |omega*|` 1e-3 (max 0.6 %). Before the converged
+  fit's degenerate poles were repaired from where it converged (a quick 5-iteration fit stood
+  in for it), it was 1.29 / 0.75 with a run 6 std off. Two guards keep `omega*` the main mode:
+  an addition may move it by less than its half-width, not hand the role to another pole, and
+  the main residue is vouched for against the noise, not the Birge-scaled std.
+* `max_rounds=0` (no residual search, AAA's poles only) misses broad secondary modes and the
+  background: 4-17 CRB at 1e-2 and 3e-2 noise and with a background. The search buys the
+  accuracy, so it stays on.
+* `aaa_terms`: 12 is 10-40 % faster on the simple cases but 3.1 CRB on remainder + background
+  (std of `Im omega*` 4.1); 30 is no better than 20 at up to 1.5x the time. `aaa_points=600`:
+  the same accuracy as 300, slower. `min_z=3` gives the same rows as 4; 4 is kept as the more
   conservative screen. All variants see the same draws as the default.
-* **Remainder at 1e-3 noise** (synthetic): 50 tiny modes on the parabola put a few with peaks
-  ~1e-3 of `max |M|` under the main peak, with the same width. They are indistinguishable from
-  the main mode's shape, so *any* extractor is biased there: a fit started at the true five modes
-  with the remainder unmodelled (the `oracle` rows) is off by several CRB too. The default's
-  ~5 CRB is near that limit, and here even the model-order term does not cover it (cover 3-4):
-  the search finds the five modes at once, so there is no order sequence along which `omega*`
-  moves. At 1e-2 noise the same remainder is harmless (~1 CRB).
-* **Background**: the out-of-band pair that absorbs it costs ~20-35 % in scatter against a bound
+* **Background**: the out-of-band pair that absorbs it costs ~20-40 % in scatter against a bound
   that treats the background as known; bias stays within ~0.3 CRB and the reported std follows.
-* **Reference (paper) method** (R's `analysis.reference`, uncertainty `linearised` here for speed):
+* **Reference (paper) method** (`analysis.reference`, uncertainty `linearised` here for speed):
   exact on clean data, 15-60 CRB with noise, 170 CRB on two poles closer than their widths: an
   interpolant through noisy nodes amplifies the noise; a least-squares fit averages it.
-* **Run time**: 25-55 ms CPU per spectrum on the synthetic presets (the 20 ms target is met only
-  by simple spectra: one or two modes, 4-15 ms), 150-1200 ms (median ~500 ms) on the plant
-  presets, which need 15-40 poles: each quick refinement of the search costs ~5 ms per Levenberg-Marquardt
-  iteration at 25 poles (basis 0.7 ms, projection 1.5 ms, Kaufman Jacobian 1.7 ms), and ~20 of
-  them are needed. Pruning the converged model with quick refits (one full refinement instead
-  of up to four) cut 1.5 s to 1.0-1.2 s on the slowest plant run; forming `J^T J` by normal
-  equations was 8 % faster but lost the noiseless test's precision and was not kept. A 13-run
-  synthetic campaign fits in the time quoted above (target 0.5 s); a plant campaign of 13 runs
-  takes 3-10 s. The 20 ms target is not met on many-mode samples.
+* **Run time**: 6-20 ms CPU per spectrum on the clean preset and the hard pole sets (median
+  18 ms at 1e-3), 25-30 ms with a background or a remainder, 0.1-0.3 s on the plant presets
+  (median 0.32 s over the 48 packings above, at most 1.8 s), against 25-55 ms and 0.15-1.2 s
+  before this round. What changed: compiled kernels (basis of 30 poles 0.35 -> 0.14 ms, ten
+  times fewer passes over memory than numpy), Nielsen's damping (a 16-pole plant model: 61
+  projections unconverged -> 30 converged), the normal equations of the Kaufman Jacobian
+  without forming it, LAPACK Cholesky calls instead of SciPy's checked wrappers and of `eigh`,
+  the residual search on the full grid (its thinned gains had made noise look like structure:
+  most trials were refused), and separate features proposed together. At 30 poles one
+  Levenberg-Marquardt iteration costs ~2 ms, dominated by the products over the grid. The
+  20 ms target is met on the preset without remainder or background, not with them, nor on
+  many-mode samples.
 """
 
 

@@ -13,6 +13,7 @@ import pytest
 from analysis.crb import cramer_rao
 from analysis.poles import fit_poles
 from analysis.prepare import prepare
+from analysis.refine import refine
 from analysis.spectrum import Spectrum
 from analysis.synthetic import tungsten_case
 from simulators.plant.sample import SampleModel
@@ -85,6 +86,24 @@ def test_many_mode_plant_sample_is_covered_by_its_std(preset, stress_pa):
         pulls.append([err.real / fit.omega_star_std.real, err.imag / fit.omega_star_std.imag])
     pulls = np.array(pulls)
     assert np.all(np.abs(pulls) < 3.0), f"error/std {np.round(pulls, 2).tolist()}"
+
+
+def test_remainder_under_the_peak_at_low_noise_is_not_identifiable():
+    # Why the 0.5 CRB bias target cannot hold with this remainder at 1e-3 noise (docs/bench):
+    # fitted with exactly the true resolvable modes, the residual is at the noise, yet
+    # omega* is several bounds off; freeing even the nearest remainder mode multiplies the
+    # bound by ten.
+    case = tungsten_case(1e-3, seed=5, remainder=50)
+    prepared = prepare(case.spectrum)
+    bound = cramer_rao(prepared, case.poles, case.residues).pole_std[case.star_index]
+    oracle = refine(prepared, case.poles)
+    assert oracle.chi2 / oracle.dof < 1.1
+    err = oracle.poles[np.argmin(np.abs(oracle.poles - case.omega_star))] - case.omega_star
+    assert abs(err.real) > 3 * bound.real or abs(err.imag) > 3 * bound.imag
+    nearest = np.argmin(np.abs(case.hidden_poles - case.omega_star))
+    wider = cramer_rao(prepared, np.append(case.poles, case.hidden_poles[nearest]),
+                       np.append(case.residues, case.hidden_residues[nearest])).pole_std[case.star_index]
+    assert wider.real > 5 * bound.real and wider.imag > 5 * bound.imag
 
 
 def test_main_mode_split_by_misfit_is_still_vouched_for():
