@@ -15,9 +15,13 @@ Choices made here (documented for the operator):
   (``direction`` metadata ``up`` or absent; all runs if that leaves fewer than two stresses),
   as the paper's Table does.  When both ``up`` and ``down`` runs span two stresses or more,
   their exponents are compared (paper Fig. up-down).
-* Second mode: in each run the pole with the largest ``|A_n|`` above ``omega*`` (``Re`` more
-  than one half width ``|Im omega*|`` higher) whose frequency lies inside the run's band; its
-  power law is fitted over the runs that have one (paper Fig. othermodes).
+* Second mode: in each run the next mode up from ``omega*``: the lowest pole inside the band,
+  clear of ``omega*`` by both half-widths, resolved (its std under its half-width) and with a
+  residue at least ``SECOND_MODE_MIN_RESIDUE`` of ``omega*``'s. Its power law is fitted over
+  the runs that have one (paper Fig. othermodes), without those whose ratio ``|omega_2| /
+  |omega*|`` is more than ``SECOND_MODE_RATIO_TOLERANCE`` from the runs' median: another mode
+  taken for it there. (The largest residue above ``omega*``, used before, changed identity
+  when a mode left the band at high stress: Omega' 0.09 +- 0.05 for the demo's 0.15.)
 """
 
 from __future__ import annotations
@@ -34,6 +38,13 @@ from analysis.poles import fit_poles
 from analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
 from analysis.spectrum import Spectrum
 from analysis.textio import read_spectrum_text
+
+SECOND_MODE_MIN_RESIDUE = 0.1
+"""Least ``|A_2| / |A*|`` of the second mode: the remainder's tiny modes stay far below."""
+
+SECOND_MODE_RATIO_TOLERANCE = 0.15
+"""Largest relative departure of a run's ``|omega_2| / |omega*|`` from the campaign's median
+(a physical mode's ratio drifts by a few percent over a stress series, as ``sigma^dOmega'``)."""
 
 TEXT_SUFFIXES = (".csv", ".txt")
 RUN_SUFFIXES = (".h5", ".hdf5")
@@ -318,10 +329,23 @@ def _attempt(notes, label, func, *args, **kwargs):
 def _second_mode(fit):
     star = fit.omega_star
     top = 2.0 * np.pi * float(np.max(fit.f_hz))
-    above = np.flatnonzero((fit.poles.real > star.real + abs(star.imag)) & (fit.poles.real <= top))
+    p, a = fit.poles, np.abs(fit.residues)
+    resolved = np.abs(fit.pole_std) < np.abs(p.imag)
+    above = np.flatnonzero((p.real > star.real + abs(star.imag) + np.abs(p.imag)) & (p.real <= top) & resolved
+                           & (a >= SECOND_MODE_MIN_RESIDUE * a[fit.star_index]))
     if above.size == 0:
         return None
-    return int(above[np.argmax(np.abs(fit.residues[above]))])
+    return int(above[np.argmin(p.real[above])])
+
+
+def _same_second_mode(runs, notes):
+    """The runs whose second mode keeps the campaign's median ratio to ``omega*``."""
+    ratio = np.array([_second(r)[0] / r.fit.abs_omega_star for r in runs])
+    keep = np.abs(ratio / np.median(ratio) - 1.0) <= SECOND_MODE_RATIO_TOLERANCE
+    if not np.all(keep):
+        notes.append(f"second mode: {np.count_nonzero(~keep)} run(s) left out whose |omega_2|/|omega*| is off "
+                     f"the median {np.median(ratio):.3g} by more than {SECOND_MODE_RATIO_TOLERANCE:.0%}")
+    return [r for r, k in zip(runs, keep) if k]
 
 
 def _series(runs, omega_of):
@@ -358,6 +382,8 @@ def _scaling(runs, alpha, alpha_std, shear_modulus_pa):
     used = upward if _distinct(upward) >= 2 else staged
     main = power_law_fit(*_series(used, _star), shear_modulus_pa=shear_modulus_pa)
     with_second = [r for r in used if r.second_mode_index is not None]
+    if with_second:
+        with_second = _same_second_mode(with_second, notes)
     second = None
     if _distinct(with_second) >= 2:
         second = _attempt(notes, "no second-mode power law", power_law_fit, *_series(with_second, _second),

@@ -96,6 +96,17 @@ def test_campaign_recovers_exponent_damping_and_delta():
     assert sc.collapse.ratio < 0.5
 
 
+def test_second_mode_keeps_its_identity_when_a_stronger_one_leaves_the_band():
+    # A mode at 2.2 |f*| with twice the residue of the one at 1.5 |f*| is in the band at the
+    # low stresses only: the second mode is the next one up, in every run.
+    result = analyze(campaign(STRESSES, upper=((2.2, 3.0),)))
+    ratios = [abs(r.fit.poles[r.second_mode_index]) / r.fit.abs_omega_star
+              for r in result.runs if r.second_mode_index is not None]
+    assert len(ratios) >= 2 and np.allclose(ratios, 1.5, rtol=0.02)
+    second = result.scaling.second_mode
+    assert abs(second.omega_prime - OMEGA_PRIME) < 3 * second.omega_prime_std + 1e-3
+
+
 def test_reference_method_campaign_and_reversibility():
     up = campaign(STRESSES[:3], direction="up")
     down = campaign(STRESSES[:3][::-1], direction="down", omega_prime=0.25, seed=10)
