@@ -36,8 +36,9 @@ weighted least-squares sense instead of interpolating them:
    residual stays above the noise (``_misfit``). On a sample with many modes that is not the
    whole error: tiny modes under the main peak are absorbed into ``omega*`` without a trace in
    the residual, a bias of 10-30 statistical std on the plant's presets. The model-order spread
-   of ``omega*`` (how far it moved while the search added poles, ``_order_spread``) is added to
-   its variance, so that its std covers that bias (docs/bench/analysis.md).
+   of ``omega*`` (how far it moved while the search added poles, and without each small pole
+   next to it: ``_order_spread``, ``_without_small_neighbours``) is added to its variance, so
+   that its std covers that bias (docs/bench/analysis.md).
 6. **Vouching** - the characteristic pole must stand ``min_snr`` times above the noise, have a
    residue ``min_z`` std from zero and lift more than its nearest points; otherwise FitError
    ("no resonance"), never a confident pole fitted to noise.
@@ -75,6 +76,10 @@ MAX_DROPS = 8
 full refinement; beyond, the quick fit stands)."""
 
 BATCH = 4
+
+SMALL_RESIDUE = 0.1
+"""Residue ratio to ``omega*``'s below which a pole next to it counts as small structure
+(``_without_small_neighbours``)."""
 """Most separate residual features proposed together in one round of the search."""
 
 QUICK_ITERATIONS = 5
@@ -519,6 +524,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
                 f"the full refinement was degenerate or lost omega*: results after {QUICK_ITERATIONS} iterations"
             )
     best, ratio = _misfit(prepared, best, sigma, notes)
+    accepted += _without_small_neighbours(quick, prepared, best)
     fit_result = _order_spread(_finish(prepared, best, notes, aaa_terms), accepted)
     _vouch(prepared, fit_result, sigma, min_snr, min_z, ratio)
     return fit_result
@@ -544,6 +550,29 @@ def _misfit(prepared, refined, sigma, notes):
     return dataclasses.replace(refined, covariance=refined.covariance * ratio), ratio
 
 
+def _without_small_neighbours(fit, prepared, refined):
+    """Poles of the models without each small pole next to ``omega*``, refitted quickly.
+
+    Small poles (residue under ``SMALL_RESIDUE`` of ``omega*``'s) within three half-widths of
+    ``omega*`` are the structure under the main peak that the search happened to resolve; how
+    far ``omega*`` moves without each is how much it depends on such structure, resolved or
+    not (``_order_spread``). When the search adds several poles at once there are few
+    intermediate models to show it otherwise.
+    """
+    star = _star(prepared, refined)
+    k_star = int(np.flatnonzero(refined.poles == star)[0])
+    a_star = abs(refined.residues[k_star])
+    near = np.flatnonzero((np.abs(refined.poles.real - star.real) < 3.0 * abs(star.imag))
+                          & (np.abs(refined.residues) < SMALL_RESIDUE * a_star))
+    models = []
+    for k in near[near != k_star]:
+        try:
+            models.append(fit(np.delete(refined.poles, k)).poles)
+        except FitError:
+            continue
+    return models
+
+
 def _order_spread(fit, accepted):
     """Add the model-order error of ``omega*`` to its covariance.
 
@@ -551,9 +580,11 @@ def _order_spread(fit, accepted):
     peak, with its width, are absorbed into the characteristic pole and leave no trace in the
     residual (chi^2/dof ~ 1 with omega* off by 10-30 statistical std on the plant's presets,
     see docs/bench/analysis.md). How far the characteristic pole moves while the order
-    search adds poles measures how much it depends on the structure the model leaves out:
-    with ``d`` the largest distance between the final ``omega*`` and the pole nearest to it in
-    any model the search accepted (not the start, a quick fit of AAA's poles), and
+    search adds poles, or when a small pole next to it is left out, measures how much it
+    depends on the structure the model leaves out: with ``d`` the largest distance between
+    the final ``omega*`` and the pole nearest to it in any model of ``accepted`` (those the
+    search accepted, not the start, a quick fit of AAA's poles, and those of
+    ``_without_small_neighbours``), and
     ``s = |omega_star_std|``, the excess ``d^2 - (SPREAD_ALLOWANCE s)^2`` (the part of the
     move that the noise cannot make) is added to the variance of both ``Re`` and
     ``Im omega*``. Where the models agree to within the noise (spectra of a few resolved
