@@ -216,6 +216,39 @@ def campaign_time(runs=13):
     return time.process_time() - cpu, time.perf_counter() - wall
 
 
+PACKING_NOISE_KG = (1e-5, 4e-5, 2e-4)
+"""Noise levels of the packing survey (the demo's measured data: about 4e-5 kg)."""
+
+PACKING_STRESSES_PA = (44.8e3, 3e5, 1e6, 6.39e6)
+
+
+def packing_survey(noise_kg):
+    """The default on 48 plant packings (three presets x structure seeds 0-3 x four stresses,
+    one noise draw each): rms and largest |error/std| of omega* (Re / Im), the share within 2.5
+    std, the median and largest |error| / |omega*|, and the median and largest CPU time (s)."""
+    f_hz = standard_grid_hz()
+    pulls, rel, times = [], [], []
+    for preset in PRESETS:
+        for seed in range(4):
+            model = SampleModel.preset(preset, seed=seed) if seed else SampleModel.preset(preset)
+            for stress in PACKING_STRESSES_PA:
+                std = np.full(f_hz.size, noise_kg)
+                rng = np.random.default_rng(int(stress) % 1000 + seed)
+                noise = (rng.standard_normal(f_hz.size) + 1j * rng.standard_normal(f_hz.size)) * std / np.sqrt(2.0)
+                spectrum = Spectrum(f_hz, model.effective_mass(f_hz, stress) + noise, mass_std=std,
+                                    stress_pa=stress, static_mass_kg=model.static_mass_kg)
+                t0 = time.process_time()
+                fit = fit_poles(spectrum)
+                times.append(time.process_time() - t0)
+                err = fit.omega_star - model.omega_star(stress)
+                pulls.append(err.real / fit.omega_star_std.real + 1j * err.imag / fit.omega_star_std.imag)
+                rel.append(abs(err) / abs(model.omega_star(stress)))
+    pulls = np.array(pulls)
+    within = float(np.mean((np.abs(pulls.real) < 2.5) & (np.abs(pulls.imag) < 2.5)))
+    worst = complex(np.abs(pulls.real).max(), np.abs(pulls.imag).max())
+    return _rms(pulls), worst, within, float(np.median(rel)), float(max(rel)), float(np.median(times)), float(max(times))
+
+
 def _rms(z):
     """rms of the real and of the imaginary parts, as one complex number."""
     return complex(np.sqrt(np.mean(z.real**2)), np.sqrt(np.mean(z.imag**2)))
@@ -247,8 +280,9 @@ DISCUSSION = """## Reading the table; why these defaults
   halves the oracle's error at 1e-3 (rms 5 against 7 CRB) and thirds it at 1e-4 (23 against 73;
   the width `Im omega*` keeps most of it: hidden modes broaden the apparent peak). In physical
   units that is 0.2 Hz on a 365 Hz half-width at 1e-4 (3.5e-5 of `|omega*|`). The reported std
-  does not cover it (cover 2.3-2.7 at 1e-3, 7.6 on `Im` at 1e-4): nothing in the data moves
-  `omega*` along the model orders. At 1e-2 noise the same remainder is harmless (1.0 CRB).
+  covers it only in part (cover 2.0 / 1.8 at 1e-3, 0.5 / 2.6 at 1e-4): it grows with how far
+  `omega*` moves without each small pole the search put next to it, but the modes it did not
+  resolve leave no such trace. At 1e-2 noise the same remainder is harmless (1.0 CRB).
   Proposing only seeds that pay most of the BIC price (3 ln n, before) left the remainder's
   visible features unmodelled: 6.5 / 4.8 cover at 1e-3.
 * **Plant presets** (`plant ...` rows: the simulated plant's `SampleModel`, 78-108 modes, at the
@@ -257,14 +291,16 @@ DISCUSSION = """## Reading the table; why these defaults
   its width, are absorbed into `omega*` (17 true modes within three half-widths of `omega*` for
   tungsten at 1 MPa, each 150-2200 noise units against the main mode's 1.3e5). What the search
   cannot resolve is covered by the **model-order term**: the largest move of `omega*` across
-  the models the search accepted, beyond 2 statistical std, is added to its variance
-  (`analysis.poles._order_spread`). Over 48 packings (three presets, seeds 0-3, 44.8 kPa /
-  0.3 / 1 / 6.39 MPa, one draw each at 4e-5 kg) the rms of error/std is 0.56 / 0.42 (Re / Im),
-  every run within 2.5 std, median `|error| / |omega*|` 1e-3 (max 0.6 %). Before the converged
-  fit's degenerate poles were repaired from where it converged (a quick 5-iteration fit stood
-  in for it), it was 1.29 / 0.75 with a run 6 std off. Two guards keep `omega*` the main mode:
-  an addition may move it by less than its half-width, not hand the role to another pole, and
-  the main residue is vouched for against the noise, not the Birge-scaled std.
+  the models the search accepted, and across the models without each small pole (residue under
+  a tenth of `omega*`'s) within three half-widths of it, beyond 2 statistical std, is added to
+  its variance (`analysis.poles._order_spread`). The packing survey below the table (48
+  packings per noise level, 1e-5 to 2e-4 kg) has every run within 2.5 std, rms error/std
+  0.34-0.65: the std is conservative, by about a factor 2. Before the converged fit's
+  degenerate poles were repaired from where it converged (a quick 5-iteration fit stood in for
+  it) and before the small-neighbour models, the 4e-5 kg survey gave 1.29 / 0.75 with runs 6
+  and 11 std off. Two guards keep `omega*` the main mode: an addition may move it by less than
+  its half-width, not hand the role to another pole, and the main residue is vouched for
+  against the noise, not the Birge-scaled std.
 * `max_rounds=0` (no residual search, AAA's poles only) misses broad secondary modes and the
   background: 4-17 CRB at 1e-2 and 3e-2 noise and with a background. The search buys the
   accuracy, so it stays on.
@@ -277,22 +313,23 @@ DISCUSSION = """## Reading the table; why these defaults
 * **Reference (paper) method** (`analysis.reference`, uncertainty `linearised` here for speed):
   exact on clean data, 15-60 CRB with noise, 170 CRB on two poles closer than their widths: an
   interpolant through noisy nodes amplifies the noise; a least-squares fit averages it.
-* **Run time**: 6-20 ms CPU per spectrum on the clean preset and the hard pole sets (median
-  18 ms at 1e-3), 25-30 ms with a background or a remainder, 0.1-0.3 s on the plant presets
-  (median 0.32 s over the 48 packings above, at most 1.8 s), against 25-55 ms and 0.15-1.2 s
-  before this round. What changed: compiled kernels (basis of 30 poles 0.35 -> 0.14 ms, ten
-  times fewer passes over memory than numpy), Nielsen's damping (a 16-pole plant model: 61
-  projections unconverged -> 30 converged), the normal equations of the Kaufman Jacobian
-  without forming it, LAPACK Cholesky calls instead of SciPy's checked wrappers and of `eigh`,
-  the residual search on the full grid (its thinned gains had made noise look like structure:
-  most trials were refused), and separate features proposed together. At 30 poles one
-  Levenberg-Marquardt iteration costs ~2 ms, dominated by the products over the grid. The
-  20 ms target is met on the preset without remainder or background, not with them, nor on
-  many-mode samples.
+* **Run time**: 6-30 ms CPU per spectrum on the clean preset and the hard pole sets (median
+  18-27 ms at 1e-3 over the benchmark runs of this session, as the shared machine allowed),
+  25-45 ms with a background or a remainder, 0.1-0.4 s on the plant presets (median 0.2-0.6 s
+  in the packing survey, growing as the noise falls and more modes stand out), against
+  25-55 ms and 0.15-1.2 s before this round. What changed: compiled kernels (basis of 30 poles
+  0.35 -> 0.14 ms, ten times fewer passes over memory than numpy), Nielsen's damping (a 16-pole
+  plant model: 61 projections unconverged -> 30 converged), the normal equations of the
+  Kaufman Jacobian without forming it, LAPACK Cholesky calls instead of SciPy's checked
+  wrappers and of `eigh`, the residual search on the full grid (its thinned gains had made
+  noise look like structure: most trials were refused), and separate features proposed
+  together. At 30 poles one Levenberg-Marquardt iteration costs ~2 ms, dominated by the
+  products over the grid. The 20 ms target is met on the preset without remainder or
+  background (when the machine is quiet), not with them, nor on many-mode samples.
 """
 
 
-def markdown(rows, campaign_s, elapsed_s):
+def markdown(rows, campaign_s, survey, elapsed_s):
     lines = [
         "# Pole extraction benchmark",
         "",
@@ -328,6 +365,15 @@ def markdown(rows, campaign_s, elapsed_s):
         "",
         f"13-run campaign with the default method (noise 1e-3): {campaign_s[0]:.2f} s CPU, "
         f"{campaign_s[1]:.2f} s wall.",
+        "",
+        "Packing survey (`packing_survey`): the default on 48 plant packings (tungsten, glass, steel;",
+        "structure seeds 0-3; 44.8 kPa, 0.3, 1 and 6.39 MPa), one noise draw each; the truth is the",
+        "packing's characteristic pole.",
+        "",
+        "| noise (kg) | rms error/std Re / Im | largest abs error/std Re / Im | within 2.5 std | median / largest abs error / abs omega* | CPU s median / largest |",
+        "|---|---|---|---|---|---|",
+        *[f"| {n:g} | {_c(r[0])} | {_c(r[1])} | {r[2]:.2f} | {r[3]:.2g} / {r[4]:.2g} | {r[5]:.2f} / {r[6]:.2f} |"
+          for n, r in survey.items()],
         f"Whole benchmark: {elapsed_s:.0f} s.",
         "",
         "Defaults (`analysis.poles.DEFAULTS`): "
@@ -378,8 +424,11 @@ def main(argv=None):
             print(f"{label:24s} {case.name:22s} rms {row.rms:8.2f} CRB  bias {_c(row.bias)}  cover {_c(row.coverage)}  "
                   f"std {_c(row.spread)}  fail {row.failures}  {row.median_ms:.1f} ms", flush=True)
     campaign_s = campaign_time()
+    survey = {n: packing_survey(n) for n in PACKING_NOISE_KG}
+    for n, r in survey.items():
+        print(f"packings at {n:g} kg: rms error/std {_c(r[0])}, within 2.5 std {r[2]:.2f}, {1e3 * r[5]:.0f} ms median")
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "analysis.md").write_text(markdown(rows, campaign_s, time.perf_counter() - t0))
+    (args.out / "analysis.md").write_text(markdown(rows, campaign_s, survey, time.perf_counter() - t0))
     plot(rows, args.out / "analysis.png")
     print(f"campaign of 13 runs: {campaign_s[0]:.2f} s CPU; wrote {args.out / 'analysis.md'}")
 
