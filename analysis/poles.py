@@ -35,10 +35,11 @@ weighted least-squares sense instead of interpolating them:
    model, ``analysis.crb``), marginalised over the background pairs; Birge-scaled when the
    residual stays above the noise (``_misfit``). On a sample with many modes that is not the
    whole error: tiny modes under the main peak are absorbed into ``omega*`` without a trace in
-   the residual, a bias of 10-30 statistical std on the plant's presets. The model-order spread
-   of ``omega*`` (how far it moved while the search added poles, and without each small pole
-   next to it: ``_order_spread``, ``_without_small_neighbours``) is added to its variance, so
-   that its std covers that bias (docs/bench/analysis.md).
+   the residual, a bias of 10-30 statistical std on the plant's presets, and as much for the
+   other modes and the residues. The model-order spread of each pole and residue (how far it
+   moved while the search added poles, and without each small pole next to ``omega*``:
+   ``_order_spread``, ``_without_small_neighbours``) is added to its variance, so that its std
+   covers that bias (docs/bench/analysis.md).
 6. **Vouching** - the characteristic pole must stand ``min_snr`` times above the noise, have a
    residue ``min_z`` std from zero and lift more than its nearest points; otherwise FitError
    ("no resonance"), never a confident pole fitted to noise.
@@ -502,7 +503,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
             continue
         best, best_bic, failures = trial, _bic(trial, n_data), 0
         star = _star(prepared, best)
-        accepted.append(best.poles)
+        accepted.append((best.poles, best.residues))
         notes.append(f"added {len(seeds)} pole(s) found in the residual ({best.poles.size} poles)")
     if best.n_iterations == QUICK_ITERATIONS:
         # Converge the model found, without the few poles that make it degenerate should it be
@@ -525,9 +526,11 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
             )
     best, ratio = _misfit(prepared, best, sigma, notes)
     accepted += _without_small_neighbours(quick, prepared, best)
-    fit_result = _order_spread(_finish(prepared, best, notes, aaa_terms), accepted)
-    _vouch(prepared, fit_result, sigma, min_snr, min_z, ratio)
-    return fit_result
+    finished = _finish(prepared, best, notes, aaa_terms)
+    # Whether noise can make the main residue is judged on the statistical std, before the
+    # model-order term (which measures the model, not the noise) joins it.
+    _vouch(prepared, finished, sigma, min_snr, min_z, ratio)
+    return _order_spread(finished, accepted)
 
 
 def _misfit(prepared, refined, sigma, notes):
@@ -551,7 +554,8 @@ def _misfit(prepared, refined, sigma, notes):
 
 
 def _without_small_neighbours(fit, prepared, refined):
-    """Poles of the models without each small pole next to ``omega*``, refitted quickly.
+    """Poles and residues of the models without each small pole next to ``omega*``, refitted
+    quickly.
 
     Small poles (residue under ``SMALL_RESIDUE`` of ``omega*``'s) within three half-widths of
     ``omega*`` are the structure under the main peak that the search happened to resolve; how
@@ -567,47 +571,61 @@ def _without_small_neighbours(fit, prepared, refined):
     models = []
     for k in near[near != k_star]:
         try:
-            models.append(fit(np.delete(refined.poles, k)).poles)
+            trial = fit(np.delete(refined.poles, k))
+            models.append((trial.poles, trial.residues))
         except FitError:
             continue
     return models
 
 
 def _order_spread(fit, accepted):
-    """Add the model-order error of ``omega*`` to its covariance.
+    """Add the model-order error of every pole and residue to the covariance.
 
-    On a sample with many modes the model is always truncated: tiny modes under the main
-    peak, with its width, are absorbed into the characteristic pole and leave no trace in the
-    residual (chi^2/dof ~ 1 with omega* off by 10-30 statistical std on the plant's presets,
-    see docs/bench/analysis.md). How far the characteristic pole moves while the order
-    search adds poles, or when a small pole next to it is left out, measures how much it
-    depends on the structure the model leaves out: with ``d`` the largest distance between
-    the final ``omega*`` and the pole nearest to it in any model of ``accepted`` (those the
-    search accepted, not the start, a quick fit of AAA's poles, and those of
-    ``_without_small_neighbours``), and
-    ``s = |omega_star_std|``, the excess ``d^2 - (SPREAD_ALLOWANCE s)^2`` (the part of the
-    move that the noise cannot make) is added to the variance of both ``Re`` and
-    ``Im omega*``. Where the models agree to within the noise (spectra of a few resolved
-    modes) the statistical std stands. It is an upper estimate: on the plant's packings the
-    std so obtained is often 2-3 times the actual error (docs/bench/analysis.md).
+    On a sample with many modes the model is always truncated: tiny modes under a peak, with
+    its width, are absorbed into its pole and leave no trace in the residual (chi^2/dof ~ 1
+    with omega* off by 10-30 statistical std on the plant's presets, and the secondary modes
+    by as much, see docs/bench/analysis.md). How far a pole moves while the order search adds
+    poles, or when a small pole next to ``omega*`` is left out, measures how much it depends
+    on the structure the model leaves out. For each fitted pole, ``d`` is the largest distance
+    to its counterpart (the nearest pole, if within the fitted pole's half-width) in the models
+    of ``accepted`` (``(poles, residues)`` of those the search accepted, not the start, a quick
+    fit of AAA's poles, and of ``_without_small_neighbours``); ``omega*`` always has one. With
+    ``s`` its statistical std, the excess ``d^2 - (SPREAD_ALLOWANCE s)^2`` (the part of the
+    move that the noise cannot make) is added to the variance of both ``Re`` and ``Im``; the
+    residue is treated alike. Where the models agree to within the noise (spectra of a few
+    resolved modes) the statistical std stands. It is an upper estimate: on the plant's
+    packings the std of ``omega*`` so obtained is about twice the actual error.
     """
-    star = fit.omega_star
-    spread = max((float(np.min(np.abs(poles - star))) for poles in accepted), default=0.0)
-    excess = spread**2 - (SPREAD_ALLOWANCE * abs(fit.omega_star_std)) ** 2
-    if not excess > 0.0:
-        return fit
-    k, i = fit.star_index, PARAMS_PER_POLE * fit.star_index
     cov = np.array(fit.covariance)
-    cov[i, i] += excess
-    cov[i + 1, i + 1] += excess
-    pole_std = np.array(fit.pole_std)
-    pole_std[k] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
-    for arr in (cov, pole_std):
+    pole_std, residue_std = np.array(fit.pole_std), np.array(fit.residue_std)
+    star_move = 0.0
+    for k, (pole, residue) in enumerate(zip(fit.poles, fit.residues)):
+        reach = np.inf if k == fit.star_index else abs(pole.imag)
+        moves = []
+        for poles, residues in accepted:
+            j = int(np.argmin(np.abs(poles - pole)))
+            if abs(poles[j] - pole) < reach:
+                moves.append((abs(poles[j] - pole), abs(residues[j] - residue)))
+        if not moves:
+            continue
+        d_pole, d_residue = np.max(moves, axis=0)
+        i = PARAMS_PER_POLE * k
+        for offset, d, std in ((0, d_pole, pole_std[k]), (2, d_residue, residue_std[k])):
+            excess = d**2 - (SPREAD_ALLOWANCE * abs(std)) ** 2
+            if excess > 0.0:
+                cov[i + offset, i + offset] += excess
+                cov[i + offset + 1, i + offset + 1] += excess
+        pole_std[k] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
+        residue_std[k] = np.sqrt(cov[i + 2, i + 2]) + 1j * np.sqrt(cov[i + 3, i + 3])
+        if k == fit.star_index and d_pole**2 > (SPREAD_ALLOWANCE * abs(fit.omega_star_std)) ** 2:
+            star_move = d_pole
+    for arr in (cov, pole_std, residue_std):
         arr.setflags(write=False)
-    note = f"omega* moved by up to {spread / (2 * np.pi):.3g} Hz across the model orders: added to its std"
-    return dataclasses.replace(
-        fit, covariance=cov, pole_std=pole_std, omega_star_std=complex(pole_std[k]), notes=fit.notes + (note,)
-    )
+    notes = fit.notes
+    if star_move:
+        notes += (f"omega* moved by up to {star_move / (2 * np.pi):.3g} Hz across the model orders: added to its std",)
+    return dataclasses.replace(fit, covariance=cov, pole_std=pole_std, residue_std=residue_std,
+                               omega_star_std=complex(pole_std[fit.star_index]), notes=notes)
 
 
 def _vouch(prepared, fit, sigma, min_snr, min_z, misfit=1.0):

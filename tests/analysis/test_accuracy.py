@@ -88,6 +88,30 @@ def test_many_mode_plant_sample_is_covered_by_its_std(preset, stress_pa):
     assert np.all(np.abs(pulls) < 3.0), f"error/std {np.round(pulls, 2).tolist()}"
 
 
+def test_secondary_modes_and_residues_of_many_mode_packings_are_covered():
+    # The unresolved modes bias every pole and residue, not only omega*: without the
+    # model-order term their error/std was 14-28 rms (docs/bench/analysis.md).
+    f_hz = np.arange(100.0, 14991.0, 10.0)
+    pulls = []
+    for preset, stress in (("tungsten", 1e6), ("glass", 3e5)):
+        model = SampleModel.preset(preset)
+        poles, residues = model.poles_residues(stress)
+        std = np.full(f_hz.size, 4e-5)
+        rng = np.random.default_rng(7)
+        noise = (rng.standard_normal(f_hz.size) + 1j * rng.standard_normal(f_hz.size)) * std / np.sqrt(2.0)
+        fit = fit_poles(Spectrum(f_hz, model.effective_mass(f_hz, stress) + noise, mass_std=std,
+                                 stress_pa=stress, static_mass_kg=model.static_mass_kg))
+        for p, a in zip(poles[:6], residues[:6]):
+            k = np.argmin(np.abs(fit.poles - p))
+            if p.real < 2 * np.pi * f_hz[-1] and abs(fit.poles[k] - p) < abs(p.imag) / 2:
+                ep, ea = fit.poles[k] - p, fit.residues[k] - a
+                pulls.append([ep.real / fit.pole_std[k].real, ep.imag / fit.pole_std[k].imag,
+                              ea.real / fit.residue_std[k].real, ea.imag / fit.residue_std[k].imag])
+    pulls = np.array(pulls)
+    assert len(pulls) >= 8
+    assert np.all(np.sqrt(np.mean(pulls**2, axis=0)) < 2.5), np.round(np.sqrt(np.mean(pulls**2, axis=0)), 2)
+
+
 def test_remainder_under_the_peak_at_low_noise_is_not_identifiable():
     # Why the 0.5 CRB bias target cannot hold with this remainder at 1e-3 noise (docs/bench):
     # fitted with exactly the true resolvable modes, the residual is at the noise, yet
