@@ -225,10 +225,13 @@ PACKING_STRESSES_PA = (44.8e3, 3e5, 1e6, 6.39e6)
 def packing_survey(noise_kg):
     """The default on 48 plant packings (three presets x structure seeds 0-3 x four stresses,
     one noise draw each): rms and largest |error/std| of omega* (Re / Im), the share within 2.5
-    std, the median and largest |error| / |omega*|, and the median and largest CPU time (s)."""
+    std, the median and largest |error| / |omega*|, the median and largest CPU time (s), and
+    the rms error/std of the secondary modes' poles and residues found (within half a width
+    of the true one), their number, and the share of their parameters within 3 std."""
     f_hz = standard_grid_hz()
-    pulls, rel, times = [], [], []
+    pulls, rel, times, secondary = [], [], [], []
     for preset in PRESETS:
+        resolvable = 1 + len(PRESETS[preset].secondaries)
         for seed in range(4):
             model = SampleModel.preset(preset, seed=seed) if seed else SampleModel.preset(preset)
             for stress in PACKING_STRESSES_PA:
@@ -243,10 +246,19 @@ def packing_survey(noise_kg):
                 err = fit.omega_star - model.omega_star(stress)
                 pulls.append(err.real / fit.omega_star_std.real + 1j * err.imag / fit.omega_star_std.imag)
                 rel.append(abs(err) / abs(model.omega_star(stress)))
-    pulls = np.array(pulls)
+                poles, residues = model.poles_residues(stress)
+                for p, a in zip(poles[1:resolvable], residues[1:resolvable]):
+                    k = int(np.argmin(np.abs(fit.poles - p)))
+                    if p.real < 2 * np.pi * f_hz[-1] and abs(fit.poles[k] - p) < abs(p.imag) / 2:
+                        ep, ea = fit.poles[k] - p, fit.residues[k] - a
+                        secondary.append([ep.real / fit.pole_std[k].real + 1j * ep.imag / fit.pole_std[k].imag,
+                                          ea.real / fit.residue_std[k].real + 1j * ea.imag / fit.residue_std[k].imag])
+    pulls, secondary = np.array(pulls), np.array(secondary)
     within = float(np.mean((np.abs(pulls.real) < 2.5) & (np.abs(pulls.imag) < 2.5)))
     worst = complex(np.abs(pulls.real).max(), np.abs(pulls.imag).max())
-    return _rms(pulls), worst, within, float(np.median(rel)), float(max(rel)), float(np.median(times)), float(max(times))
+    sec_within = float(np.mean((np.abs(secondary.real) < 3.0) & (np.abs(secondary.imag) < 3.0)))
+    return (_rms(pulls), worst, within, float(np.median(rel)), float(max(rel)), float(np.median(times)),
+            float(max(times)), _rms(secondary[:, 0]), _rms(secondary[:, 1]), len(secondary), sec_within)
 
 
 def _rms(z):
@@ -295,7 +307,12 @@ DISCUSSION = """## Reading the table; why these defaults
   a tenth of `omega*`'s) within three half-widths of it, beyond 2 statistical std, is added to
   its variance (`analysis.poles._order_spread`). The packing survey below the table (48
   packings per noise level, 1e-5 to 2e-4 kg) has every run within 2.5 std, rms error/std
-  0.34-0.65: the std is conservative, by about a factor 2. Before the converged fit's
+  0.34-0.65: the std is conservative, by about a factor 2. The same term is applied to every
+  pole and residue (matched to its counterpart in each model): the secondary modes' error/std
+  had been 14-18 (poles) and 11-20 (residues) rms on these packings, a bias the statistical
+  std ignored; now 96-99 % of their parameters are within 3 std, the rms being set by one or two
+  poles per survey that are still 30-60 std off (a mode whose neighbours the search never
+  resolved leaves no model to move in). Before the converged fit's
   degenerate poles were repaired from where it converged (a quick 5-iteration fit stood in for
   it) and before the small-neighbour models, the 4e-5 kg survey gave 1.29 / 0.75 with runs 6
   and 11 std off. Two guards keep `omega*` the main mode: an addition may move it by less than
@@ -370,10 +387,10 @@ def markdown(rows, campaign_s, survey, elapsed_s):
         "structure seeds 0-3; 44.8 kPa, 0.3, 1 and 6.39 MPa), one noise draw each; the truth is the",
         "packing's characteristic pole.",
         "",
-        "| noise (kg) | rms error/std Re / Im | largest abs error/std Re / Im | within 2.5 std | median / largest abs error / abs omega* | CPU s median / largest |",
-        "|---|---|---|---|---|---|",
-        *[f"| {n:g} | {_c(r[0])} | {_c(r[1])} | {r[2]:.2f} | {r[3]:.2g} / {r[4]:.2g} | {r[5]:.2f} / {r[6]:.2f} |"
-          for n, r in survey.items()],
+        "| noise (kg) | omega* rms error/std Re / Im | largest abs error/std Re / Im | within 2.5 std | median / largest abs error / abs omega* | CPU s median / largest | secondaries: pole ; residue rms error/std Re / Im (found; parameters within 3 std) |",
+        "|---|---|---|---|---|---|---|",
+        *[f"| {n:g} | {_c(r[0])} | {_c(r[1])} | {r[2]:.2f} | {r[3]:.2g} / {r[4]:.2g} | {r[5]:.2f} / {r[6]:.2f} | "
+          f"{_c(r[7])} ; {_c(r[8])} ({r[9]}; {r[10]:.2f}) |" for n, r in survey.items()],
         f"Whole benchmark: {elapsed_s:.0f} s.",
         "",
         "Defaults (`analysis.poles.DEFAULTS`): "
