@@ -77,11 +77,11 @@ MAX_DROPS = 8
 full refinement; beyond, the quick fit stands)."""
 
 BATCH = 4
+"""Most separate residual features proposed together in one round of the search."""
 
 SMALL_RESIDUE = 0.1
 """Residue ratio to ``omega*``'s below which a pole next to it counts as small structure
 (``_without_small_neighbours``)."""
-"""Most separate residual features proposed together in one round of the search."""
 
 QUICK_ITERATIONS = 5
 """Iterations of the first refinement, enough to tell spurious AAA poles from modes."""
@@ -469,7 +469,6 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     n_data = 2 * prepared.omega_pos.size + (prepared.static_mass_kg is not None)
     quick = functools.partial(fit, max_iter=QUICK_ITERATIONS)
     best = _prune(quick, prepared, _robust_refine(quick, prepared, start), sigma, min_z, n_data, notes)
-    best_bic = _bic(best, n_data)
     accepted = []
     star = _star(prepared, best)
     pursuit = _Pursuit(prepared)
@@ -501,7 +500,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         if trial is None:
             failures += miss
             continue
-        best, best_bic, failures = trial, _bic(trial, n_data), 0
+        best, failures = trial, 0
         star = _star(prepared, best)
         accepted.append((best.poles, best.residues))
         notes.append(f"added {len(seeds)} pole(s) found in the residual ({best.poles.size} poles)")
