@@ -169,6 +169,21 @@ def _extra_poles(fit, truth):
     return extra
 
 
+TIMING_REPEATS = 2
+"""Each fit is timed this many times and the least CPU time kept: on the shared machine a
+single timing varied by 30-50 % (the fits are deterministic, so the repeats are the same work)."""
+
+
+def _timed(run):
+    """``(result, least CPU seconds over TIMING_REPEATS runs)``; a failure propagates at once."""
+    best, result = np.inf, None
+    for _ in range(TIMING_REPEATS):
+        t0 = time.process_time()
+        result = run()
+        best = min(best, time.process_time() - t0)
+    return result, best
+
+
 def measure(case, label, options, draws):
     truth0 = case.make(0)
     crb = cramer_rao(prepare(truth0.spectrum), truth0.poles, truth0.residues)
@@ -176,14 +191,12 @@ def measure(case, label, options, draws):
     errs, res_errs, pulls, extras, times, failures = [], [], [], [], [], 0
     for seed in range(draws):
         truth = case.make(100 + seed)
-        t0 = time.process_time()
         try:
-            fit = _oracle_fit(truth) if label == ORACLE else fit_poles(truth.spectrum, **options)
+            fit, seconds = _timed(lambda: _oracle_fit(truth) if label == ORACLE else fit_poles(truth.spectrum, **options))
         except AnalysisError:
             failures += 1
             continue
-        finally:
-            times.append(time.process_time() - t0)
+        times.append(seconds)
         e = fit.omega_star - truth.omega_star
         ea = fit.residues[fit.star_index] - truth.residue_star
         errs.append(e.real / p_crb.real + 1j * e.imag / p_crb.imag)
@@ -240,9 +253,8 @@ def packing_survey(noise_kg):
                 noise = (rng.standard_normal(f_hz.size) + 1j * rng.standard_normal(f_hz.size)) * std / np.sqrt(2.0)
                 spectrum = Spectrum(f_hz, model.effective_mass(f_hz, stress) + noise, mass_std=std,
                                     stress_pa=stress, static_mass_kg=model.static_mass_kg)
-                t0 = time.process_time()
-                fit = fit_poles(spectrum)
-                times.append(time.process_time() - t0)
+                fit, seconds = _timed(lambda: fit_poles(spectrum))
+                times.append(seconds)
                 err = fit.omega_star - model.omega_star(stress)
                 pulls.append(err.real / fit.omega_star_std.real + 1j * err.imag / fit.omega_star_std.imag)
                 rel.append(abs(err) / abs(model.omega_star(stress)))
@@ -367,8 +379,8 @@ def markdown(rows, campaign_s, survey, elapsed_s):
         "error of the characteristic residue in CRB units, `extra` = in-band poles per run that match",
         "no resolvable true mode (remainder absorbed, or spurious), `fail` = typed errors.",
         "",
-        "`ms/run` is the median CPU time of one fit (`time.process_time`: on the shared machine the",
-        "wall time was 1.5-3x longer).",
+        "`ms/run` is the median over the draws of the least CPU time of two runs of the same fit",
+        "(`time.process_time`: on the shared machine single timings varied by 30-50 %).",
         "",
         "| method | case | N | fail | bias Re / Im | std Re / Im | pull Re / Im | cover Re / Im | A* rms | extra | ms/run |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
