@@ -132,10 +132,14 @@ def methods(quick):
         ("default aaa_points=600", {"aaa_points": 600}, n),
         ("default max_rounds=0", {"max_rounds": 0}, n),
         ("default min_z=3", {"min_z": 3.0}, n),
+        ("default max_iter=10", {"max_iter": 10}, n),
     ]
     out.append((ORACLE, {}, n))
     if importlib.util.find_spec("analysis.reference") is not None:
         out.append(("reference (paper)", {"method": "reference", "uncertainty": "linearised"}, max(n // 3, 5)))
+        for nodes in (8, 20):
+            out.append((f"reference nodes={nodes}", {"method": "reference", "uncertainty": "linearised", "nodes": nodes},
+                        max(n // 3, 5)))
     return out
 
 
@@ -341,7 +345,15 @@ DISCUSSION = """## Reading the table; why these defaults
   that treats the background as known; bias stays within ~0.3 CRB and the reported std follows.
 * **Reference (paper) method** (`analysis.reference`, uncertainty `linearised` here for speed):
   exact on clean data, 15-60 CRB with noise, 170 CRB on two poles closer than their widths: an
-  interpolant through noisy nodes amplifies the noise; a least-squares fit averages it.
+  interpolant through noisy nodes amplifies the noise; a least-squares fit averages it. Its
+  window (`nodes`, 12 by default, over six half-widths of the peak) trades noise
+  amplification against bias: 8 nodes are as good elsewhere and much better on the close pair
+  (16-22 against 170 CRB), 20 nodes worse everywhere (15-90 CRB). Through all 2981 points
+  (`nodes=None`) one fit takes 45 s here, so it is not a benchmark row (one draw at 1e-3:
+  omega* 12 rad/s off, against 6 and 11 with 8 and 20 nodes).
+* `max_iter=10` bounds each converging refinement at 10 Levenberg-Marquardt iterations
+  instead of 30: as accurate and 5-20 % faster on most cases, but 4x the scatter with a
+  background at 1e-3 (the background pair converges slowly), so 30 stays.
 * **Run time**: 6-30 ms CPU per spectrum on the clean preset and the hard pole sets (median
   18-27 ms at 1e-3 over the benchmark runs of this session, as the shared machine allowed),
   25-45 ms with a background or a remainder, 0.1-0.4 s on the plant presets (median 0.2-0.6 s
