@@ -107,17 +107,8 @@ def physical_jacobian(prepared, poles, residues, constant):
         ``d r / d theta`` with ``r = sqrt(2) (d - M) / sigma`` stacked (real, imaginary); the
         columns are those of :func:`mode_jacobian`, built by ``analysis.kernels``.
     """
-    problem = _Problem(prepared, constant)
-    p = np.asarray(poles, dtype=complex).ravel()
-    basis_t = problem.basis_t(p)
-    n = p.size
-    d_t = problem.pole_rows(p, np.asarray(residues, dtype=complex).ravel())
-    jac_t = np.empty((4 * n + int(constant), problem.rows))
-    jac_t[0 : 4 * n : 4], jac_t[1 : 4 * n : 4] = d_t[0::2], d_t[1::2]
-    jac_t[2 : 4 * n : 4], jac_t[3 : 4 * n : 4] = basis_t[0 : 2 * n : 2], basis_t[1 : 2 * n : 2]
-    if constant:
-        jac_t[-1] = basis_t[-1]
-    return np.negative(jac_t, out=jac_t).T
+    return _Problem(prepared, constant).jacobian(np.asarray(poles, dtype=complex).ravel(),
+                                                 np.asarray(residues, dtype=complex).ravel())
 
 
 def covariance_from_jacobian(jac, scale=1.0):
@@ -188,7 +179,7 @@ class _Problem:
         return out
 
     def project(self, poles):
-        """Linear coefficients, residual, and what ``orthogonal`` needs.
+        """Linear coefficients, residual, and what ``normal_equations`` needs.
 
         Normal equations of ``B`` with its columns scaled to unit norm (the condition of
         ``B^T B`` checked), which for the few tens of columns here is several times faster
@@ -231,13 +222,25 @@ class _Problem:
         """Weighted rows of ``dM/dRe p_n``, ``dM/dIm p_n`` at fixed residues (interleaved)."""
         return pole_rows(self.w, self.wt, poles, residues, self.rows)
 
+    def jacobian(self, poles, residues):
+        """:func:`physical_jacobian` on this problem's grid and weights."""
+        basis_t = self.basis_t(poles)
+        n = poles.size
+        d_t = self.pole_rows(poles, residues)
+        jac_t = np.empty((4 * n + int(self.constant), self.rows))
+        jac_t[0 : 4 * n : 4], jac_t[1 : 4 * n : 4] = d_t[0::2], d_t[1::2]
+        jac_t[2 : 4 * n : 4], jac_t[3 : 4 * n : 4] = basis_t[0 : 2 * n : 2], basis_t[1 : 2 * n : 2]
+        if self.constant:
+            jac_t[-1] = basis_t[-1]
+        return np.negative(jac_t, out=jac_t).T
+
 
 def degenerate_pole(prepared, poles, constant=False):
     """Index of the pole most involved in the model's degeneracy.
 
     The right singular vector of the column-normalised Jacobian with the smallest singular
-    value (the least eigenvector of its ``J^T J``) is the parameter combination the data cannot see; the pole whose four parameters
-    carry most of it is the one to drop. Residues are the linear least-squares ones for the
+    value (the least eigenvector of its ``J^T J``) is the parameter combination the data
+    cannot see; the pole whose four parameters carry most of it is the one to drop. Residues are the linear least-squares ones for the
     given poles; if even those cannot be solved (coinciding poles), the pole nearest another.
 
     Parameters
@@ -261,7 +264,7 @@ def degenerate_pole(prepared, poles, constant=False):
         gaps = np.abs(p[:, None] - p[None, :]) + np.diag(np.full(p.size, np.inf))
         return int(np.argmin(gaps.min(axis=1)))
     residues, _ = problem.unpack(p, beta)
-    jac = physical_jacobian(prepared, p, residues, constant)
+    jac = problem.jacobian(p, residues)
     fisher = jac.T @ jac
     norms = np.sqrt(np.diag(fisher))
     norms[norms == 0] = 1.0
@@ -397,7 +400,7 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
     dof = max(r.size - 4 * p.size - int(constant), 1)
     noise_scale = 1.0 if prepared.noise_known else float(np.sqrt(cost / dof))
     try:
-        cov = covariance_from_jacobian(physical_jacobian(prepared, p, residues, constant), noise_scale)
+        cov = covariance_from_jacobian(problem.jacobian(p, residues), noise_scale)
     except FitError as exc:
         raise DegenerateModelError(str(exc), p) from None
     return Refined(
