@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.errors import InvalidSpectrumError
+from effmass.analysis.errors import InvalidSpectrumError
 
 _TINY = 1.0e-25
 

@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.damping import circle_fit, parabola_fit
-from analysis.errors import AnalysisError, FitError, InputFormatError
-from analysis.poles import fit_poles
-from analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
-from analysis.spectrum import Spectrum
-from analysis.textio import read_spectrum_text
+from effmass.analysis.damping import circle_fit, parabola_fit
+from effmass.analysis.errors import AnalysisError, FitError, InputFormatError
+from effmass.analysis.poles import fit_poles
+from effmass.analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.textio import read_spectrum_text
 
 SECOND_MODE_MIN_RESIDUE = 0.1
 """Least ``|A_2| / |A*|`` of the second mode: the remainder's tiny modes stay far below."""

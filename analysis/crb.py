@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.errors import AnalysisError
-from analysis.refine import covariance_from_jacobian, physical_jacobian
-from analysis.result import PARAMS_PER_POLE
+from effmass.analysis.errors import AnalysisError
+from effmass.analysis.refine import covariance_from_jacobian, physical_jacobian
+from effmass.analysis.result import PARAMS_PER_POLE
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from analysis.errors import FitError
+from effmass.analysis.errors import FitError
 
 TWO_PI = 2.0 * np.pi
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.errors import FitError
+from effmass.analysis.errors import FitError
 
 
 @dataclass(frozen=True)

@@ -59,11 +59,11 @@ import numpy as np
 import scipy
 from scipy.interpolate import AAA
 
-from analysis.errors import AnalysisError, DegenerateModelError, FitError
-from analysis.model import pole_expansion
-from analysis.prepare import prepare
-from analysis.refine import degenerate_pole, refine
-from analysis.result import PARAMS_PER_POLE, assemble_fit, characteristic_index
+from effmass.analysis.errors import AnalysisError, DegenerateModelError, FitError
+from effmass.analysis.model import pole_expansion
+from effmass.analysis.prepare import prepare
+from effmass.analysis.refine import degenerate_pole, refine
+from effmass.analysis.result import PARAMS_PER_POLE, assemble_fit, characteristic_index
 
 FAR = 4.0
 """Background candidates beyond ``FAR`` times the top of the band are dropped: in the band
@@ -133,7 +133,7 @@ def fit_poles(spectrum, method="default", **options):
     """
     prepared = prepare(spectrum)
     if method == "reference":
-        from analysis.reference import fit_reference
+        from effmass.analysis.reference import fit_reference
 
         return fit_reference(prepared, **options)
     if method != "default":

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.errors import InvalidSpectrumError
-from analysis.spectrum import Spectrum
+from effmass.analysis.errors import InvalidSpectrumError
+from effmass.analysis.spectrum import Spectrum
 
 MIN_POINTS = 10
 """Fewest valid points a spectrum must keep after dropping NaN."""

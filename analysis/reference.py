@@ -62,12 +62,12 @@ import dataclasses
 
 import numpy as np
 
-from analysis.bulirsch_stoer import nearest_nodes, rational_interpolate
-from analysis.crb import cramer_rao
-from analysis.errors import AnalysisError, FitError
-from analysis.model import pole_expansion
-from analysis.muller import muller
-from analysis.result import PARAMS_PER_POLE, assemble_fit
+from effmass.analysis.bulirsch_stoer import nearest_nodes, rational_interpolate
+from effmass.analysis.crb import cramer_rao
+from effmass.analysis.errors import AnalysisError, FitError
+from effmass.analysis.model import pole_expansion
+from effmass.analysis.muller import muller
+from effmass.analysis.result import PARAMS_PER_POLE, assemble_fit
 
 CONTOUR_POINTS = 32
 WINDOW_WIDTHS = 6.0
@@ -188,7 +188,7 @@ def _noise_sigma(prepared):
     """Complex-noise std on the reflected grid (kg); estimated when the spectrum has none."""
     if prepared.noise_known:
         return np.asarray(prepared.sigma, dtype=float)
-    from analysis.poles import noise_level  # analysis.poles imports this module lazily
+    from effmass.analysis.poles import noise_level  # analysis.poles imports this module lazily
 
     return np.full(prepared.omega.size, noise_level(prepared))
 

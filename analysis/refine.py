@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dpocon, dpotrf, dpotri, dpotrs
 
-from analysis.errors import DegenerateModelError, FitError
-from analysis.kernels import pole_rows, residue_rows
+from effmass.analysis.errors import DegenerateModelError, FitError
+from effmass.analysis.kernels import pole_rows, residue_rows
 
 CHI2_TOL = 0.02
 """Decrease of chi^2 (in units of the noise variance) that ends the refinement. Gauss-Newton

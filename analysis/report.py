@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from analysis.scaling import DELTA_MEAN_FIELD, THEORY_ROWS
+from effmass.analysis.scaling import DELTA_MEAN_FIELD, THEORY_ROWS
 
 FORMAT = "effmass-analysis"
 VERSION = 1

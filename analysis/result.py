@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.errors import FitError
-from analysis.model import pole_expansion
+from effmass.analysis.errors import FitError
+from effmass.analysis.model import pole_expansion
 
 PARAMS_PER_POLE = 4
 """Real parameters per mirrored pole pair, in covariance order (Re p, Im p, Re A, Im A)."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.errors import FitError
+from effmass.analysis.errors import FitError
 
 KPA = 1.0e3
 TWO_PI = 2.0 * np.pi

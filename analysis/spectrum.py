@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.errors import InvalidSpectrumError
+from effmass.analysis.errors import InvalidSpectrumError
 
 
 def _frozen_array(values, dtype, name):

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.model import oscillator_pole, pole_expansion, static_mass
-from analysis.spectrum import Spectrum
+from effmass.analysis.model import oscillator_pole, pole_expansion, static_mass
+from effmass.analysis.spectrum import Spectrum
 
 XI_S = 2.2e-5
 """Damping parameter of the paper (s), read with frequencies in Hz."""

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.errors import InputFormatError
-from analysis.spectrum import Spectrum
+from effmass.analysis.errors import InputFormatError
+from effmass.analysis.spectrum import Spectrum
 
 REQUIRED = ("f_hz", "M1_kg", "M2_kg")
 OPTIONAL = ("M_std_kg",)

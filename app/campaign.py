@@ -19,17 +19,17 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.calibration.cap import DEFAULT_PITCH_M, CapCalibration
-from app.calibration.cup_mass import CupMassCalibration
-from app.calibration.press import PressCalibration
-from app.calibration.records import CalibrationRecord, read_json, utc_now, write_json
-from app.errors import CalibrationError, StorageError
-from app.events import LogMessage
-from app.plan import FrequencyPlan, SweepSettings
-from app.runner import SweepRunner
-from app.storage.reader import read_run
-from app.storage.runfile import RunFileWriter
-from app.storage.sample import LoadState, Sample
+from effmass.app.calibration.cap import DEFAULT_PITCH_M, CapCalibration
+from effmass.app.calibration.cup_mass import CupMassCalibration
+from effmass.app.calibration.press import PressCalibration
+from effmass.app.calibration.records import CalibrationRecord, read_json, utc_now, write_json
+from effmass.app.errors import CalibrationError, StorageError
+from effmass.app.events import LogMessage
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.runner import SweepRunner
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import LoadState, Sample
 
 CAMPAIGN_FILE = "campaign.json"
 FORMAT = "effmass-campaign"

@@ -13,7 +13,7 @@ import argparse
 import importlib
 import sys
 
-from app.plan import FrequencyPlan, SweepSettings
+from effmass.app.plan import FrequencyPlan, SweepSettings
 
 EXIT_OPERATOR_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -66,7 +66,7 @@ def plan_from_args(args) -> FrequencyPlan:
 def settings_from_args(args) -> SweepSettings:
     """The per-step settings the operator asked for on the command line."""
     if args.accel_ms2 is not None and args.displacement_m is not None:
-        from app.errors import PlanError
+        from effmass.app.errors import PlanError
         raise PlanError("give either --accel-ms2 or --displacement-m as the level target, not both")
     level = {}
     if args.accel_ms2 is not None:
@@ -210,10 +210,10 @@ def _version() -> str:
 
 
 def _operator_errors() -> tuple[type[BaseException], ...]:
-    from analysis.errors import AnalysisError
-    from app.errors import EffmassError
-    from drivers.errors import InstrumentError
-    from simulators.errors import SimulatorError
+    from effmass.analysis.errors import AnalysisError
+    from effmass.app.errors import EffmassError
+    from effmass.drivers.errors import InstrumentError
+    from effmass.simulators.errors import SimulatorError
     return (EffmassError, InstrumentError, AnalysisError, SimulatorError)
 
 
@@ -221,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     name = args.command.replace("-", "_")
     try:
-        module = importlib.import_module(f"app.commands.{name}")
+        module = importlib.import_module(f"effmass.app.commands.{name}")
         return int(module.run(args) or 0)
     except _operator_errors() as error:
         print(f"effmass {args.command}: error: {error}", file=sys.stderr)

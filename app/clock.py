@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 import time
 
-from app.config import RigConfig
-from app.errors import ConfigError, PlanError
+from effmass.app.config import RigConfig
+from effmass.app.errors import ConfigError, PlanError
 
 
 def _duration(dt: float) -> float:
@@ -76,7 +76,7 @@ class SimulatedClock:
 
     def __init__(self, control_address: str, timeout_s: float = 5.0) -> None:
         # Imported here: a real rig's acquisition must not depend on the simulators.
-        from simulators.control import ControlClient
+        from effmass.simulators.control import ControlClient
 
         self._client = ControlClient.from_address(control_address, timeout_s)
 

@@ -10,7 +10,7 @@ import tomllib
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
-from app.errors import ConfigError
+from effmass.app.errors import ConfigError
 
 _TYPES = {"float": (float, int), "int": (int,), "str": (str,)}
 

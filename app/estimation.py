@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.errors import MeasurementError
+from effmass.app.errors import MeasurementError
 
 
 @dataclass(frozen=True)

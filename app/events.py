@@ -15,7 +15,7 @@ import threading
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
-from app.plan import FrequencyPlan, SweepSettings
+from effmass.app.plan import FrequencyPlan, SweepSettings
 
 CHANNELS = ("force", "accel1", "accel2", "drive")
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from app.plan import SweepSettings
+from effmass.app.plan import SweepSettings
 
 OK, ADJUST, ALARM, ABORT = "ok", "adjust", "alarm", "abort"
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from app.errors import PlanError
+from effmass.app.errors import PlanError
 
 # Harmonics 2..5 are fitted next to the fundamental: the record must resolve the 5th.
 HIGHEST_HARMONIC = 5

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 import time
 
-from app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
+from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 
 
 def _clock_text(seconds: float) -> str:

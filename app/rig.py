@@ -12,14 +12,14 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 
-from drivers.digitizer import POINTS, Digitizer
-from drivers.sensors import load_sensor_file
-from drivers.shaker import Shaker
-from drivers.waveform_generator import WaveformGenerator
+from effmass.drivers.digitizer import POINTS, Digitizer
+from effmass.drivers.sensors import load_sensor_file
+from effmass.drivers.shaker import Shaker
+from effmass.drivers.waveform_generator import WaveformGenerator
 
-from app.clock import clock_from_config
-from app.config import RigConfig
-from app.plan import DeviceLimits
+from effmass.app.clock import clock_from_config
+from effmass.app.config import RigConfig
+from effmass.app.plan import DeviceLimits
 
 log = logging.getLogger(__name__)
 
@@ -136,8 +136,8 @@ class Rig:
     def press(self):
         """The press of ``[press]``, opened on first use."""
         if self._press is None:
-            from app.errors import ConfigError
-            from drivers.press import Press
+            from effmass.app.errors import ConfigError
+            from effmass.drivers.press import Press
 
             if self.config.press is None:
                 raise ConfigError(f"rig config {self.config.path} has no [press] section; "

@@ -34,15 +34,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from drivers.digitizer import RANGE_V, next_range_125
+from effmass.drivers.digitizer import RANGE_V, next_range_125
 
-from app.errors import (LevelAlarm, MeasurementError, PlanError, SubscriberFailed,
+from effmass.app.errors import (LevelAlarm, MeasurementError, PlanError, SubscriberFailed,
                         SweepAborted)
-from app.estimation import effective_mass, fit_halves, fit_sines
-from app.events import (CHANNELS, EventBus, LogMessage, PointMeasured, PointQuality, RunPaused,
+from effmass.app.estimation import effective_mass, fit_halves, fit_sines
+from effmass.app.events import (CHANNELS, EventBus, LogMessage, PointMeasured, PointQuality, RunPaused,
                         RunResumed, RunStart, RunStop)
-from app.level_control import ABORT, ALARM, level_step
-from app.plan import FrequencyPlan, SweepSettings, check_plan
+from effmass.app.level_control import ABORT, ALARM, level_step
+from effmass.app.plan import FrequencyPlan, SweepSettings, check_plan
 
 _perf = time.perf_counter
 

@@ -22,24 +22,22 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import importlib.util  # noqa: E402
 import pathlib  # noqa: E402
-import sys  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from analysis.crb import cramer_rao  # noqa: E402
-from analysis.errors import AnalysisError  # noqa: E402
-from analysis.model import oscillator_pole  # noqa: E402
-from analysis.poles import DEFAULTS, fit_poles  # noqa: E402
-from analysis.prepare import prepare  # noqa: E402
-from analysis.refine import refine  # noqa: E402
-from analysis.result import assemble_fit  # noqa: E402
-from analysis.spectrum import Spectrum  # noqa: E402
-from analysis.synthetic import SyntheticCase, noisy_spectrum, standard_grid_hz, tungsten_case  # noqa: E402
-from simulators.plant.sample import PRESETS, SampleModel  # noqa: E402
+from effmass.analysis.crb import cramer_rao  # noqa: E402
+from effmass.analysis.errors import AnalysisError  # noqa: E402
+from effmass.analysis.model import oscillator_pole  # noqa: E402
+from effmass.analysis.poles import DEFAULTS, fit_poles  # noqa: E402
+from effmass.analysis.prepare import prepare  # noqa: E402
+from effmass.analysis.refine import refine  # noqa: E402
+from effmass.analysis.result import assemble_fit  # noqa: E402
+from effmass.analysis.spectrum import Spectrum  # noqa: E402
+from effmass.analysis.synthetic import SyntheticCase, noisy_spectrum, standard_grid_hz, tungsten_case  # noqa: E402
+from effmass.simulators.plant.sample import PRESETS, SampleModel  # noqa: E402
 
 DOCS = pathlib.Path(__file__).resolve().parents[1] / "docs" / "bench"
 
@@ -135,7 +133,7 @@ def methods(quick):
         ("default max_iter=10", {"max_iter": 10}, n),
     ]
     out.append((ORACLE, {}, n))
-    if importlib.util.find_spec("analysis.reference") is not None:
+    if importlib.util.find_spec("effmass.analysis.reference") is not None:
         out.append(("reference (paper)", {"method": "reference", "uncertainty": "linearised"}, max(n // 3, 5)))
         for nodes in (8, 20):
             out.append((f"reference nodes={nodes}", {"method": "reference", "uncertainty": "linearised", "nodes": nodes},

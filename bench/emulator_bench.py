@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pyvisa
 
-from simulators.launcher import SimulatedRig
+from effmass.simulators.launcher import SimulatedRig
 
 
 def median_s(call, repeat: int) -> float:

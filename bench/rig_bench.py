@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from app.config import RigConfig
-from app.events import PointMeasured
-from app.plan import FrequencyPlan, SweepSettings
-from app.rig import Rig
-from app.runner import SweepRunner
-from simulators.launcher import SimulatedRig
+from effmass.app.config import RigConfig
+from effmass.app.events import PointMeasured
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.rig import Rig
+from effmass.app.runner import SweepRunner
+from effmass.simulators.launcher import SimulatedRig
 
 NOISE_SCALES = (0.1, 1.0, 10.0)
 PLAN = FrequencyPlan(start_hz=100.0, stop_hz=15000.0, spacing="log", points_per_decade=28.0)

@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from app.config import RigConfig
-from app.events import PointMeasured
-from app.plan import FrequencyPlan, SweepSettings
-from app.rig import Rig
-from app.runner import SweepRunner
-from simulators.launcher import SimulatedRig
+from effmass.app.config import RigConfig
+from effmass.app.events import PointMeasured
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.rig import Rig
+from effmass.app.runner import SweepRunner
+from effmass.simulators.launcher import SimulatedRig
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
 RESULTS = OUT / "sweep_results.json"

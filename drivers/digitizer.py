@@ -31,11 +31,11 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from drivers.errors import IncompleteRecord, InstrumentTimeout, LimitError
-from drivers.ieee_block import (FORMAT_BYTE, FORMAT_NAMES, FORMAT_WORD, Preamble,
+from effmass.drivers.errors import IncompleteRecord, InstrumentTimeout, LimitError
+from effmass.drivers.ieee_block import (FORMAT_BYTE, FORMAT_NAMES, FORMAT_WORD, Preamble,
                                 codes_to_volts, special_codes)
-from drivers.instrument import ScpiInstrument, checked_number, control, in_range
-from drivers.transport import VisaTransport
+from effmass.drivers.instrument import ScpiInstrument, checked_number, control, in_range
+from effmass.drivers.transport import VisaTransport
 
 CHANNELS = (1, 2, 3, 4)
 #: Full-scale vertical range (8 divisions) at 1 Mohm input, V.

@@ -23,7 +23,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from drivers.errors import MalformedReply
+from effmass.drivers.errors import MalformedReply
 
 INSTRUMENT = "digitizer"
 

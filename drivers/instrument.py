@@ -14,7 +14,7 @@ import math
 import re
 from typing import Any, Callable, ClassVar, Mapping
 
-from drivers.errors import (IdentityMismatch, InstrumentError, InstrumentReportedError,
+from effmass.drivers.errors import (IdentityMismatch, InstrumentError, InstrumentReportedError,
                             LimitError, MalformedReply)
 
 log = logging.getLogger(__name__)

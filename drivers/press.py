@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import re
 
-from drivers.errors import (IdentityMismatch, InstrumentReportedError, LimitError,
+from effmass.drivers.errors import (IdentityMismatch, InstrumentReportedError, LimitError,
                             MalformedReply)
-from drivers.instrument import Instrument, checked_number
-from drivers.transport import SerialTransport
-from drivers.units import si_factor
+from effmass.drivers.instrument import Instrument, checked_number
+from effmass.drivers.transport import SerialTransport
+from effmass.drivers.units import si_factor
 
 #: ESM303 speed range, mm/min.
 SPEED_MM_PER_MIN = (0.5, 1100.0)

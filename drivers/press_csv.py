@@ -23,8 +23,8 @@ from typing import Iterator
 
 import numpy as np
 
-from drivers.errors import CsvFormatError
-from drivers.units import SPELLED, si_factor
+from effmass.drivers.errors import CsvFormatError
+from effmass.drivers.units import SPELLED, si_factor
 
 FORCE_WORDS = ("force", "load")
 DISPLACEMENT_WORDS = ("extension", "displacement", "position", "travel", "stroke",

@@ -20,8 +20,8 @@ from typing import ClassVar, Mapping
 
 import numpy as np
 
-from drivers.errors import SensorFileError
-from drivers.units import STANDARD_GRAVITY
+from effmass.drivers.errors import SensorFileError
+from effmass.drivers.units import STANDARD_GRAVITY
 ROLES = ("force", "accel1", "accel2")
 DEFAULT_CHANNELS = {"force": 1, "accel1": 2, "accel2": 3}
 

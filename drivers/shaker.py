@@ -18,9 +18,9 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from drivers.errors import LimitError
-from drivers.instrument import checked_number
-from drivers.waveform_generator import WaveformGenerator, amplitude_range_vpp
+from effmass.drivers.errors import LimitError
+from effmass.drivers.instrument import checked_number
+from effmass.drivers.waveform_generator import WaveformGenerator, amplitude_range_vpp
 
 log = logging.getLogger(__name__)
 

@@ -20,7 +20,7 @@ import pyvisa.errors
 import pyvisa.rname
 import serial
 
-from drivers.errors import ConnectionFailed, InstrumentTimeout, MalformedReply
+from effmass.drivers.errors import ConnectionFailed, InstrumentTimeout, MalformedReply
 
 _resource_manager: pyvisa.ResourceManager | None = None
 

@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 import re
 
-from drivers.errors import LimitError
-from drivers.instrument import ScpiInstrument, checked_number, control, in_range
-from drivers.transport import VisaTransport
+from effmass.drivers.errors import LimitError
+from effmass.drivers.instrument import ScpiInstrument, checked_number, control, in_range
+from effmass.drivers.transport import VisaTransport
 
 MIN_FREQUENCY_HZ = 1e-6
 #: Sine bandwidth by model number; other 335xx models get the smaller one.

@@ -13,7 +13,7 @@ import math
 import threading
 import time
 
-from simulators.errors import SimulatorError
+from effmass.simulators.errors import SimulatorError
 
 
 class SimClock:

@@ -23,9 +23,9 @@ from __future__ import annotations
 import math
 import socket
 
-from simulators.clock import SimClock
-from simulators.errors import SimulatorConnectionError, SimulatorError
-from simulators.scpi_server import Call, Command, ScpiDevice, ScpiError, parse_number
+from effmass.simulators.clock import SimClock
+from effmass.simulators.errors import SimulatorConnectionError, SimulatorError
+from effmass.simulators.scpi_server import Call, Command, ScpiDevice, ScpiError, parse_number
 
 
 class ControlDevice(ScpiDevice):
@@ -64,7 +64,7 @@ class ControlDevice(ScpiDevice):
             raise ScpiError(-222, str(exc)) from exc
 
     def _load(self, call: Call) -> None:
-        from simulators.plant.sample import EmptyCup, SolidMass
+        from effmass.simulators.plant.sample import EmptyCup, SolidMass
 
         what = call.arg().upper()
         if what == "EMPTY":

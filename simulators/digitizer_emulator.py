@@ -53,8 +53,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulators.clock import SimClock
-from simulators.scpi_server import (Call, Command, ScpiDevice, ScpiError, header_regex,
+from effmass.simulators.clock import SimClock
+from effmass.simulators.scpi_server import (Call, Command, ScpiDevice, ScpiError, header_regex,
                                     ieee_block, parse_bool, parse_choice, parse_number)
 
 N_CHANNELS = 4

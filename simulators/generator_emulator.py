@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import math
 
-from simulators.clock import SimClock
-from simulators.scpi_server import (Call, Command, ScpiDevice, ScpiError, format_nr3,
+from effmass.simulators.clock import SimClock
+from effmass.simulators.scpi_server import (Call, Command, ScpiDevice, ScpiError, format_nr3,
                                     parse_bool, parse_choice, parse_number)
 
 SOURCE_OHM = 50.0

@@ -16,16 +16,16 @@ import numbers
 import time
 from pathlib import Path
 
-from simulators.clock import SimClock
-from simulators.control import ControlDevice
-from simulators.digitizer_emulator import DEFAULT_CHANNEL_MAP, DigitizerEmulator
-from simulators.errors import SimulatorConfigError
-from simulators.generator_emulator import GeneratorEmulator
-from simulators.plant.press import PressPlant
-from simulators.plant.rig import Plant
-from simulators.plant.sample import SampleModel
-from simulators.press_emulator import PressEmulator
-from simulators.scpi_server import LineServer
+from effmass.simulators.clock import SimClock
+from effmass.simulators.control import ControlDevice
+from effmass.simulators.digitizer_emulator import DEFAULT_CHANNEL_MAP, DigitizerEmulator
+from effmass.simulators.errors import SimulatorConfigError
+from effmass.simulators.generator_emulator import GeneratorEmulator
+from effmass.simulators.plant.press import PressPlant
+from effmass.simulators.plant.rig import Plant
+from effmass.simulators.plant.sample import SampleModel
+from effmass.simulators.press_emulator import PressEmulator
+from effmass.simulators.scpi_server import LineServer
 
 SERVERS = ("generator", "digitizer", "press", "control")
 GENERATOR_TIMEOUT_S = 2.0
@@ -38,7 +38,7 @@ def _sample(preset: str, seed: int, replay):
     if replay is None:
         return SampleModel.preset(preset, seed=seed)
     # Imported here: replay is optional and its module may pull in the analysis text format.
-    from simulators.plant.replay import ReplaySample
+    from effmass.simulators.plant.replay import ReplaySample
     if isinstance(replay, (str, Path)):
         return ReplaySample.from_csv(replay)
     return ReplaySample.from_spectrum(replay)

@@ -39,8 +39,8 @@ from __future__ import annotations
 import re
 import threading
 
-from simulators.clock import SimClock
-from simulators.plant.press import PressPlant, StandFixture
+from effmass.simulators.clock import SimClock
+from effmass.simulators.plant.press import PressPlant, StandFixture
 
 SPEED_MM_PER_MIN = (0.5, 1100.0)
 TRAVEL_LIMIT_MM = 1000.0        # |limit| accepted by g/h

@@ -32,7 +32,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from simulators.errors import SimulatorError
+from effmass.simulators.errors import SimulatorError
 
 log = logging.getLogger(__name__)
 

@@ -18,7 +18,7 @@ import pytest
 @pytest.fixture
 def simulated_rig():
     # Imported here so that collecting other layers' tests never needs the simulators.
-    from simulators.launcher import SimulatedRig
+    from effmass.simulators.launcher import SimulatedRig
 
     with SimulatedRig(preset="tungsten", fast=True, seed=0) as rig:
         yield rig

@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from app.calibration.press import PressCalibration
-from app.errors import CalibrationError
+from effmass.app.calibration.press import PressCalibration
+from effmass.app.errors import CalibrationError
 
 # The simulated and the reference cup: M33x1 thread, 1 mm of travel per turn.
 DEFAULT_PITCH_M = 1.0e-3

@@ -24,8 +24,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import least_squares
 
-from app.calibration.records import CalibrationRecord
-from app.errors import CalibrationError
+from effmass.app.calibration.records import CalibrationRecord
+from effmass.app.errors import CalibrationError
 
 CUP_INNER_DIAMETER_M = 0.0254
 MIN_BRANCH_POINTS = 8

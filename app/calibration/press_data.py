@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from app.calibration.press import PressCurve
-from app.errors import CalibrationError
-from drivers.errors import CsvFormatError
-from drivers.press_csv import load_press_csv
+from effmass.app.calibration.press import PressCurve
+from effmass.app.errors import CalibrationError
+from effmass.drivers.errors import CsvFormatError
+from effmass.drivers.press_csv import load_press_csv
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.errors import CalibrationError
+from effmass.app.errors import CalibrationError
 
 KINDS = ("cup_mass", "press", "sensor_check")
 

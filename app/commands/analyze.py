@@ -9,9 +9,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from analysis.command import analyze, load_inputs
-from analysis.report import summary_table, to_json
-from app.errors import StorageError
+from effmass.analysis.command import analyze, load_inputs
+from effmass.analysis.report import summary_table, to_json
+from effmass.app.errors import StorageError
 
 
 class _RunFiles:
@@ -21,7 +21,7 @@ class _RunFiles:
         self.press_records = {}
 
     def __call__(self, path):
-        from app.storage.reader import read_run
+        from effmass.app.storage.reader import read_run
 
         run = read_run(path)
         for record in run.calibrations:
@@ -31,8 +31,8 @@ class _RunFiles:
 
 
 def _press_alpha(path, embedded):
-    from app.calibration.press import PressCalibration
-    from app.calibration.records import CalibrationRecord
+    from effmass.app.calibration.press import PressCalibration
+    from effmass.app.calibration.records import CalibrationRecord
 
     if path is not None:
         record = CalibrationRecord.load(path)

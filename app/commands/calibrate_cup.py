@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import sys
 
-from app.cli import plan_from_args, settings_from_args
-from app.commands.common import calibrate_cup, open_rig, simulated_operator, writable_new_file
+from effmass.app.cli import plan_from_args, settings_from_args
+from effmass.app.commands.common import calibrate_cup, open_rig, simulated_operator, writable_new_file
 
 
 def run(args) -> int:

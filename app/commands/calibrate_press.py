@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from app.calibration.press import calibrate_press
-from app.calibration.press_data import PressProcedure, press_curve_from_csv, record_press_cycle
-from app.commands.common import open_rig, writable_new_file
+from effmass.app.calibration.press import calibrate_press
+from effmass.app.calibration.press_data import PressProcedure, press_curve_from_csv, record_press_cycle
+from effmass.app.commands.common import open_rig, writable_new_file
 
 
 def _procedure(args) -> PressProcedure:

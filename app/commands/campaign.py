@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from app.campaign import Campaign
-from app.cli import plan_from_args, settings_from_args
-from app.commands.common import (cup_mass_record, open_rig, press_record, simulated_operator,
+from effmass.app.campaign import Campaign
+from effmass.app.cli import plan_from_args, settings_from_args
+from effmass.app.commands.common import (cup_mass_record, open_rig, press_record, simulated_operator,
                                  sweep_executor)
-from app.progress import ProgressBar
-from app.storage.sample import Sample
+from effmass.app.progress import ProgressBar
+from effmass.app.storage.sample import Sample
 
 
 def _new(args) -> None:
@@ -24,7 +24,7 @@ def _new(args) -> None:
 
 
 def _size_m(text: str) -> float:
-    from app.errors import CalibrationError
+    from effmass.app.errors import CalibrationError
     units = {"um": 1e-6, "mm": 1e-3, "m": 1.0}
     number, _, unit = text.strip().partition(" ")
     try:

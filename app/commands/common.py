@@ -6,14 +6,14 @@ import contextlib
 import dataclasses
 from pathlib import Path
 
-from app.calibration.cup_mass import CupMassCalibration, cup_mass_from_run
-from app.calibration.press import PressCalibration
-from app.calibration.records import CalibrationRecord
-from app.config import RigConfig
-from app.errors import StorageError
-from app.plan import FrequencyPlan, SweepSettings
-from app.progress import ProgressBar
-from app.rig import Rig
+from effmass.app.calibration.cup_mass import CupMassCalibration, cup_mass_from_run
+from effmass.app.calibration.press import PressCalibration
+from effmass.app.calibration.records import CalibrationRecord
+from effmass.app.config import RigConfig
+from effmass.app.errors import StorageError
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.progress import ProgressBar
+from effmass.app.rig import Rig
 
 
 def open_rig(config_path) -> Rig:
@@ -25,7 +25,7 @@ def simulated_operator(rig):
     """The simulator's control port, which plays the operator's hands on the simulated rig
     (emptying the cup, turning the cap), as a context manager; it gives None on real
     hardware, where the operator acts."""
-    from simulators.control import ControlClient
+    from effmass.simulators.control import ControlClient
 
     address = rig.config.clock.control
     return ControlClient.from_address(address) if address else contextlib.nullcontext()
@@ -67,10 +67,10 @@ def plan_and_settings_of(run) -> tuple[FrequencyPlan, SweepSettings]:
 def calibration_sweep(rig, path, what, plan, settings, cup_mass=0.0, calibrations=(),
                       static_mass_kg=None):
     """A sweep of calibration contents (empty cup, solid mass) into ``path``; its RunData."""
-    from app.campaign import sweep_to_file
-    from app.storage.reader import read_run
-    from app.storage.runfile import RunFileWriter
-    from app.storage.sample import Sample
+    from effmass.app.campaign import sweep_to_file
+    from effmass.app.storage.reader import read_run
+    from effmass.app.storage.runfile import RunFileWriter
+    from effmass.app.storage.sample import Sample
 
     writer = RunFileWriter(path, Sample(material=what, static_mass_kg=static_mass_kg),
                            calibrations=calibrations)
@@ -90,7 +90,7 @@ def sweep_executor(args):
         return None
 
     def live(runner, start_index, metadata):
-        from app.gui.live_view import run_with_live_view
+        from effmass.app.gui.live_view import run_with_live_view
         return run_with_live_view(runner, start_index=start_index, metadata=metadata)
 
     return live
@@ -104,8 +104,8 @@ def simulated_session(config_dir, **rig_options):
     port playing the operator's hands, and the opened :class:`app.rig.Rig`; ``config_dir``
     receives the rig config the drivers read.
     """
-    from simulators.control import ControlClient
-    from simulators.launcher import SimulatedRig
+    from effmass.simulators.control import ControlClient
+    from effmass.simulators.launcher import SimulatedRig
 
     with SimulatedRig(**rig_options) as sim:
         config = RigConfig.load(sim.write_config(config_dir))

@@ -25,19 +25,19 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from analysis.command import analyze
-from analysis.report import summary_table, to_json
-from app.calibration.cap import CapCalibration
-from app.calibration.press import calibrate_press
-from app.calibration.press_data import PressProcedure, record_press_cycle
-from app.calibration.sensor_check import check_known_mass
-from app.campaign import Campaign
-from app.cli import plan_from_args, settings_from_args
-from app.commands.common import calibrate_cup, calibration_sweep, simulated_session
-from app.errors import CalibrationError, StorageError
-from app.plan import FrequencyPlan
-from app.progress import ProgressBar
-from app.storage.sample import Sample
+from effmass.analysis.command import analyze
+from effmass.analysis.report import summary_table, to_json
+from effmass.app.calibration.cap import CapCalibration
+from effmass.app.calibration.press import calibrate_press
+from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
+from effmass.app.calibration.sensor_check import check_known_mass
+from effmass.app.campaign import Campaign
+from effmass.app.cli import plan_from_args, settings_from_args
+from effmass.app.commands.common import calibrate_cup, calibration_sweep, simulated_session
+from effmass.app.errors import CalibrationError, StorageError
+from effmass.app.plan import FrequencyPlan
+from effmass.app.progress import ProgressBar
+from effmass.app.storage.sample import Sample
 
 PAPER_STRESSES_PA = (44.8e3, 6.39e6)
 KNOWN_MASS_KG = 0.100

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from analysis.textio import read_spectrum_text
-from app.commands.common import writable_new_file
-from app.storage.importer import import_text
-from app.storage.sample import Sample
+from effmass.analysis.textio import read_spectrum_text
+from effmass.app.commands.common import writable_new_file
+from effmass.app.storage.importer import import_text
+from effmass.app.storage.sample import Sample
 
 def run(args) -> int:
     out = writable_new_file(args.out)

@@ -13,16 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.textio import read_spectrum_text
-from app.campaign import sweep_to_file
-from app.commands.common import (calibrate_cup, plan_and_settings_of, simulated_session,
+from effmass.analysis.textio import read_spectrum_text
+from effmass.app.campaign import sweep_to_file
+from effmass.app.commands.common import (calibrate_cup, plan_and_settings_of, simulated_session,
                                  writable_new_file)
-from app.errors import PlanError
-from app.plan import FrequencyPlan, SweepSettings
-from app.progress import ProgressBar
-from app.storage.reader import read_run
-from app.storage.runfile import RunFileWriter
-from app.storage.sample import LoadState, Sample
+from effmass.app.errors import PlanError
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.progress import ProgressBar
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import LoadState, Sample
 
 
 def _plan_of_text(spectrum) -> FrequencyPlan:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from simulators.launcher import serve_forever
+from effmass.simulators.launcher import serve_forever
 
 
 def replay_source(path):
@@ -12,7 +12,7 @@ def replay_source(path):
     if path is None:
         return None
     if Path(path).suffix.lower() in (".h5", ".hdf5"):
-        from app.storage.reader import read_run
+        from effmass.app.storage.reader import read_run
         return read_run(path).to_spectrum()
     return path
 

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from app.storage.reader import read_run
+from effmass.app.storage.reader import read_run
 
 
 def run(args) -> int:
     # A missing or damaged file is an operator's mistake: say so on the terminal before any
     # window (and its modal message box) appears.
     read_run(args.run)
-    from app.gui.run_viewer import show_run_file
+    from effmass.app.gui.run_viewer import show_run_file
 
     show_run_file(args.run, follow=args.follow)
     return 0

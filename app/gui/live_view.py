@@ -24,12 +24,12 @@ from PySide6.QtCore import QEventLoop, Qt, QTimer, Signal
 from PySide6.QtWidgets import (QHBoxLayout, QLabel, QMainWindow, QPushButton, QVBoxLayout,
                                QWidget)
 
-from app.events import CHANNELS, LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
-from app.errors import ConfigError
-from app.gui.app import qt_application
-from app.gui.bridge import EventBridge
-from app.runner import RunSummary
-from app.storage import layout
+from effmass.app.events import CHANNELS, LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
+from effmass.app.errors import ConfigError
+from effmass.app.gui.app import qt_application
+from effmass.app.gui.bridge import EventBridge
+from effmass.app.runner import RunSummary
+from effmass.app.storage import layout
 
 #: Units of what the runner emits (Hz, kg, dB, ratio), as the run file stores them.
 EVENT_UNITS = {

@@ -14,12 +14,12 @@ import h5py
 from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import QLabel, QMainWindow, QMessageBox
 
-from app.errors import StorageError
-from app.events import CHANNELS
-from app.gui.app import qt_application
-from app.gui.live_view import SweepPlots, checked_positive
-from app.storage import layout
-from app.storage.reader import LiveRun, RunData, read_run
+from effmass.app.errors import StorageError
+from effmass.app.events import CHANNELS
+from effmass.app.gui.app import qt_application
+from effmass.app.gui.live_view import SweepPlots, checked_positive
+from effmass.app.storage import layout
+from effmass.app.storage.reader import LiveRun, RunData, read_run
 
 # Axis key of SweepPlots -> the dataset whose "units" attribute labels that axis.
 _UNIT_SOURCES = {

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.errors import AnalysisError
-from analysis.textio import read_spectrum_text
-from app.errors import StorageError
-from app.storage import layout
-from app.storage.runfile import RunHeader, write_complete_run
-from app.storage.sample import LoadState, Sample
+from effmass.analysis.errors import AnalysisError
+from effmass.analysis.textio import read_spectrum_text
+from effmass.app.errors import StorageError
+from effmass.app.storage import layout
+from effmass.app.storage.runfile import RunHeader, write_complete_run
+from effmass.app.storage.sample import LoadState, Sample
 
 _DIRECTIONS = {"up": "load", "load": "load", "down": "unload", "unload": "unload"}
 

@@ -14,10 +14,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from analysis.spectrum import Spectrum
-from app.calibration.records import CalibrationRecord
-from app.errors import CalibrationError, StorageError
-from app.storage import layout
+from effmass.analysis.spectrum import Spectrum
+from effmass.app.calibration.records import CalibrationRecord
+from effmass.app.errors import CalibrationError, StorageError
+from effmass.app.storage import layout
 
 _OPEN_FOR_WRITE = "already open for write"
 

@@ -27,12 +27,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from app.calibration.records import CalibrationRecord, utc_now
-from app.errors import StorageError
-from app.events import CHANNELS, PointMeasured, RunStart, RunStop
-from app.storage import layout
-from app.storage.sample import LoadState, Sample
-from app.storage.superblock import clear_write_flags, write_flags_set
+from effmass.app.calibration.records import CalibrationRecord, utc_now
+from effmass.app.errors import StorageError
+from effmass.app.events import CHANNELS, PointMeasured, RunStart, RunStop
+from effmass.app.storage import layout
+from effmass.app.storage.sample import LoadState, Sample
+from effmass.app.storage.superblock import clear_write_flags, write_flags_set
 
 # Groups, attributes, calibration records and HDF5 metadata of one file, with margin.
 FIXED_BYTES = 2_000_000

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from app.errors import CalibrationError
+from effmass.app.errors import CalibrationError
 
 DIRECTIONS = ("load", "unload", "")
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import struct
 
-from app.errors import StorageError
+from effmass.app.errors import StorageError
 
 _SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # HDF5 looks for the superblock at 0 and then at every power of two from 512.

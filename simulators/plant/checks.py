@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from simulators.plant.errors import PlantParameterError
+from effmass.simulators.plant.errors import PlantParameterError
 
 
 def _finite(value, name: str, unit: str, zero_ok: bool) -> float:

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulators.plant.checks import non_negative, positive
-from simulators.plant.errors import PlantParameterError
+from effmass.simulators.plant.checks import non_negative, positive
+from effmass.simulators.plant.errors import PlantParameterError
 
 ALUMINIUM_KG_M3 = 2700.0
 STEEL_KG_M3 = 7850.0

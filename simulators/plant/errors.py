@@ -4,7 +4,7 @@ They derive from ``simulators.errors.SimulatorError`` so the launcher catches th
 rest of the simulator's errors.
 """
 
-from simulators.errors import SimulatorError
+from effmass.simulators.errors import SimulatorError
 
 
 class PlantError(SimulatorError, ValueError):

@@ -17,9 +17,9 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 
-from simulators.plant.checks import finite, non_negative, positive
-from simulators.plant.cup import CupGeometry
-from simulators.plant.errors import PlantParameterError
+from effmass.simulators.plant.checks import finite, non_negative, positive
+from effmass.simulators.plant.cup import CupGeometry
+from effmass.simulators.plant.errors import PlantParameterError
 
 FULL_STRESS_PA = 6.39e6      # the paper's highest stress
 FULL_DISPLACEMENT_M = 3.0e-3

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.errors import AnalysisError
-from analysis.textio import read_spectrum_text
-from simulators.plant.checks import finite_frequencies
-from simulators.plant.errors import PlantParameterError, ReplayError
+from effmass.analysis.errors import AnalysisError
+from effmass.analysis.textio import read_spectrum_text
+from effmass.simulators.plant.checks import finite_frequencies
+from effmass.simulators.plant.errors import PlantParameterError, ReplayError
 
 
 @dataclass(frozen=True, eq=False)

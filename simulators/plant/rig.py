@@ -25,13 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.model import pole_expansion
-from simulators.plant.checks import finite, non_negative, positive
-from simulators.plant.cup import CupGeometry, Rocking, Shaker
-from simulators.plant.errors import PlantParameterError
-from simulators.plant.press import CapThread, PressPlant
-from simulators.plant.sensors import SensorSuite
-from simulators.plant.transient import ModalSegment, ModalSystem, synthesize
+from effmass.analysis.model import pole_expansion
+from effmass.simulators.plant.checks import finite, non_negative, positive
+from effmass.simulators.plant.cup import CupGeometry, Rocking, Shaker
+from effmass.simulators.plant.errors import PlantParameterError
+from effmass.simulators.plant.press import CapThread, PressPlant
+from effmass.simulators.plant.sensors import SensorSuite
+from effmass.simulators.plant.transient import ModalSegment, ModalSystem, synthesize
 
 CHANNELS = ("force", "accel1", "accel2", "drive")
 MAX_SEGMENTS = 256     # drive history kept for records that start before the latest change

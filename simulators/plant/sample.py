@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.model import pole_expansion
-from simulators.plant.checks import finite_frequencies, non_negative, positive
-from simulators.plant.cup import CupGeometry
-from simulators.plant.errors import PlantParameterError
+from effmass.analysis.model import pole_expansion
+from effmass.simulators.plant.checks import finite_frequencies, non_negative, positive
+from effmass.simulators.plant.cup import CupGeometry
+from effmass.simulators.plant.errors import PlantParameterError
 
 REFERENCE_STRESS_PA = 44.8e3     # the paper's lowest stress: residue ratios are set there
 TINY_PEAK_RATIO_MIN = 20.0       # a remainder mode's M2 peak stays 20x below the main one

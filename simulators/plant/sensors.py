@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from simulators.plant.checks import non_negative, positive
+from effmass.simulators.plant.checks import non_negative, positive
 
 G_N = 9.80665   # m/s^2 per g, for certificates quoted in mV/g
 

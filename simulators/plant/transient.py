@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from analysis.model import pole_expansion
+from effmass.analysis.model import pole_expansion
 
 BLOCK = 256   # samples per block of the block-exponential evaluation
 

@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from analysis.model import oscillator_pole
-from analysis.synthetic import XI_S, noisy_spectrum
+from effmass.analysis.model import oscillator_pole
+from effmass.analysis.synthetic import XI_S, noisy_spectrum
 
 GRID_HZ = np.arange(100.0, 15000.0, 20.0)
 PREFACTOR_KHZ = 3.27

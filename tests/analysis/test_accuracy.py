@@ -10,13 +10,13 @@ fails when the estimator is significantly worse than the target, not by bad luck
 import numpy as np
 import pytest
 
-from analysis.crb import cramer_rao
-from analysis.poles import fit_poles
-from analysis.prepare import prepare
-from analysis.refine import refine
-from analysis.spectrum import Spectrum
-from analysis.synthetic import tungsten_case
-from simulators.plant.sample import SampleModel
+from effmass.analysis.crb import cramer_rao
+from effmass.analysis.poles import fit_poles
+from effmass.analysis.prepare import prepare
+from effmass.analysis.refine import refine
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.synthetic import tungsten_case
+from effmass.simulators.plant.sample import SampleModel
 
 
 def _monte_carlo(noise_rel, draws, **case_options):

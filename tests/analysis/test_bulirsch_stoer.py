@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.bulirsch_stoer import nearest_nodes, rational_interpolate
-from analysis.errors import InvalidSpectrumError
-from analysis.model import oscillator_pole, pole_expansion
+from effmass.analysis.bulirsch_stoer import nearest_nodes, rational_interpolate
+from effmass.analysis.errors import InvalidSpectrumError
+from effmass.analysis.model import oscillator_pole, pole_expansion
 
 
 def _two_modes():

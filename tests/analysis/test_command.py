@@ -5,11 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from analysis.command import analyze, load_inputs
-from analysis.errors import AnalysisError, FitError, InputFormatError
-from analysis.spectrum import Spectrum
-from analysis.synthetic import XI_S
-from analysis.textio import read_spectrum_text, write_spectrum_text
+from effmass.analysis.command import analyze, load_inputs
+from effmass.analysis.errors import AnalysisError, FitError, InputFormatError
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.synthetic import XI_S
+from effmass.analysis.textio import read_spectrum_text, write_spectrum_text
 
 from .campaign_cases import OMEGA_PRIME, campaign
 

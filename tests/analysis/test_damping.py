@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from analysis.damping import circle_cost, circle_fit, parabola_fit
-from analysis.errors import FitError
+from effmass.analysis.damping import circle_cost, circle_fit, parabola_fit
+from effmass.analysis.errors import FitError
 
 XI_HZ = 2.2e-5  # s, the paper's value in the Hz reading
 TWO_PI = 2.0 * np.pi

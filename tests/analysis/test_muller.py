@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from analysis.errors import FitError
-from analysis.muller import muller
+from effmass.analysis.errors import FitError
+from effmass.analysis.muller import muller
 
 
 def test_finds_a_complex_root_of_a_real_polynomial():

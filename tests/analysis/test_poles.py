@@ -5,15 +5,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from analysis.crb import cramer_rao
-from analysis.errors import AnalysisError, DegenerateModelError, FitError
-from analysis.model import oscillator_pole, pole_expansion
-from analysis.poles import DEFAULTS, fit_poles, noise_level
-from analysis.prepare import prepare
-from analysis.refine import _stack, _weighted, mode_jacobian, physical_jacobian, refine
-from analysis.result import assemble_fit, characteristic_index
-from analysis.spectrum import Spectrum
-from analysis.synthetic import noisy_spectrum, standard_grid_hz, tungsten_case
+from effmass.analysis.crb import cramer_rao
+from effmass.analysis.errors import AnalysisError, DegenerateModelError, FitError
+from effmass.analysis.model import oscillator_pole, pole_expansion
+from effmass.analysis.poles import DEFAULTS, fit_poles, noise_level
+from effmass.analysis.prepare import prepare
+from effmass.analysis.refine import _stack, _weighted, mode_jacobian, physical_jacobian, refine
+from effmass.analysis.result import assemble_fit, characteristic_index
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.synthetic import noisy_spectrum, standard_grid_hz, tungsten_case
 
 
 def test_mode_jacobian_matches_finite_differences():

@@ -5,11 +5,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.errors import InvalidSpectrumError
-from analysis.model import oscillator_pole, pole_expansion
-from analysis.prepare import MIN_POINTS, prepare
-from analysis.spectrum import Spectrum
-from analysis.synthetic import standard_grid_hz
+from effmass.analysis.errors import InvalidSpectrumError
+from effmass.analysis.model import oscillator_pole, pole_expansion
+from effmass.analysis.prepare import MIN_POINTS, prepare
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.synthetic import standard_grid_hz
 
 POLE, RESIDUE = oscillator_pole(0.05, 5800.0, 8.0)
 

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from analysis.errors import AnalysisError, FitError
-from analysis.model import oscillator_pole
-from analysis.poles import fit_poles
-from analysis.prepare import prepare
-from analysis.reference import fit_reference
-from analysis.spectrum import Spectrum
-from analysis.synthetic import noisy_spectrum, tungsten_case
+from effmass.analysis.errors import AnalysisError, FitError
+from effmass.analysis.model import oscillator_pole
+from effmass.analysis.poles import fit_poles
+from effmass.analysis.prepare import prepare
+from effmass.analysis.reference import fit_reference
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.synthetic import noisy_spectrum, tungsten_case
 
 
 def _match(found, truth):

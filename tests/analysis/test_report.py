@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from analysis.command import analyze
-from analysis.report import summary_table, to_json
-from analysis.spectrum import Spectrum
+from effmass.analysis.command import analyze
+from effmass.analysis.report import summary_table, to_json
+from effmass.analysis.spectrum import Spectrum
 
 from .campaign_cases import campaign
 

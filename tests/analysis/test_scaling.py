@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from analysis.errors import FitError
-from analysis.model import oscillator_pole, pole_expansion
-from analysis.scaling import (
+from effmass.analysis.errors import FitError
+from effmass.analysis.model import oscillator_pole, pole_expansion
+from effmass.analysis.scaling import (
     THEORY_ROWS,
     collapse_quality,
     exponents,

@@ -4,11 +4,11 @@ its reported uncertainty, or a typed error; never a confident wrong pole, never 
 import numpy as np
 import pytest
 
-from analysis.errors import FitError, InvalidSpectrumError
-from analysis.model import oscillator_pole
-from analysis.poles import fit_poles
-from analysis.spectrum import Spectrum
-from analysis.synthetic import noisy_spectrum, parabola_mode, standard_grid_hz, tungsten_case
+from effmass.analysis.errors import FitError, InvalidSpectrumError
+from effmass.analysis.model import oscillator_pole
+from effmass.analysis.poles import fit_poles
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.synthetic import noisy_spectrum, parabola_mode, standard_grid_hz, tungsten_case
 
 MAIN = oscillator_pole(0.06, 5780.0, 7.9)
 SECOND = parabola_mode(8600.0, 4.0)

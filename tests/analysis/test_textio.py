@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.errors import InputFormatError
-from analysis.spectrum import Spectrum
-from analysis.textio import format_spectrum_text, parse_spectrum_text, read_spectrum_text, write_spectrum_text
+from effmass.analysis.errors import InputFormatError
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.textio import format_spectrum_text, parse_spectrum_text, read_spectrum_text, write_spectrum_text
 
 GOOD = """# tungsten run 3
 # stress_pa: 44800

@@ -9,19 +9,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.calibration.cup_mass import calibrate_cup_mass, cup_mass_from_run
-from app.calibration.press import calibrate_press
-from app.calibration.press_data import PressProcedure, record_press_cycle
-from app.campaign import Campaign, sweep_to_file
-from app.config import RigConfig
-from app.errors import CalibrationError, PlanError, StorageError
-from app.events import LogMessage, PointMeasured
-from app.plan import FrequencyPlan
-from app.rig import Rig
-from app.storage.reader import read_run
-from app.storage.runfile import RunFileWriter
-from app.storage.sample import Sample
-from simulators.control import ControlClient
+from effmass.app.calibration.cup_mass import calibrate_cup_mass, cup_mass_from_run
+from effmass.app.calibration.press import calibrate_press
+from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
+from effmass.app.campaign import Campaign, sweep_to_file
+from effmass.app.config import RigConfig
+from effmass.app.errors import CalibrationError, PlanError, StorageError
+from effmass.app.events import LogMessage, PointMeasured
+from effmass.app.plan import FrequencyPlan
+from effmass.app.rig import Rig
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import Sample
+from effmass.simulators.control import ControlClient
 from tests.calibration.rig_helpers import PLAN, SETTINGS, flat_mass, open_simulated_rig
 
 ROOT = Path(__file__).resolve().parents[2]

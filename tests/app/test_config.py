@@ -1,8 +1,8 @@
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from app.config import RigConfig
-from app.errors import ConfigError
+from effmass.app.config import RigConfig
+from effmass.app.errors import ConfigError
 
 GOOD = """
 [generator]

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from app.errors import MeasurementError
-from app.estimation import complex_amplitude, effective_mass, fit_halves, fit_sines
+from effmass.app.errors import MeasurementError
+from effmass.app.estimation import complex_amplitude, effective_mass, fit_halves, fit_sines
 
 
 def _sine(x, f, t, dc=0.0, k=1):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings as hsettings, strategies as st
 
-from app.level_control import level_step
-from app.plan import SweepSettings
+from effmass.app.level_control import level_step
+from effmass.app.plan import SweepSettings
 
 
 def _gain(f):

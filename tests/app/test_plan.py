@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from app.errors import PlanError
-from app.plan import DeviceLimits, FrequencyPlan, SweepSettings, check_plan, estimate_duration
+from effmass.app.errors import PlanError
+from effmass.app.plan import DeviceLimits, FrequencyPlan, SweepSettings, check_plan, estimate_duration
 
 LIMITS = DeviceLimits(min_frequency_hz=5.0, max_frequency_hz=20000.0, max_drive_vpp=4.0,
                       max_acceleration_ms2=400.0, max_displacement_m=2e-3, max_force_n=100.0,

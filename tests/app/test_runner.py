@@ -7,16 +7,16 @@ import threading
 import numpy as np
 import pytest
 
-from app.clock import RealClock, SimulatedClock, clock_from_config
-from app.config import RigConfig
-from app.errors import PlanError, SubscriberFailed
-from app.events import (LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop)
-from app.plan import FrequencyPlan, SweepSettings
-from app.progress import ProgressBar
-from app.rig import Rig
-from app.runner import SweepRunner
-from drivers.errors import InstrumentError, InstrumentTimeout
-from simulators.launcher import SimulatedRig
+from effmass.app.clock import RealClock, SimulatedClock, clock_from_config
+from effmass.app.config import RigConfig
+from effmass.app.errors import PlanError, SubscriberFailed
+from effmass.app.events import (LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop)
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.progress import ProgressBar
+from effmass.app.rig import Rig
+from effmass.app.runner import SweepRunner
+from effmass.drivers.errors import InstrumentError, InstrumentTimeout
+from effmass.simulators.launcher import SimulatedRig
 
 # Log spacing: big steps, so the settle must be long enough for the sample's modes (Q ~ 8).
 PLAN = FrequencyPlan(200.0, 14000.0, spacing="log", points_per_decade=14)

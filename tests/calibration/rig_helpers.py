@@ -4,11 +4,11 @@ import contextlib
 
 import numpy as np
 
-from analysis.spectrum import Spectrum
-from app.config import RigConfig
-from app.plan import FrequencyPlan, SweepSettings
-from app.rig import Rig
-from simulators.launcher import SimulatedRig
+from effmass.analysis.spectrum import Spectrum
+from effmass.app.config import RigConfig
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.rig import Rig
+from effmass.simulators.launcher import SimulatedRig
 
 # Short plans keep each sweep well under a second in fast mode.
 PLAN = FrequencyPlan(start_hz=500.0, stop_hz=2400.0, step_hz=100.0)

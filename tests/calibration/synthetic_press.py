@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from app.calibration.press import CUP_INNER_DIAMETER_M, PressCurve
+from effmass.app.calibration.press import CUP_INNER_DIAMETER_M, PressCurve
 
 AREA_M2 = math.pi * CUP_INNER_DIAMETER_M**2 / 4
 ALPHA = 1.15

@@ -2,12 +2,12 @@
 
 import pytest
 
-from app.calibration.cup_mass import cup_mass_from_run
-from app.calibration.sensor_check import check_known_mass
-from app.campaign import sweep_to_file
-from app.storage.reader import read_run
-from app.storage.runfile import RunFileWriter
-from app.storage.sample import Sample
+from effmass.app.calibration.cup_mass import cup_mass_from_run
+from effmass.app.calibration.sensor_check import check_known_mass
+from effmass.app.campaign import sweep_to_file
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import Sample
 from tests.calibration.rig_helpers import PLAN, SETTINGS, flat_mass, open_simulated_rig
 
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from app.calibration.cup_mass import CupMassCalibration, calibrate_cup_mass
-from app.calibration.sensor_check import check_known_mass
-from app.errors import CalibrationError
+from effmass.app.calibration.cup_mass import CupMassCalibration, calibrate_cup_mass
+from effmass.app.calibration.sensor_check import check_known_mass
+from effmass.app.errors import CalibrationError
 
 F_HZ = np.arange(100.0, 2000.0, 100.0)
 CUP_KG = 0.0523

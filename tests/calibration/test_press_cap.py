@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from app.calibration.cap import CapCalibration
-from app.calibration.press import PressCalibration, PressCurve, calibrate_press
-from app.errors import CalibrationError
+from effmass.app.calibration.cap import CapCalibration
+from effmass.app.calibration.press import PressCalibration, PressCurve, calibrate_press
+from effmass.app.errors import CalibrationError
 from tests.calibration.synthetic_press import (ALPHA, CONTACT_M, SET_M, TRAVEL_M, load_stress,
                                                press_cycle, unload_stress)
 

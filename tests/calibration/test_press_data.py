@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from app.calibration.cap import CapCalibration
-from app.calibration.press import calibrate_press
-from app.calibration.press_data import PressProcedure, press_curve_from_csv, record_press_cycle
-from app.clock import SimulatedClock
-from app.errors import CalibrationError
-from drivers.press import Press
+from effmass.app.calibration.cap import CapCalibration
+from effmass.app.calibration.press import calibrate_press
+from effmass.app.calibration.press_data import PressProcedure, press_curve_from_csv, record_press_cycle
+from effmass.app.clock import SimulatedClock
+from effmass.app.errors import CalibrationError
+from effmass.drivers.press import Press
 from tests.calibration.synthetic_press import ALPHA, press_cycle
 
 

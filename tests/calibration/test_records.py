@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from app.calibration.records import CalibrationRecord
-from app.errors import CalibrationError
+from effmass.app.calibration.records import CalibrationRecord
+from effmass.app.errors import CalibrationError
 
 finite = st.floats(allow_nan=True, allow_infinity=False, width=64)
 

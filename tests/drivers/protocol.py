@@ -26,7 +26,7 @@ import pyvisa.constants
 import pyvisa.errors
 import pyvisa.util
 
-from drivers.transport import SerialTransport, VisaTransport
+from effmass.drivers.transport import SerialTransport, VisaTransport
 
 SILENT = object()
 FAKE_RESOURCE = "TCPIP0::192.0.2.1::5025::SOCKET"

@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from drivers.digitizer import Digitizer
-from drivers.errors import ConnectionFailed, InstrumentReportedError, LimitError
-from drivers.press import Press
-from drivers.sensors import load_sensor_file
-from drivers.shaker import Shaker
-from drivers.waveform_generator import WaveformGenerator
-from simulators.launcher import SimulatedRig
+from effmass.drivers.digitizer import Digitizer
+from effmass.drivers.errors import ConnectionFailed, InstrumentReportedError, LimitError
+from effmass.drivers.press import Press
+from effmass.drivers.sensors import load_sensor_file
+from effmass.drivers.shaker import Shaker
+from effmass.drivers.waveform_generator import WaveformGenerator
+from effmass.simulators.launcher import SimulatedRig
 
 
 @pytest.fixture

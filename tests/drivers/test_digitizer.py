@@ -5,10 +5,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.digitizer import Digitizer, next_range_125
-from drivers.errors import (IdentityMismatch, IncompleteRecord, InstrumentReportedError,
+from effmass.drivers.digitizer import Digitizer, next_range_125
+from effmass.drivers.errors import (IdentityMismatch, IncompleteRecord, InstrumentReportedError,
                             InstrumentTimeout, LimitError, MalformedReply)
-from drivers.ieee_block import Preamble, encode_block
+from effmass.drivers.ieee_block import Preamble, encode_block
 from tests.drivers.protocol import SILENT, expected_protocol
 
 IDN = "KEYSIGHT TECHNOLOGIES,DSOX3024T,MY12345,07.50.2021102830"

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.errors import MalformedReply
-from drivers.ieee_block import (FORMAT_BYTE, FORMAT_WORD, VALID_CODES, Preamble,
+from effmass.drivers.errors import MalformedReply
+from effmass.drivers.ieee_block import (FORMAT_BYTE, FORMAT_WORD, VALID_CODES, Preamble,
                                 codes_to_volts, encode_block, parse_block, sample_times,
                                 special_codes)
 

@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.errors import (InstrumentReportedError, InstrumentTimeout, LimitError,
+from effmass.drivers.errors import (InstrumentReportedError, InstrumentTimeout, LimitError,
                             MalformedReply)
-from drivers.instrument import ScpiInstrument, control, in_range
+from effmass.drivers.instrument import ScpiInstrument, control, in_range
 from tests.drivers.protocol import SILENT, expected_protocol
 
 
@@ -66,7 +66,7 @@ def test_unparsable_reply_is_malformed():
 
 
 def test_exit_after_an_error_logs_a_failing_safe_and_keeps_the_original(caplog):
-    with caplog.at_level(logging.ERROR, logger="drivers.instrument"):
+    with caplog.at_level(logging.ERROR, logger="effmass.drivers.instrument"):
         with pytest.raises(RuntimeError, match="original"):
             with expected_protocol(Thing, [("SAFE", None), ("SYST:ERR?", SILENT)]) as thing:
                 with thing:

@@ -4,10 +4,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.errors import (IdentityMismatch, InstrumentReportedError, InstrumentTimeout,
+from effmass.drivers.errors import (IdentityMismatch, InstrumentReportedError, InstrumentTimeout,
                             LimitError, MalformedReply)
-from drivers.press import Press, parse_quantity
-from drivers.units import FORCE_TO_N, LENGTH_TO_M
+from effmass.drivers.press import Press, parse_quantity
+from effmass.drivers.units import FORCE_TO_N, LENGTH_TO_M
 from tests.drivers.protocol import SILENT, expected_protocol
 
 IDENTIFY = [("p", "SC"), ("/?\\", "-18.78 lbF")]

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.errors import CsvFormatError
-from drivers.press_csv import load_press_csv, parse_press_csv
+from effmass.drivers.errors import CsvFormatError
+from effmass.drivers.press_csv import load_press_csv, parse_press_csv
 
 BLUEHILL = '''"Results Table 1"
 "Sample","tungsten cup 3"

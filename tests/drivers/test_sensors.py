@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.errors import SensorFileError
-from drivers.sensors import Accelerometer, ForceGauge, load_sensor_file
+from effmass.drivers.errors import SensorFileError
+from effmass.drivers.sensors import Accelerometer, ForceGauge, load_sensor_file
 
 GOOD = """
 [force]

@@ -5,9 +5,9 @@ import math
 
 import pytest
 
-from drivers.errors import LimitError
-from drivers.shaker import Shaker, ShakerLimits
-from drivers.waveform_generator import WaveformGenerator
+from effmass.drivers.errors import LimitError
+from effmass.drivers.shaker import Shaker, ShakerLimits
+from effmass.drivers.waveform_generator import WaveformGenerator
 from tests.drivers.protocol import expected_protocol
 
 OK = ("SYST:ERR?", '+0,"No error"')
@@ -94,7 +94,7 @@ def test_safe_logs_and_continues_when_the_generator_is_gone(caplog):
     exchanges = [("OUTP OFF", ConnectionResetError(104, "Connection reset by peer"))]
     with expected_protocol(WaveformGenerator, exchanges) as gen:
         shaker = make(gen)
-        with caplog.at_level(logging.ERROR, logger="drivers.shaker"):
+        with caplog.at_level(logging.ERROR, logger="effmass.drivers.shaker"):
             shaker.safe()
     assert "switch the generator output off by hand" in caplog.text
 

@@ -7,10 +7,10 @@ from contextlib import contextmanager
 
 import pytest
 
-from drivers.errors import ConnectionFailed, InstrumentTimeout
-from drivers.press import Press
-from drivers.transport import SerialTransport, VisaTransport
-from drivers.waveform_generator import WaveformGenerator
+from effmass.drivers.errors import ConnectionFailed, InstrumentTimeout
+from effmass.drivers.press import Press
+from effmass.drivers.transport import SerialTransport, VisaTransport
+from effmass.drivers.waveform_generator import WaveformGenerator
 
 
 def free_port() -> int:

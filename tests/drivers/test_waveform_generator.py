@@ -6,11 +6,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.errors import (ConnectionFailed, IdentityMismatch, InstrumentReportedError,
+from effmass.drivers.errors import (ConnectionFailed, IdentityMismatch, InstrumentReportedError,
                             InstrumentTimeout, LimitError, MalformedReply)
-from drivers.waveform_generator import (WaveformGenerator, amplitude_range_vpp, load_scale,
+from effmass.drivers.waveform_generator import (WaveformGenerator, amplitude_range_vpp, load_scale,
                                         vpp_in_unit)
-from drivers.transport import VisaTransport
+from effmass.drivers.transport import VisaTransport
 from tests.drivers.protocol import FAKE_RESOURCE, SILENT, FakeVisaResource, expected_protocol
 
 IDN = "Keysight Technologies,33522B,MY12345678,4.03-1.19-2.00-52-00"

@@ -8,8 +8,8 @@ import h5py
 import numpy as np
 import pytest
 
-from app.cli import EXIT_OPERATOR_ERROR, main
-from app.storage.reader import read_run
+from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.storage.reader import read_run
 
 COARSE = ["--step-hz", "200"]
 
@@ -115,7 +115,7 @@ def test_unreachable_instrument_is_named_and_nothing_is_written(simulated_rig, s
 
 
 def test_text_spectrum_analysis_writes_the_json_contract(tmp_path, capsys):
-    from analysis.model import oscillator_pole, pole_expansion
+    from effmass.analysis.model import oscillator_pole, pole_expansion
 
     f = np.arange(100.0, 15000.0, 10.0)
     pole, residue = oscillator_pole(0.08, 5800.0, 8.0)

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from app.cli import main
-from simulators.plant.sample import SampleModel
+from effmass.app.cli import main
+from effmass.simulators.plant.sample import SampleModel
 
 
 @pytest.mark.slow

@@ -7,8 +7,8 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 import pytest  # noqa: E402
 
-from app.config import RigConfig  # noqa: E402
-from app.rig import Rig  # noqa: E402
+from effmass.app.config import RigConfig  # noqa: E402
+from effmass.app.rig import Rig  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

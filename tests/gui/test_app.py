@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from app.errors import ConfigError
-from app.gui.live_view import LiveSweepWindow
-from app.gui.run_viewer import RunViewerWindow
+from effmass.app.errors import ConfigError
+from effmass.app.gui.live_view import LiveSweepWindow
+from effmass.app.gui.run_viewer import RunViewerWindow
 
 
 @pytest.mark.parametrize("options", [{"redraw_hz": 0}, {"redraw_hz": "fast"},
@@ -27,8 +27,8 @@ def test_bad_viewer_refresh_is_refused_before_the_file_is_opened(qtbot, tmp_path
 def test_without_a_display_the_windows_raise_instead_of_aborting_the_process():
     env = {k: v for k, v in os.environ.items()
            if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
-    code = ("from app.errors import ConfigError\n"
-            "from app.gui.app import qt_application\n"
+    code = ("from effmass.app.errors import ConfigError\n"
+            "from effmass.app.gui.app import qt_application\n"
             "try:\n    qt_application()\n"
             "except ConfigError as exc:\n    print(exc)\n")
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,

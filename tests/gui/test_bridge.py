@@ -2,8 +2,8 @@
 
 import threading
 
-from app.events import LogMessage
-from app.gui.bridge import EventBridge
+from effmass.app.events import LogMessage
+from effmass.app.gui.bridge import EventBridge
 
 
 def test_events_from_a_worker_thread_arrive_in_order_on_the_gui_thread(qtbot):

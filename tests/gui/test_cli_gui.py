@@ -1,7 +1,7 @@
 """The CLI's --gui sweeps and the viewer, offscreen, against the simulated rig."""
 
-from app.cli import main
-from app.storage.reader import read_run
+from effmass.app.cli import main
+from effmass.app.storage.reader import read_run
 
 
 def test_sweep_with_the_live_window_stores_the_run_and_leaves_the_shaker_off(

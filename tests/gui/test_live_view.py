@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from PySide6.QtCore import Qt
 
-from app.errors import PlanError
-from app.events import LogMessage, PointMeasured
-from app.gui.live_view import GUI_CPU_SHARE, LiveSweepWindow, run_with_live_view
-from app.plan import FrequencyPlan, SweepSettings
-from app.runner import SweepRunner
-from app.storage.reader import read_run
-from app.storage.runfile import RunFileWriter
-from app.storage.sample import LoadState, Sample
+from effmass.app.errors import PlanError
+from effmass.app.events import LogMessage, PointMeasured
+from effmass.app.gui.live_view import GUI_CPU_SHARE, LiveSweepWindow, run_with_live_view
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.runner import SweepRunner
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import LoadState, Sample
 
 SHORT = FrequencyPlan(200.0, 14000.0, spacing="log", points_per_decade=14)
 # Long enough that the GUI acts on it while it runs; the tests abort it after a few points.

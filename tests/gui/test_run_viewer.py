@@ -6,11 +6,11 @@ import pytest
 from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import QApplication
 
-from app.errors import StorageError
-from app.events import RunStop
-from app.gui.run_viewer import RunViewerWindow, show_run_file
-from app.runner import SweepRunner
-from app.storage.runfile import RunFileWriter
+from effmass.app.errors import StorageError
+from effmass.app.events import RunStop
+from effmass.app.gui.run_viewer import RunViewerWindow, show_run_file
+from effmass.app.runner import SweepRunner
+from effmass.app.storage.runfile import RunFileWriter
 from tests.gui.test_live_view import SAMPLE, SETTINGS, SHORT, Recorder
 from tests.storage.synthetic_run import LOAD, mass_at, point, run_start
 from tests.storage.synthetic_run import SAMPLE as SYNTHETIC_SAMPLE

@@ -18,11 +18,11 @@ import pyvisa
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from simulators.clock import SimClock
-from simulators.digitizer_emulator import DigitizerEmulator, quantise
-from simulators.errors import SimulatorError
-from simulators.generator_emulator import GeneratorEmulator, vpp_from_unit, vpp_to_unit
-from simulators.scpi_server import (ErrorQueue, LineServer, ScpiDevice, ScpiError,
+from effmass.simulators.clock import SimClock
+from effmass.simulators.digitizer_emulator import DigitizerEmulator, quantise
+from effmass.simulators.errors import SimulatorError
+from effmass.simulators.generator_emulator import GeneratorEmulator, vpp_from_unit, vpp_to_unit
+from effmass.simulators.scpi_server import (ErrorQueue, LineServer, ScpiDevice, ScpiError,
                                     header_regex, keyword_regex, parse_number)
 
 
@@ -191,7 +191,7 @@ class Thing(ScpiDevice):
         self.level = 1.0
 
     def commands(self):
-        from simulators.scpi_server import Command
+        from effmass.simulators.scpi_server import Command
         return [Command("LEVel", lambda c: setattr(self, "level", self.clamp(
                     parse_number(c.arg(), maximum=10.0), 0.0, 10.0, "level")), 1),
                 Command("LEVel?", lambda c: repr(self.level)),
@@ -443,7 +443,7 @@ def test_busy_port_is_a_clear_error():
 
 
 def test_control_port_changes_what_is_in_the_cup(simulated_rig):
-    from simulators.control import ControlClient
+    from effmass.simulators.control import ControlClient
 
     f = np.array([1000.0, 5000.0])
     powder = simulated_rig.plant.true_mass(f)

@@ -14,17 +14,17 @@ import numpy as np
 import pytest
 import serial
 
-from app.estimation import complex_amplitude, effective_mass
-from drivers.digitizer import Digitizer
-from drivers.sensors import load_sensor_file
-from drivers.waveform_generator import WaveformGenerator
-from simulators.control import ControlClient
-from simulators.errors import SimulatorConfigError, SimulatorConnectionError, SimulatorError
-from simulators.launcher import SimulatedRig
+from effmass.app.estimation import complex_amplitude, effective_mass
+from effmass.drivers.digitizer import Digitizer
+from effmass.drivers.sensors import load_sensor_file
+from effmass.drivers.waveform_generator import WaveformGenerator
+from effmass.simulators.control import ControlClient
+from effmass.simulators.errors import SimulatorConfigError, SimulatorConnectionError, SimulatorError
+from effmass.simulators.launcher import SimulatedRig
 
 
 def test_resources_and_config_files_follow_the_formats(simulated_rig, simulated_rig_config):
-    from app.config import RigConfig
+    from effmass.app.config import RigConfig
 
     res = simulated_rig.resources
     ports = {name: server.port for name, server in simulated_rig.servers.items()}
@@ -192,7 +192,7 @@ def test_real_time_record_takes_real_time():
 
 
 def test_serve_forever_prints_resources_and_stops_on_ctrl_c(tmp_path):
-    code = ("from simulators.launcher import serve_forever; serve_forever(preset='steel', "
+    code = ("from effmass.simulators.launcher import serve_forever; serve_forever(preset='steel', "
             f"fast=True, cap_turns=2.0, config_dir={str(tmp_path)!r})")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     try:

@@ -8,13 +8,13 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
-from simulators.clock import SimClock
-from simulators.plant.cup import CupGeometry, Shaker
-from simulators.plant.errors import PlantParameterError
-from simulators.plant.rig import Plant
-from simulators.plant.sample import EmptyCup, SampleModel, SolidMass
-from simulators.plant.sensors import SensorSuite
-from simulators.plant.transient import ModalSegment, ModalSystem, synthesize
+from effmass.simulators.clock import SimClock
+from effmass.simulators.plant.cup import CupGeometry, Shaker
+from effmass.simulators.plant.errors import PlantParameterError
+from effmass.simulators.plant.rig import Plant
+from effmass.simulators.plant.sample import EmptyCup, SampleModel, SolidMass
+from effmass.simulators.plant.sensors import SensorSuite
+from effmass.simulators.plant.transient import ModalSegment, ModalSystem, synthesize
 
 N = 65536
 DT = 1e-6
@@ -74,7 +74,7 @@ def test_force_over_acceleration_gives_back_the_true_mass(noise, f_hz):
 
 def test_app_estimation_reads_the_plant_in_the_same_convention():
     """The one place that makes samples (rig.py) and the one that reads them (estimation.py)."""
-    from app.estimation import effective_mass, fit_sines
+    from effmass.app.estimation import effective_mass, fit_sines
 
     plant, clock = make_plant()
     plant.set_generator(5500.0, 1.0, 0.0, True)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from simulators.plant.errors import PlantParameterError
-from simulators.plant.press import CapThread, PressPlant, StandFixture
-from simulators.plant.sample import SampleModel
+from effmass.simulators.plant.errors import PlantParameterError
+from effmass.simulators.plant.press import CapThread, PressPlant, StandFixture
+from effmass.simulators.plant.sample import SampleModel
 
 PAPER_STRESSES_PA = np.geomspace(44.8e3, 6.39e6, 13)
 

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from analysis.spectrum import Spectrum
-from simulators.clock import SimClock
-from simulators.plant.errors import ReplayError
-from simulators.plant.replay import ReplaySample
-from simulators.plant.rig import Plant
-from simulators.plant.sample import SampleModel
-from simulators.plant.sensors import SensorSuite
+from effmass.analysis.spectrum import Spectrum
+from effmass.simulators.clock import SimClock
+from effmass.simulators.plant.errors import ReplayError
+from effmass.simulators.plant.replay import ReplaySample
+from effmass.simulators.plant.rig import Plant
+from effmass.simulators.plant.sample import SampleModel
+from effmass.simulators.plant.sensors import SensorSuite
 
 F_HZ = np.arange(100.0, 15000.0, 10.0)
 TRUTH = SampleModel.preset("tungsten")

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from analysis.model import pole_expansion, static_mass
-from simulators.plant.errors import PlantParameterError
-from simulators.plant.sample import PRESETS, EmptyCup, SampleModel, SolidMass
+from effmass.analysis.model import pole_expansion, static_mass
+from effmass.simulators.plant.errors import PlantParameterError
+from effmass.simulators.plant.sample import PRESETS, EmptyCup, SampleModel, SolidMass
 
 STRESSES_PA = np.geomspace(44.8e3, 6.39e6, 13)   # the paper's 13 stresses
 BAND_HZ = np.arange(100.0, 15000.0, 10.0)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from app.storage.runfile import RunFileWriter
+from effmass.app.storage.runfile import RunFileWriter
 from tests.storage.synthetic_run import LOAD, SAMPLE, write_run
 
 N_POINTS = 12

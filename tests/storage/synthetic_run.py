@@ -12,11 +12,11 @@ import time
 
 import numpy as np
 
-from app.calibration.records import CalibrationRecord
-from app.events import CHANNELS, PointMeasured, PointQuality, RunStart, RunStop
-from app.plan import FrequencyPlan, SweepSettings
-from app.storage.runfile import RunFileWriter
-from app.storage.sample import LoadState, Sample
+from effmass.app.calibration.records import CalibrationRecord
+from effmass.app.events import CHANNELS, PointMeasured, PointQuality, RunStart, RunStop
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import LoadState, Sample
 
 SAMPLE = Sample(material="tungsten", static_mass_kg=0.1, size_m=150e-6, shape="irregular",
                 coating="PDMS 894 cP")

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.storage.reader import LiveRun, read_run
-from app.storage.runfile import RunFileWriter
-from app.storage.superblock import write_flags_set
+from effmass.app.storage.reader import LiveRun, read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.superblock import write_flags_set
 from tests.storage.synthetic_run import mass_at, plan, write_run
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from app.errors import StorageError
-from app.storage.importer import import_text
-from app.storage.reader import read_run
-from app.storage.sample import Sample
+from effmass.app.errors import StorageError
+from effmass.app.storage.importer import import_text
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.sample import Sample
 
 TEXT = """# legacy export
 # static_mass_kg: 0.1

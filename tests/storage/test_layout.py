@@ -3,7 +3,7 @@
 import h5py
 import numpy as np
 
-from app.storage import layout
+from effmass.app.storage import layout
 from tests.storage.conftest import N_POINTS
 
 

@@ -4,9 +4,9 @@ import h5py
 import numpy as np
 import pytest
 
-from app.errors import StorageError
-from app.storage.reader import read_run
-from app.storage.superblock import clear_write_flags, lookup3
+from effmass.app.errors import StorageError
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.superblock import clear_write_flags, lookup3
 
 
 def test_missing_file(tmp_path):

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from app.errors import StorageError
-from app.events import RunStop
-from app.storage import runfile
-from app.storage.reader import read_run
-from app.storage.runfile import RunFileWriter, check_free_space
+from effmass.app.errors import StorageError
+from effmass.app.events import RunStop
+from effmass.app.storage import runfile
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter, check_free_space
 from tests.storage.conftest import N_POINTS
 from tests.storage.synthetic_run import CUP, LOAD, SAMPLE, mass_at, point, run_start, write_run
 
@@ -177,8 +177,8 @@ import resource, signal, sys
 from pathlib import Path
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (30_000, 30_000))
-from app.errors import StorageError
-from app.storage.runfile import RunFileWriter
+from effmass.app.errors import StorageError
+from effmass.app.storage.runfile import RunFileWriter
 from tests.storage.synthetic_run import LOAD, SAMPLE, run_start
 writer = RunFileWriter(Path(sys.argv[1]) / "run.h5", SAMPLE, LOAD)
 try:
@@ -198,7 +198,7 @@ def test_a_failing_disk_while_creating_leaves_no_file(tmp_path):
 
 
 def test_points_arriving_faster_than_writes_are_stored_in_blocks(tmp_path):
-    from app.events import EventBus
+    from effmass.app.events import EventBus
 
     path = tmp_path / "fast.h5"
     writer = RunFileWriter(path, SAMPLE, LOAD)
