@@ -20,7 +20,8 @@ Where it breaks down and what guards it
   together.  As in Numerical Recipes, every ``D`` starts as ``y_i`` plus a tiny number
   (``1e-25`` times the data scale), which turns the rare 0/0 into a finite answer.
 * A true pole at the evaluation point makes a denominator exactly zero; the value there
-  (like any non-finite tableau result) is returned as complex infinity (``1/M_RF = 0`` is then an exact root for Muller's method).
+  (like any non-finite tableau result) is returned as complex infinity (``1/M_RF = 0`` is then
+  an exact root for Muller's method).
 * Noise: the interpolant passes *through* every node, so data noise is reproduced, and
   continued into the complex plane it is amplified roughly like the Lebesgue constant of
   the node set, which grows quickly with the number of nodes.  Through all 2981 points of

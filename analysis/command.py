@@ -176,7 +176,8 @@ def load_inputs(paths, reader_for_h5=None, overrides=None):
     for given in paths:
         path = Path(given)
         if path.is_dir():
-            found = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in TEXT_SUFFIXES + RUN_SUFFIXES)
+            suffixes = TEXT_SUFFIXES + RUN_SUFFIXES
+            found = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in suffixes)
             if not found:
                 raise InputFormatError(f"{given}: folder holds no run files (*.h5) or text spectra (*.csv, *.txt)")
             files.extend(found)

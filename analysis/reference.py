@@ -67,7 +67,7 @@ from effmass.analysis.crb import cramer_rao
 from effmass.analysis.errors import AnalysisError, FitError
 from effmass.analysis.model import pole_expansion
 from effmass.analysis.muller import muller
-from effmass.analysis.result import PARAMS_PER_POLE, assemble_fit
+from effmass.analysis.result import assemble_fit
 
 CONTOUR_POINTS = 32
 WINDOW_WIDTHS = 6.0
@@ -307,7 +307,7 @@ def _search_pole(omega, data, guess, h, stride, settings):
     for _ in range(MAX_RECENTRE):
         x, y = omega[idx], data[idx]
         result = muller(
-            lambda z: 1.0 / rational_interpolate(x, y, z)[0],
+            lambda z, x=x, y=y: 1.0 / rational_interpolate(x, y, z)[0],
             root - offset,
             root + offset,
             root - 1j * offset,

@@ -240,8 +240,9 @@ def degenerate_pole(prepared, poles, constant=False):
 
     The right singular vector of the column-normalised Jacobian with the smallest singular
     value (the least eigenvector of its ``J^T J``) is the parameter combination the data
-    cannot see; the pole whose four parameters carry most of it is the one to drop. Residues are the linear least-squares ones for the
-    given poles; if even those cannot be solved (coinciding poles), the pole nearest another.
+    cannot see; the pole whose four parameters carry most of it is the one to drop. Residues are
+    the linear least-squares ones for the given poles; if even those cannot be solved (coinciding
+    poles), the pole nearest another.
 
     Parameters
     ----------
@@ -353,7 +354,7 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
     cost = float(r @ r)
     lam, grow = 1e-3, 2.0
     iterations = 0
-    for iterations in range(1, max_iter + 1):
+    for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
         residues, _ = problem.unpack(p, beta)
         jtj, grad = problem.normal_equations(proj, problem.pole_rows(p, residues), r)
         # Scaled to unit columns (Marquardt's scaling), applied to the products.

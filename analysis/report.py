@@ -232,7 +232,8 @@ def summary_table(analysis):
             f"R^2 = {ch.r2:.4f}, {ch.n_points} runs"
         )
         if ex is not None:
-            lines.append(f"delta - delta_th(1/2) = {ex.delta - DELTA_MEAN_FIELD:+.3f} ({ex.delta_deviation_sigmas:+.1f} sigma)")
+            lines.append(f"delta - delta_th(1/2) = {ex.delta - DELTA_MEAN_FIELD:+.3f} "
+                         f"({ex.delta_deviation_sigmas:+.1f} sigma)")
         if sc.second_mode is not None:
             sm = sc.second_mode
             lines.append(f"second mode: Omega' = {_pm(sm.omega_prime, sm.omega_prime_std, '.3f')} ({sm.n_points} runs)")

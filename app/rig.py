@@ -12,14 +12,13 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 
+from effmass.app.clock import clock_from_config
+from effmass.app.config import RigConfig
+from effmass.app.plan import DeviceLimits
 from effmass.drivers.digitizer import POINTS, Digitizer
 from effmass.drivers.sensors import load_sensor_file
 from effmass.drivers.shaker import Shaker
 from effmass.drivers.waveform_generator import WaveformGenerator
-
-from effmass.app.clock import clock_from_config
-from effmass.app.config import RigConfig
-from effmass.app.plan import DeviceLimits
 
 log = logging.getLogger(__name__)
 
@@ -174,7 +173,7 @@ class Rig:
         """Ramp the shaker down and switch the output off (never raises)."""
         try:
             self.shaker.ramp_down(steps=5, duration_s=0.05)
-        except Exception:  # noqa: BLE001  the output-off below must still happen
+        except Exception:
             log.exception("shaker ramp-down failed; switching the output off")
         self.shaker.safe()
 
@@ -187,7 +186,7 @@ class Rig:
                 if instrument is not None:
                     try:
                         instrument.__exit__(None, None, None)  # its own safe(), then close
-                    except Exception:  # noqa: BLE001  close the others regardless
+                    except Exception:
                         log.exception("closing the %s failed", instrument.NAME)
             if self._own_clock:
                 self.clock.close()

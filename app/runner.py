@@ -34,15 +34,22 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from effmass.drivers.digitizer import RANGE_V, next_range_125
-
-from effmass.app.errors import (LevelAlarm, MeasurementError, PlanError, SubscriberFailed,
-                        SweepAborted)
+from effmass.app.errors import LevelAlarm, MeasurementError, PlanError, SubscriberFailed, SweepAborted
 from effmass.app.estimation import effective_mass, fit_halves, fit_sines
-from effmass.app.events import (CHANNELS, EventBus, LogMessage, PointMeasured, PointQuality, RunPaused,
-                        RunResumed, RunStart, RunStop)
+from effmass.app.events import (
+    CHANNELS,
+    EventBus,
+    LogMessage,
+    PointMeasured,
+    PointQuality,
+    RunPaused,
+    RunResumed,
+    RunStart,
+    RunStop,
+)
 from effmass.app.level_control import ABORT, ALARM, level_step
 from effmass.app.plan import FrequencyPlan, SweepSettings, check_plan
+from effmass.drivers.digitizer import RANGE_V, next_range_125
 
 _perf = time.perf_counter
 
@@ -257,7 +264,7 @@ class SweepRunner:
         self._changed_at = self.clock.mark()
         self._steady_s = 0.0
 
-    def _sweep(self, start: int, bus: EventBus, count: "_Counter") -> None:
+    def _sweep(self, start: int, bus: EventBus, count: _Counter) -> None:
         s = self.settings
         rig = self.rig
         roles = [r for r in CHANNELS if r in rig.channels and (s.monitor_drive or r != "drive")]

@@ -19,25 +19,24 @@ import os
 # reference method does not limit them itself, so the whole benchmark runs on one thread.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import importlib.util  # noqa: E402
-import pathlib  # noqa: E402
-import time  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
+import argparse
+import importlib.util
+import pathlib
+import time
+from dataclasses import dataclass
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-
-from effmass.analysis.crb import cramer_rao  # noqa: E402
-from effmass.analysis.errors import AnalysisError  # noqa: E402
-from effmass.analysis.model import oscillator_pole  # noqa: E402
-from effmass.analysis.poles import DEFAULTS, fit_poles  # noqa: E402
-from effmass.analysis.prepare import prepare  # noqa: E402
-from effmass.analysis.refine import refine  # noqa: E402
-from effmass.analysis.result import assemble_fit  # noqa: E402
-from effmass.analysis.spectrum import Spectrum  # noqa: E402
-from effmass.analysis.synthetic import SyntheticCase, noisy_spectrum, standard_grid_hz, tungsten_case  # noqa: E402
-from effmass.simulators.plant.sample import PRESETS, SampleModel  # noqa: E402
+from effmass.analysis.crb import cramer_rao
+from effmass.analysis.errors import AnalysisError
+from effmass.analysis.model import oscillator_pole
+from effmass.analysis.poles import DEFAULTS, fit_poles
+from effmass.analysis.prepare import prepare
+from effmass.analysis.refine import refine
+from effmass.analysis.result import assemble_fit
+from effmass.analysis.spectrum import Spectrum
+from effmass.analysis.synthetic import SyntheticCase, noisy_spectrum, standard_grid_hz, tungsten_case
+from effmass.simulators.plant.sample import PRESETS, SampleModel
 
 DOCS = pathlib.Path(__file__).resolve().parents[1] / "docs" / "bench"
 
@@ -194,7 +193,8 @@ def measure(case, label, options, draws):
     for seed in range(draws):
         truth = case.make(100 + seed)
         try:
-            fit, seconds = _timed(lambda: _oracle_fit(truth) if label == ORACLE else fit_poles(truth.spectrum, **options))
+            fit, seconds = _timed(lambda truth=truth: _oracle_fit(truth) if label == ORACLE
+                                  else fit_poles(truth.spectrum, **options))
         except AnalysisError:
             failures += 1
             continue
@@ -255,7 +255,7 @@ def packing_survey(noise_kg):
                 noise = (rng.standard_normal(f_hz.size) + 1j * rng.standard_normal(f_hz.size)) * std / np.sqrt(2.0)
                 spectrum = Spectrum(f_hz, model.effective_mass(f_hz, stress) + noise, mass_std=std,
                                     stress_pa=stress, static_mass_kg=model.static_mass_kg)
-                fit, seconds = _timed(lambda: fit_poles(spectrum))
+                fit, seconds = _timed(lambda spectrum=spectrum: fit_poles(spectrum))
                 times.append(seconds)
                 err = fit.omega_star - model.omega_star(stress)
                 pulls.append(err.real / fit.omega_star_std.real + 1j * err.imag / fit.omega_star_std.imag)

@@ -48,7 +48,7 @@ def main() -> None:
             for fmt, datatype in (("WORD", "H"), ("BYTE", "B")):
                 scope.write(f":WAVeform:FORMat {fmt}")
                 rows.append((f":WAVeform:DATA? {fmt}, {points} points", median_s(
-                    lambda: scope.query_binary_values(":WAVeform:DATA?", datatype=datatype,
+                    lambda datatype=datatype: scope.query_binary_values(":WAVeform:DATA?", datatype=datatype,
                                                       is_big_endian=True, container=np.array),
                     20)))
         gen.close()

@@ -25,15 +25,14 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Iterable, Mapping
 
 import numpy as np
 
 from effmass.drivers.errors import IncompleteRecord, InstrumentTimeout, LimitError
-from effmass.drivers.ieee_block import (FORMAT_BYTE, FORMAT_NAMES, FORMAT_WORD, Preamble,
-                                codes_to_volts, special_codes)
+from effmass.drivers.ieee_block import FORMAT_BYTE, FORMAT_NAMES, FORMAT_WORD, Preamble, codes_to_volts, special_codes
 from effmass.drivers.instrument import ScpiInstrument, checked_number, control, in_range
 from effmass.drivers.transport import VisaTransport
 
@@ -114,7 +113,7 @@ def _check_channel(n, instrument: str) -> int:
     return int(n)
 
 
-def _check_points(value, digitizer: "Digitizer") -> int:
+def _check_points(value, digitizer: Digitizer) -> int:
     points = checked_number(value, *POINTS, "points", digitizer.NAME, "record length")
     if points != int(points):
         raise LimitError(digitizer.NAME, f"record length must be a whole number of points, "
@@ -160,7 +159,7 @@ class Digitizer(ScpiInstrument):
         return VisaTransport.open(resource, instrument=cls.NAME, timeout_s=timeout_s)
 
     @classmethod
-    def open(cls, resource: str, timeout_s: float = 5.0, **options) -> "Digitizer":
+    def open(cls, resource: str, timeout_s: float = 5.0, **options) -> Digitizer:
         """As :meth:`Instrument.open`, with a longer default timeout for transfers."""
         return super().open(resource, timeout_s, **options)
 

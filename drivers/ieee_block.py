@@ -127,7 +127,7 @@ class Preamble:
     y_reference: float
 
     @classmethod
-    def parse(cls, text: str) -> "Preamble":
+    def parse(cls, text: str) -> Preamble:
         """Parse the 10-field preamble reply.
 
         Raises

@@ -12,10 +12,16 @@ from __future__ import annotations
 import logging
 import math
 import re
-from typing import Any, Callable, ClassVar, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar
 
-from effmass.drivers.errors import (IdentityMismatch, InstrumentError, InstrumentReportedError,
-                            LimitError, MalformedReply)
+from effmass.drivers.errors import (
+    IdentityMismatch,
+    InstrumentError,
+    InstrumentReportedError,
+    LimitError,
+    MalformedReply,
+)
 
 log = logging.getLogger(__name__)
 

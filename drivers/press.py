@@ -29,8 +29,7 @@ from __future__ import annotations
 
 import re
 
-from effmass.drivers.errors import (IdentityMismatch, InstrumentReportedError, LimitError,
-                            MalformedReply)
+from effmass.drivers.errors import IdentityMismatch, InstrumentReportedError, LimitError, MalformedReply
 from effmass.drivers.instrument import Instrument, checked_number
 from effmass.drivers.transport import SerialTransport
 from effmass.drivers.units import si_factor
@@ -89,7 +88,7 @@ class Press(Instrument):
                                     baudrate=baudrate)
 
     @classmethod
-    def open(cls, resource: str, timeout_s: float = 1.0, baudrate: int = 115200) -> "Press":
+    def open(cls, resource: str, timeout_s: float = 1.0, baudrate: int = 115200) -> Press:
         """Open the stand at ``resource`` (pyserial URL or device) and check it answers."""
         return cls.connect(cls._open_transport(resource, timeout_s, baudrate))
 

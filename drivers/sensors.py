@@ -14,14 +14,16 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import ClassVar, Mapping
+from typing import ClassVar
 
 import numpy as np
 
 from effmass.drivers.errors import SensorFileError
 from effmass.drivers.units import STANDARD_GRAVITY
+
 ROLES = ("force", "accel1", "accel2")
 DEFAULT_CHANNELS = {"force": 1, "accel1": 2, "accel2": 3}
 
@@ -91,7 +93,7 @@ class SensorSet:
         """Digitizer channel per role."""
         return {role: getattr(self, role).channel for role in ROLES}
 
-    def with_channels(self, **channels: int) -> "SensorSet":
+    def with_channels(self, **channels: int) -> SensorSet:
         """A copy with the channels from the rig config (``force=1, accel1=2, ...``)."""
         return replace(self, **{role: replace(getattr(self, role), channel=ch)
                                 for role, ch in channels.items()})

@@ -13,8 +13,8 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
-from typing import Callable, Mapping
 
 import numpy as np
 
@@ -65,7 +65,7 @@ class ShakerLimits:
                              "[shaker] section of the rig config.")
 
     @classmethod
-    def from_config(cls, section: Mapping[str, float]) -> "ShakerLimits":
+    def from_config(cls, section: Mapping[str, float]) -> ShakerLimits:
         """Limits from the rig config's ``[shaker]`` table (other keys are ignored).
 
         Raises
@@ -109,7 +109,7 @@ class Shaker:
 
     @classmethod
     def from_config(cls, generator: WaveformGenerator, section: Mapping[str, float],
-                    sleep: Callable[[float], None] = time.sleep) -> "Shaker":
+                    sleep: Callable[[float], None] = time.sleep) -> Shaker:
         """A shaker from the rig config's ``[shaker]`` table (``amplifier_gain`` + limits)."""
         gain = section.get("amplifier_gain", 1.0)
         return cls(generator, ShakerLimits.from_config(section), gain, sleep)
@@ -229,11 +229,11 @@ class Shaker:
             self.generator.output_off()
             self.output_on = False
         # The safety path must survive anything, also a closed or broken link.
-        except Exception:  # noqa: BLE001
+        except Exception:
             log.exception("could not switch the shaker drive off; switch the "
                           "generator output off by hand")
 
-    def __enter__(self) -> "Shaker":
+    def __enter__(self) -> Shaker:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

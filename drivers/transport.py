@@ -10,8 +10,8 @@ resource with the same methods (``tests/drivers/protocol.py``).
 from __future__ import annotations
 
 import socket
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator
 
 import numpy as np
 import pyvisa
@@ -31,7 +31,7 @@ def _visa() -> pyvisa.ResourceManager:
     global _resource_manager
     if _resource_manager is not None:
         try:
-            _resource_manager.session
+            _ = _resource_manager.session
         except pyvisa.errors.InvalidSession:
             _resource_manager = None
     if _resource_manager is None:
@@ -113,7 +113,7 @@ class VisaTransport(_Link):
 
     @classmethod
     def open(cls, resource_name: str, *, instrument: str, timeout_s: float,
-             termination: str = "\n") -> "VisaTransport":
+             termination: str = "\n") -> VisaTransport:
         """Open ``resource_name`` through pyvisa-py with the given termination and timeout.
 
         Raises
@@ -135,7 +135,7 @@ class VisaTransport(_Link):
                 resource_name, read_termination=termination, write_termination=termination,
                 timeout=timeout_ms, open_timeout=timeout_ms)
         # pyvisa-py raises a bare Exception for unparsable ports, so nothing narrower works.
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             raise link._connection_failed(exc) from exc
         _send_immediately(link._resource)
         return link
@@ -221,7 +221,7 @@ class SerialTransport(_Link):
 
     @classmethod
     def open(cls, url: str, *, instrument: str, timeout_s: float,
-             baudrate: int = 115200) -> "SerialTransport":
+             baudrate: int = 115200) -> SerialTransport:
         """Open ``url`` with ``serial.serial_for_url`` at 8N1.
 
         Raises

@@ -40,7 +40,7 @@ def _parse_load(reply: str) -> float:
     return HIGH_Z_OHM if ohm >= _HIGH_Z_REPLY else ohm
 
 
-def _check_load(value, generator: "WaveformGenerator") -> float:
+def _check_load(value, generator: WaveformGenerator) -> float:
     if isinstance(value, str) and value.upper().startswith("INF") or value == math.inf:
         return HIGH_Z_OHM
     return checked_number(value, 1.0, 10e3, "ohm", generator.NAME, "output load")
@@ -85,7 +85,7 @@ def vpp_in_unit(vpp: float, unit: str, load_ohm: float) -> float:
     return 10.0 * math.log10(vrms ** 2 / load_ohm / 1e-3)
 
 
-def _check_amplitude(value, generator: "WaveformGenerator") -> float:
+def _check_amplitude(value, generator: WaveformGenerator) -> float:
     load = WaveformGenerator.load.last(generator)
     unit = WaveformGenerator.amplitude_unit.last(generator)
     if unit == "DBM" and math.isinf(load):
@@ -95,14 +95,14 @@ def _check_amplitude(value, generator: "WaveformGenerator") -> float:
     return checked_number(value, low, high, unit, generator.NAME, "amplitude")
 
 
-def _check_offset(value, generator: "WaveformGenerator") -> float:
+def _check_offset(value, generator: WaveformGenerator) -> float:
     # |offset| + Vpp/2 <= peak is left to the instrument's error queue: the amplitude
     # may be changed after the offset.
     peak = PEAK_50_OHM_V * load_scale(WaveformGenerator.load.last(generator))
     return checked_number(value, -peak, peak, "V", generator.NAME, "offset")
 
 
-def _check_frequency(value, generator: "WaveformGenerator") -> float:
+def _check_frequency(value, generator: WaveformGenerator) -> float:
     return checked_number(value, MIN_FREQUENCY_HZ, generator.max_frequency_hz, "Hz",
                           generator.NAME, "frequency")
 

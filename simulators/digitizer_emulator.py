@@ -54,8 +54,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from effmass.simulators.clock import SimClock
-from effmass.simulators.scpi_server import (Call, Command, ScpiDevice, ScpiError, header_regex,
-                                    ieee_block, parse_bool, parse_choice, parse_number)
+from effmass.simulators.scpi_server import (
+    Call,
+    Command,
+    ScpiDevice,
+    ScpiError,
+    header_regex,
+    ieee_block,
+    parse_bool,
+    parse_choice,
+    parse_number,
+)
 
 N_CHANNELS = 4
 MAX_SAMPLE_RATE = 5e9

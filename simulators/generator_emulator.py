@@ -34,8 +34,16 @@ from __future__ import annotations
 import math
 
 from effmass.simulators.clock import SimClock
-from effmass.simulators.scpi_server import (Call, Command, ScpiDevice, ScpiError, format_nr3,
-                                    parse_bool, parse_choice, parse_number)
+from effmass.simulators.scpi_server import (
+    Call,
+    Command,
+    ScpiDevice,
+    ScpiError,
+    format_nr3,
+    parse_bool,
+    parse_choice,
+    parse_number,
+)
 
 SOURCE_OHM = 50.0
 INFINITE_LOAD = 9.9e37          # what the 33500B reports for OUTP:LOAD? at INFinity
@@ -218,7 +226,7 @@ class GeneratorEmulator(ScpiDevice):
     def _output(self, call: Call) -> None:
         state = parse_bool(call.arg())
         self.output_on = state
-    
+
     def _load(self, call: Call) -> None:
         text = call.arg().strip().upper()
         if text in ("INF", "INFINITY"):

@@ -7,6 +7,7 @@ from effmass.app.commands.common import writable_new_file
 from effmass.app.storage.importer import import_text
 from effmass.app.storage.sample import Sample
 
+
 def run(args) -> int:
     out = writable_new_file(args.out)
     sample = None

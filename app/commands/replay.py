@@ -15,8 +15,7 @@ import numpy as np
 
 from effmass.analysis.textio import read_spectrum_text
 from effmass.app.campaign import sweep_to_file
-from effmass.app.commands.common import (calibrate_cup, plan_and_settings_of, simulated_session,
-                                 writable_new_file)
+from effmass.app.commands.common import calibrate_cup, plan_and_settings_of, simulated_session, writable_new_file
 from effmass.app.errors import PlanError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar

@@ -21,11 +21,10 @@ from collections.abc import Mapping
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QEventLoop, Qt, QTimer, Signal
-from PySide6.QtWidgets import (QHBoxLayout, QLabel, QMainWindow, QPushButton, QVBoxLayout,
-                               QWidget)
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QMainWindow, QPushButton, QVBoxLayout, QWidget
 
-from effmass.app.events import CHANNELS, LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.errors import ConfigError
+from effmass.app.events import CHANNELS, LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.bridge import EventBridge
 from effmass.app.runner import RunSummary
@@ -359,7 +358,7 @@ class LiveSweepWindow(QMainWindow):
             self.pause_button.setText("Resume")
         self._pause_requested = not self._pause_requested
 
-    def closeEvent(self, event) -> None:  # noqa: N802 (Qt's name)
+    def closeEvent(self, event) -> None:
         if self.running:
             # Safety first: the shaker must be off before the window may go away.
             self.abort("the live view was closed during the sweep")

@@ -165,7 +165,7 @@ class RunViewerWindow(QMainWindow):
             self._live.close()
             self._live = None
 
-    def closeEvent(self, event) -> None:  # noqa: N802 (Qt's name)
+    def closeEvent(self, event) -> None:
         self._stop_following()
         super().closeEvent(event)
 

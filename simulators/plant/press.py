@@ -78,7 +78,7 @@ class PressPlant:
         self._turning_m = 0.0
 
     @classmethod
-    def for_sample(cls, sample, cup: CupGeometry | None = None, **options) -> "PressPlant":
+    def for_sample(cls, sample, cup: CupGeometry | None = None, **options) -> PressPlant:
         """The press law for ``sample`` (its ``alpha`` if it has one) in ``cup``."""
         alpha = getattr(sample, "alpha", DEFAULT_ALPHA)
         return cls(alpha=alpha, area_m2=(cup or CupGeometry()).inner_area_m2, **options)

@@ -39,7 +39,7 @@ class ReplaySample:
 
     @classmethod
     def from_arrays(cls, f_hz, mass, stress_pa=None, static_mass_kg=None, source="arrays",
-                    metadata=None) -> "ReplaySample":
+                    metadata=None) -> ReplaySample:
         """Replay ``mass`` (complex kg) recorded at ``f_hz`` (Hz); NaN points are dropped.
 
         Parameters
@@ -90,7 +90,7 @@ class ReplaySample:
                    dict(metadata or {}))
 
     @classmethod
-    def from_spectrum(cls, spectrum) -> "ReplaySample":
+    def from_spectrum(cls, spectrum) -> ReplaySample:
         """Replay any object with ``f_hz``, ``mass`` and ``stress_pa`` (an analysis Spectrum)."""
         try:
             f, m = spectrum.f_hz, spectrum.mass
@@ -103,7 +103,7 @@ class ReplaySample:
                                getattr(spectrum, "metadata", None))
 
     @classmethod
-    def from_csv(cls, path) -> "ReplaySample":
+    def from_csv(cls, path) -> ReplaySample:
         """Replay a spectrum in the analysis text format (``analysis.textio``: f_hz,M1_kg,M2_kg)."""
         try:
             spectrum = read_spectrum_text(path)

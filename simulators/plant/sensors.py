@@ -84,7 +84,7 @@ class SensorSuite:
                 "accel1": entry(self.accel1, "sensitivity_mv_per_ms2"),
                 "accel2": entry(self.accel2, "sensitivity_mv_per_ms2")}
 
-    def with_noise(self, scale: float) -> "SensorSuite":
+    def with_noise(self, scale: float) -> SensorSuite:
         """The same sensors with every noise floor multiplied by ``scale`` (0 = noiseless)."""
         k = non_negative(scale, "noise scale", "(factor)")
         return replace(self, force=replace(self.force, noise_v=self.force.noise_v * k),

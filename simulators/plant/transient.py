@@ -16,8 +16,8 @@ a phase-continuous frequency step leaves a small mismatch and a phase jump a lar
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -79,7 +79,7 @@ class ModalSegment:
     free: np.ndarray
 
     @classmethod
-    def start(cls, system: ModalSystem, t: float, x, s, previous: "ModalSegment | None"):
+    def start(cls, system: ModalSystem, t: float, x, s, previous: ModalSegment | None):
         """Begin a segment at ``t``; the state is taken over from ``previous`` (else at rest).
 
         The state maps pole by pole, so ``previous`` must have as many poles (the same modes

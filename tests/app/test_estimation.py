@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from effmass.app.errors import MeasurementError
 from effmass.app.estimation import complex_amplitude, effective_mass, fit_halves, fit_sines

@@ -2,7 +2,8 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from effmass.app.errors import PlanError
 from effmass.app.plan import DeviceLimits, FrequencyPlan, SweepSettings, check_plan, estimate_duration

@@ -10,7 +10,7 @@ import pytest
 from effmass.app.clock import RealClock, SimulatedClock, clock_from_config
 from effmass.app.config import RigConfig
 from effmass.app.errors import PlanError, SubscriberFailed
-from effmass.app.events import (LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop)
+from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
 from effmass.app.rig import Rig

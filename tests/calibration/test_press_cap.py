@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from effmass.app.calibration.cap import CapCalibration
 from effmass.app.calibration.press import PressCalibration, PressCurve, calibrate_press
 from effmass.app.errors import CalibrationError
-from tests.calibration.synthetic_press import (ALPHA, CONTACT_M, SET_M, TRAVEL_M, load_stress,
-                                               press_cycle, unload_stress)
+from tests.calibration.synthetic_press import ALPHA, CONTACT_M, SET_M, TRAVEL_M, load_stress, press_cycle, unload_stress
 
 
 @pytest.fixture(scope="module")

@@ -68,7 +68,7 @@ def test_shaker_drive_measured_mass_matches_the_plant(rig, generator, scope):
     frequency = 1500.0
     shaker.set_drive(frequency, 0.5)
     rig.clock.advance(0.2)                        # let the transient decay
-    for role, ch in sensors.channels.items():
+    for ch in sensors.channels.values():
         scope.setup_channel(ch, 2.0, coupling="AC")
     dt, n = scope.set_record(20 / frequency, 4000)
     scope.digitize(sensors.channels.values())

@@ -6,8 +6,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from effmass.drivers.digitizer import Digitizer, next_range_125
-from effmass.drivers.errors import (IdentityMismatch, IncompleteRecord, InstrumentReportedError,
-                            InstrumentTimeout, LimitError, MalformedReply)
+from effmass.drivers.errors import (
+    IdentityMismatch,
+    IncompleteRecord,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    LimitError,
+    MalformedReply,
+)
 from effmass.drivers.ieee_block import Preamble, encode_block
 from tests.drivers.protocol import SILENT, expected_protocol
 

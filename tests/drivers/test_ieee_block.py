@@ -6,9 +6,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from effmass.drivers.errors import MalformedReply
-from effmass.drivers.ieee_block import (FORMAT_BYTE, FORMAT_WORD, VALID_CODES, Preamble,
-                                codes_to_volts, encode_block, parse_block, sample_times,
-                                special_codes)
+from effmass.drivers.ieee_block import (
+    FORMAT_BYTE,
+    FORMAT_WORD,
+    VALID_CODES,
+    Preamble,
+    codes_to_volts,
+    encode_block,
+    parse_block,
+    sample_times,
+    special_codes,
+)
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 positive = st.floats(min_value=1e-12, max_value=1e3, allow_nan=False)

@@ -6,8 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from effmass.drivers.errors import (InstrumentReportedError, InstrumentTimeout, LimitError,
-                            MalformedReply)
+from effmass.drivers.errors import InstrumentReportedError, InstrumentTimeout, LimitError, MalformedReply
 from effmass.drivers.instrument import ScpiInstrument, control, in_range
 from tests.drivers.protocol import SILENT, expected_protocol
 

@@ -4,8 +4,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from effmass.drivers.errors import (IdentityMismatch, InstrumentReportedError, InstrumentTimeout,
-                            LimitError, MalformedReply)
+from effmass.drivers.errors import (
+    IdentityMismatch,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    LimitError,
+    MalformedReply,
+)
 from effmass.drivers.press import Press, parse_quantity
 from effmass.drivers.units import FORCE_TO_N, LENGTH_TO_M
 from tests.drivers.protocol import SILENT, expected_protocol

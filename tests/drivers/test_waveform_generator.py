@@ -6,11 +6,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from effmass.drivers.errors import (ConnectionFailed, IdentityMismatch, InstrumentReportedError,
-                            InstrumentTimeout, LimitError, MalformedReply)
-from effmass.drivers.waveform_generator import (WaveformGenerator, amplitude_range_vpp, load_scale,
-                                        vpp_in_unit)
+from effmass.drivers.errors import (
+    ConnectionFailed,
+    IdentityMismatch,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    LimitError,
+    MalformedReply,
+)
 from effmass.drivers.transport import VisaTransport
+from effmass.drivers.waveform_generator import WaveformGenerator, amplitude_range_vpp, load_scale, vpp_in_unit
 from tests.drivers.protocol import FAKE_RESOURCE, SILENT, FakeVisaResource, expected_protocol
 
 IDN = "Keysight Technologies,33522B,MY12345678,4.03-1.19-2.00-52-00"

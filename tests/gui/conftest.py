@@ -5,10 +5,10 @@ import threading
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
-import pytest  # noqa: E402
+import pytest
 
-from effmass.app.config import RigConfig  # noqa: E402
-from effmass.app.rig import Rig  # noqa: E402
+from effmass.app.config import RigConfig
+from effmass.app.rig import Rig
 
 
 @pytest.fixture(autouse=True)

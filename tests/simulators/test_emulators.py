@@ -22,8 +22,15 @@ from effmass.simulators.clock import SimClock
 from effmass.simulators.digitizer_emulator import DigitizerEmulator, quantise
 from effmass.simulators.errors import SimulatorError
 from effmass.simulators.generator_emulator import GeneratorEmulator, vpp_from_unit, vpp_to_unit
-from effmass.simulators.scpi_server import (ErrorQueue, LineServer, ScpiDevice, ScpiError,
-                                    header_regex, keyword_regex, parse_number)
+from effmass.simulators.scpi_server import (
+    ErrorQueue,
+    LineServer,
+    ScpiDevice,
+    ScpiError,
+    header_regex,
+    keyword_regex,
+    parse_number,
+)
 
 
 class SignalSource:

@@ -201,11 +201,11 @@ def test_serve_forever_prints_resources_and_stops_on_ctrl_c(tmp_path):
             lines.append(line)
             if "Ctrl-C" in line:
                 break
-        resource = next(l.split()[1] for l in lines if l.split()[:1] == ["generator"])
+        resource = next(line.split()[1] for line in lines if line.split()[:1] == ["generator"])
         assert f"rig config: {(tmp_path / 'rig.toml').resolve()}" in "".join(lines)
         with WaveformGenerator.open(resource) as gen:
             assert gen.query("*IDN?").startswith("Agilent")
-        control = next(l.split()[1] for l in lines if l.split()[:1] == ["control"])
+        control = next(line.split()[1] for line in lines if line.split()[:1] == ["control"])
         with ControlClient.from_address(control) as client:
             assert client.cap_turns == 2.0 and client.preset() == "steel"
         proc.send_signal(signal.SIGINT)

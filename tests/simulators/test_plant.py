@@ -5,7 +5,8 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from effmass.simulators.clock import SimClock
@@ -318,7 +319,7 @@ def test_concurrent_use_is_safe():
         try:
             for _ in range(20):
                 plant.acquire(clock.now(), 4096, DT)
-        except Exception as exc:  # noqa: BLE001 - collected and asserted below
+        except Exception as exc:
             errors.append(exc)
 
     threads = [threading.Thread(target=reader) for _ in range(2)]

@@ -4,7 +4,8 @@ import threading
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from effmass.simulators.plant.errors import PlantParameterError
 from effmass.simulators.plant.press import CapThread, PressPlant, StandFixture

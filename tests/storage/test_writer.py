@@ -9,11 +9,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from effmass.app.errors import StorageError
 from effmass.app.events import RunStop
-from effmass.app.storage import runfile
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter, check_free_space
 from tests.storage.conftest import N_POINTS
