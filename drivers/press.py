@@ -103,14 +103,20 @@ class Press(Instrument):
         status = super().identify()
         try:
             self.read_force()
-        except (MalformedReply, InstrumentReportedError) as exc:
-            raise IdentityMismatch(
-                self.NAME, f"the press at {self.transport.resource_name} answers as an "
-                f"ESM303 but its gauge does not give a force reading ({exc.message}). Check "
-                "that the force gauge is connected to the stand and switched on.",
-                answered=getattr(exc, "reply", "") or exc.instrument_message,
-                expected="a force reading such as '-18.78 lbF'") from exc
+        except MalformedReply as exc:
+            raise self._no_gauge(exc.reply) from exc
+        except InstrumentReportedError as exc:
+            raise self._no_gauge(exc.instrument_message) from exc
         return status
+
+    def _no_gauge(self, answered: str) -> IdentityMismatch:
+        """The stand answers but its gauge answered ``answered`` (maybe nothing) instead of a force."""
+        expected = "a force reading such as '-18.78 lbF'"
+        return IdentityMismatch(
+            self.NAME, f"the press at {self.transport.resource_name} answers as an ESM303 but its "
+            f"gauge answered '{GAUGE_READ}' with {answered!r} instead of {expected}. Check that the "
+            "force gauge is connected to the stand and switched on.",
+            answered=answered, expected=expected)
 
     def ask(self, command: str) -> str:
         """Send ``command`` and return its reply, raising on ``*<code>``."""

@@ -21,7 +21,9 @@ command            reply                       effect
 ``/Z\`` or ``Z``   ``R``                       tare the gauge
 =================  ==========================  ===============================================
 
-An unknown command answers ``*10``; a bad or out-of-range parameter ``*11``.
+An unknown command answers ``*10``; a bad or out-of-range parameter ``*11``. With the gauge
+unplugged (``gauge_connected = False``, a fault for tests) the stand relays an empty line for
+every gauge command and ``n`` answers without its force field.
 
 Conventions (those of :class:`simulators.plant.press.StandFixture` and the press
 calibration): the travel reading increases **downwards**, towards the sample, so ``g``/``h``
@@ -65,6 +67,11 @@ class PressEmulator:
         Travel at which the plunger meets the plug.
     gauge_capacity_n : float
         Force at which a downward move stops.
+
+    Attributes
+    ----------
+    gauge_connected : bool
+        False: the gauge is unplugged from the stand (see the module docstring).
     """
 
     def __init__(self, press: PressPlant, clock: SimClock, fixture: StandFixture | None = None,
@@ -81,6 +88,7 @@ class PressEmulator:
         self.limits_m = (-TRAVEL_LIMIT_MM * 1e-3, TRAVEL_LIMIT_MM * 1e-3)
         self.zero_m = 0.0
         self.tare_n = 0.0
+        self.gauge_connected = True
         self._t = clock.now()
         self._force_n = self.press.move_to(self.fixture.displacement_m(0.0))
 
@@ -131,6 +139,8 @@ class PressEmulator:
         return f"{(self.travel_m - self.zero_m) * 1e3:.3f} mm"
 
     def _force_text(self) -> str:
+        if not self.gauge_connected:
+            return ""
         return f"{self._force_n - self.tare_n:.1f} N"
 
     def _status(self) -> str:
@@ -158,6 +168,8 @@ class PressEmulator:
         return INVALID_COMMAND
 
     def _gauge(self, command: str) -> str:
+        if not self.gauge_connected:
+            return ""
         if command == "?":
             return self._force_text()
         if command == "Z":

@@ -27,6 +27,7 @@ def test_identify_checks_status_and_gauge():
     ([("p", "Agilent Technologies,33522B")], IdentityMismatch),
     ([("p", "SC"), ("/?\\", "*10")], IdentityMismatch),
     ([("p", "SC"), ("/?\\", "hello")], IdentityMismatch),
+    ([("p", "SC"), ("/?\\", "")], IdentityMismatch),
     ([("p", SILENT)], InstrumentTimeout),
 ])
 def test_wrong_or_silent_device_is_rejected(exchanges, error):
@@ -34,6 +35,16 @@ def test_wrong_or_silent_device_is_rejected(exchanges, error):
         with expected_protocol(Press, exchanges, connect=True):
             pass
     assert err.value.instrument == "press"
+
+
+@pytest.mark.parametrize("reply, meaning", [("", "''"), ("*10", "'*10'")])
+def test_gauge_without_a_reading_is_an_identity_mismatch_naming_the_reply(reply, meaning):
+    with pytest.raises(IdentityMismatch) as err:
+        with expected_protocol(Press, [("p", "SC"), ("/?\\", reply)], connect=True):
+            pass
+    assert err.value.answered == reply
+    assert f"with {meaning} instead of a force reading" in err.value.message
+    assert "force gauge is connected" in err.value.message
 
 
 def test_read_travel_force_in_si():
