@@ -330,8 +330,7 @@ class _Pursuit:
 
     def __init__(self, prepared):
         # All grid points: on a thinned grid a seed's noise gain is that of the thinned grid
-        # while its signal gain shrinks with it, so weak features drowned (and the gains,
-        # scaled back up, made noise look like structure: most proposals were refused).
+        # while its signal gain shrinks with it, so weak features drown (docs/bench/notes.md).
         self.seeds, self.k1, self.k2, gram = _seed_bank(prepared.omega_pos.tobytes())
         self.inv_var = prepared.sigma_pos**-2.0
         self.g11, self.g22, self.g12 = (part.T @ self.inv_var for part in gram)
@@ -480,15 +479,15 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         scale = best.noise_scale**2
         seeds, gains = pursuit.best(prepared.mass_pos - model, BATCH, 3.0 * np.log(n_data) * scale)
         # Worth a refinement if one pair's linear fit explains more than noise would: the
-        # refinement moves all poles and may gain much more (the BIC decides). Proposing only
-        # what pays most of the BIC price (3 ln n) left the remainder's features under the
-        # main peak unmodelled: omega* then 6.5 CRB off at 1e-3 noise (docs/bench/analysis.md).
+        # refinement moves all poles and may gain much more (the BIC decides). The bar is the
+        # noise, not the BIC price (3 ln n): features under the main peak that pay less alone
+        # still bias omega* when left out (docs/bench/notes.md).
         if not seeds or gains[0] < pursuit.noise_gain * scale:
             break
         trial = None
         if len(seeds) > 1:
             # Separate features that each pay most of their BIC price, at once: a spectrum of
-            # many modes needs tens of poles, and a refinement per pole was most of its time.
+            # many modes needs tens of poles, and a refinement per pole would cost most of the fit.
             trial, _ = _trial(quick, prepared, best, seeds, n_data, min_z, star)
         if trial is None:
             seeds = seeds[:1]
@@ -506,8 +505,8 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         notes.append(f"added {len(seeds)} pole(s) found in the residual ({best.poles.size} poles)")
     if best.n_iterations == QUICK_ITERATIONS:
         # Converge the model found, without the few poles that make it degenerate should it be
-        # (a quick fit that stands in for a converged one put omega* 6 std off on a steel
-        # packing); should more be needed, or the main peak split into an undetermined pair
+        # (a quick fit is no converged one: its omega* can sit several std off, docs/bench/notes.md);
+        # should more be needed, or the main peak split into an undetermined pair
         # (_star_resolved), the quick fit stands.
         try:
             full = _robust_refine(fit, prepared, best.poles, MAX_DROPS)

@@ -270,7 +270,8 @@ def degenerate_pole(prepared, poles, constant=False):
     norms = np.sqrt(np.diag(fisher))
     norms[norms == 0] = 1.0
     # The eigenvector of the scaled J^T J with the least eigenvalue: only which pole carries
-    # it matters, which squaring the condition does not blur (an SVD of J cost 20x more).
+    # it matters, which squaring the condition does not blur, and it is far cheaper than an
+    # SVD of J (docs/bench/notes.md).
     null = np.linalg.eigh(fisher / np.outer(norms, norms))[1][:, 0]
     share = np.sum(null[: 4 * p.size].reshape(p.size, 4) ** 2, axis=1)
     return int(np.argmax(share))
@@ -384,8 +385,8 @@ def refine(prepared, poles, *, constant=False, max_iter=30):
             break
         decrease = cost - float(t_r @ t_r)
         # Damping as Nielsen (1999): shrink it as far as the linear model predicted the
-        # decrease well, never below a third. Dividing by 10 after every success had each
-        # iteration of a long valley pay a rejected undamped step.
+        # decrease well, never below a third. Dividing by 10 after every success would make
+        # each iteration of a long valley pay a rejected undamped step.
         predicted = float(scaled_step @ (2.0 * grad - jtj @ scaled_step))
         rho = decrease / predicted if predicted > 0 else 0.0
         lam = max(lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 1e-7)

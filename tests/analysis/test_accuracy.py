@@ -89,8 +89,8 @@ def test_many_mode_plant_sample_is_covered_by_its_std(preset, stress_pa):
 
 
 def test_secondary_modes_and_residues_of_many_mode_packings_are_covered():
-    # The unresolved modes bias every pole and residue, not only omega*: without the
-    # model-order term their error/std was 14-28 rms (docs/bench/analysis.md).
+    # The unresolved modes bias every pole and residue, not only omega*: the model-order term
+    # must cover them too (docs/bench/notes.md).
     f_hz = np.arange(100.0, 14991.0, 10.0)
     pulls = []
     for preset, stress in (("tungsten", 1e6), ("glass", 3e5)):
@@ -131,9 +131,9 @@ def test_remainder_under_the_peak_at_low_noise_is_not_identifiable():
 
 
 def test_main_mode_split_by_misfit_is_still_vouched_for():
-    # Regression: a packing whose residual stays 1.6x above the noise; the Birge factor took
-    # the main residue below min_z std and the fit was refused as "no resonance" although the
-    # mode stands 8e4 times above the noise.
+    # A packing whose residual stays 1.6x above the noise: the main residue is vouched for
+    # against the noise, not against the Birge-scaled std, which would take a mode 8e4 times
+    # above the noise below min_z std (docs/bench/notes.md).
     model = SampleModel.preset("steel", seed=2)
     f_hz = np.arange(100.0, 14991.0, 10.0)
     std = np.full(f_hz.size, 4e-5)
@@ -147,8 +147,8 @@ def test_main_mode_split_by_misfit_is_still_vouched_for():
 
 
 def test_broad_pole_under_the_main_peak_does_not_take_over_omega_star():
-    # Regression: on this glass packing the order search added a Q 1.6 pole 2.5 kHz below
-    # the main mode, with a larger residue (background it absorbed); it became omega*.
+    # On this glass packing the order search finds a Q 1.6 pole 2.5 kHz below the main mode,
+    # with a larger residue (background it absorbs): it must not become omega*.
     model, stress = SampleModel.preset("glass", seed=3), 2369497.68825487
     f_hz = np.arange(100.0, 14991.0, 10.0)
     std = np.full(f_hz.size, 4e-5)
