@@ -22,6 +22,10 @@ Per step k (frequency f_k):
    level outside the alarm window. With adaptive settle a record whose two halves
    disagree is recorded again (the drive stays steady) up to ``settle_max_s``.
    Retries are bounded; a level still beyond the abort window aborts.
+
+What to do after each record (steps 3 and 5: range up, re-level, record again, advance,
+abort) is decided by the pure functions of :mod:`app.step_policy`; this module does the
+I/O, the timing and the events.
 """
 
 from __future__ import annotations
@@ -47,9 +51,19 @@ from effmass.app.events import (
     RunStart,
     RunStop,
 )
-from effmass.app.level_control import ABORT, ALARM, level_step
+from effmass.app.level_control import level_step
 from effmass.app.plan import FrequencyPlan, SweepSettings, check_plan
-from effmass.drivers.digitizer import RANGE_V, next_range_125
+from effmass.app.step_policy import (
+    Action,
+    Observation,
+    StepState,
+    after_pause,
+    first_step,
+    judge,
+    moves_ahead,
+    settle,
+    steady_after,
+)
 
 _perf = time.perf_counter
 
@@ -82,19 +96,6 @@ class RunSummary:
     n_points: int
     wall_s: float
     timing: StepTiming
-
-
-@dataclass
-class _Attempt:
-    """One record at one frequency and what the runner made of it."""
-
-    point: PointMeasured
-    level_status: str
-    next_drive_vpp: float
-    retry_drive_vpp: float
-    overloaded: tuple[str, ...]
-    unsettled: bool
-    peak_v: dict[str, float]
 
 
 def cup_mass_table(cup_mass, frequencies_hz: np.ndarray) -> np.ndarray:
@@ -270,70 +271,59 @@ class SweepRunner:
         roles = [r for r in CHANNELS if r in rig.channels and (s.monitor_drive or r != "drive")]
         scope_channels = [rig.channels[r] for r in roles]
         self._scale = np.array([rig.volts_per_unit[r] for r in roles], dtype=float)
-        self._ranges = {r: s.initial_range_v for r in roles}
+        step = first_step(s, roles, start)
         for role in roles:
-            self._io(rig.digitizer.setup_channel, rig.channels[role], self._ranges[role])
-        drive = s.initial_drive_vpp
+            self._io(rig.digitizer.setup_channel, rig.channels[role], step.ranges[role])
         self._check_abort()
-        self._drive(float(self._f[start]), drive)
+        self._drive(float(self._f[start]), step.drive_vpp)
         t0_run = self._now()
         record = None
-        # Adaptive settle near a sharp mode judges a record before stepping on, so that an
-        # unsettled point is simply recorded again, without a jump back to f_k that would
-        # excite a new transient; where the previous point settled at once it steps ahead.
-        overlap = True
-        k, retries, levelling = start, 0, True
-        while k < len(self._f):
+        while step.index < len(self._f):
+            k = step.index
             self._check_abort()
             if self._pause.is_set():
-                self._paused(k, bus, drive)
-                levelling = True
+                self._paused(k, bus, step.drive_vpp)
+                step = after_pause(step)
             f = float(self._f[k])
             if record != s.record(f):
                 record = s.record(f)
                 self._io(rig.digitizer.set_record, record.duration_s, record.points)
             if self.clock.virtual:
                 self._io(rig.shaker.generator.wait_complete)
-            # The scope starts the record on the next sync edge, 0..1 cycle after it is
-            # armed: arming one cycle early lets that wait count as settling (the record
-            # starts after settle_s - 1 cycle at the least, settle_s - 1/2 on average).
-            settle = max(float(s.settle_s(f)) - 1.0 / f, 0.0)
+            wait = settle(s, f, self._steady_s)
             t = _perf()
-            t_record = self.clock.settle(self._changed_at, max(settle - self._steady_s, 0.0))
+            t_record = self.clock.settle(self._changed_at, wait.wait_s)
             self.timing.waiting_s += _perf() - t
-            steady = max(settle, self._steady_s)
             t = _perf()
             rig.digitizer.digitize(scope_channels)
             self.timing.record_s += _perf() - t
             self.timing.records += 1
             f_next = float(self._f[k + 1]) if k + 1 < len(self._f) else None
-            moved = overlap and f_next is not None
+            moved = moves_ahead(s, step, f_next is not None)
             if moved:
-                self._drive(f_next, drive)
+                self._drive(f_next, step.drive_vpp)
             capture = self._io(rig.digitizer.fetch, scope_channels)
             signal = capture.dt * len(capture.volts[scope_channels[0]])
             self.timing.signal_s += signal
-            self._steady_s = 0.0 if moved else steady + signal
-            attempt = self._evaluate(k, f, f_next, t_record - t0_run, capture, roles, drive,
-                                     steady, retries)
-            if self._needs_retry(attempt, retries, levelling, bus):
-                retries += 1
-                if moved or attempt.retry_drive_vpp != drive:
-                    drive = attempt.retry_drive_vpp
-                    self._drive(f, drive)
-                continue
-            bus.publish(attempt.point)
-            count.n += 1
-            if bus.failures:
-                raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run was "
-                                       "stopped so no data is lost unnoticed. Fix the listener "
-                                       f"(storage?) and resume at index {k + 1}")
-            if f_next is not None and (not moved or attempt.next_drive_vpp != drive):
-                self._drive(f_next, attempt.next_drive_vpp)
-            self._fit_ranges(attempt.peak_v)
-            drive = attempt.next_drive_vpp
-            overlap = not s.adaptive_settle or retries == 0
-            k, retries, levelling = k + 1, 0, False
+            self._steady_s = steady_after(wait, moved, signal)
+            point, seen = self._evaluate(step, f, f_next, moved, t_record - t0_run, capture, roles,
+                                         wait.steady_s)
+            decision = judge(s, step, seen)
+            for text in decision.warnings:
+                bus.publish(LogMessage("warning", text))
+            if decision.action is Action.ABORT:
+                raise LevelAlarm(decision.reason)
+            if decision.action is Action.ADVANCE:
+                bus.publish(point)
+                count.n += 1
+                if bus.failures:
+                    raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run was "
+                                           "stopped so no data is lost unnoticed. Fix the listener "
+                                           f"(storage?) and resume at index {k + 1}")
+            if decision.drive is not None:
+                self._drive(*decision.drive)
+            self._set_ranges(step.ranges, decision.step.ranges)
+            step = decision.step
 
     def _paused(self, k: int, bus: EventBus, drive: float) -> None:
         self._io(self.rig.shaker.ramp_down)
@@ -346,66 +336,14 @@ class SweepRunner:
         bus.publish(RunResumed(k))
         self._drive(float(self._f[k]), drive)
 
-    def _needs_retry(self, attempt: _Attempt, retries: int, levelling: bool,
-                     bus: EventBus) -> bool:
-        s = self.settings
-        k, f = attempt.point.index, attempt.point.frequency_hz
-        q = attempt.point.quality
-        if attempt.overloaded:
-            grown = self._range_up(attempt.overloaded)
-            if grown and retries < s.max_overload_retries:
-                bus.publish(LogMessage("warning", f"point {k} ({f:g} Hz): overload on "
-                                       f"{', '.join(attempt.overloaded)}; ranged up, measuring again"))
-                return True
-            bus.publish(LogMessage("warning", f"point {k} ({f:g} Hz): overload on "
-                                   f"{', '.join(attempt.overloaded)} persists at range "
-                                   f"{max(self._ranges.values()):g} V; point kept, flagged"))
-        if attempt.level_status in (ALARM, ABORT):
-            if retries < s.max_level_retries:
-                if not levelling:
-                    bus.publish(LogMessage("warning", f"point {k} ({f:g} Hz): level "
-                                           f"{q.level_error_db:+.1f} dB off target; re-levelling"))
-                return True
-            if attempt.level_status == ABORT:
-                raise LevelAlarm(f"level at {f:g} Hz is {q.level_error_db:+.1f} dB from the target "
-                                 f"(abort window ±{s.abort_db:g} dB) at drive {q.drive_vpp:.3g} Vpp; "
-                                 "check the accelerometers, the amplifier and max_drive_vpp")
-            bus.publish(LogMessage("warning", f"point {k} ({f:g} Hz): level alarm "
-                                   f"{q.level_error_db:+.1f} dB; point kept"))
-        # Adaptive settle: record again while the drive has been steady under settle_max_s.
-        return attempt.unsettled and q.settle_s + 2 * self.settings.measure_s(f) <= s.settle_max_s
+    def _set_ranges(self, old: Mapping[str, float], new: Mapping[str, float]) -> None:
+        for role, range_v in new.items():
+            if range_v != old[role]:
+                self._io(self.rig.digitizer.setup_channel, self.rig.channels[role], range_v)
 
-    def _set_range(self, role: str, range_v: float) -> None:
-        self._ranges[role] = range_v
-        self._io(self.rig.digitizer.setup_channel, self.rig.channels[role], range_v)
-
-    def _range_up(self, roles: tuple[str, ...]) -> bool:
-        """A decade up per overload: a clipped record says little about the true peak, and
-        :meth:`_fit_ranges` brings the range back down after the next good point."""
-        grown = False
-        for role in roles:
-            new = min(10.0 * self._ranges[role], self.settings.max_range_v)
-            if new > self._ranges[role]:
-                self._set_range(role, new)
-                grown = True
-        return grown
-
-    def _fit_ranges(self, peak_v: Mapping[str, float]) -> None:
-        """Follow the signals with the 1-2-5 ranges: resolution without clipping.
-
-        A channel moves up as soon as its peak needs more than 80 % of half the range and
-        down only when it would fit a range 2.5 times smaller, so ranges do not toggle.
-        """
-        for role, peak in peak_v.items():
-            need = max(2.5 * peak, RANGE_V[0])
-            target = min(next_range_125(need / (1 + 1e-9)), self.settings.max_range_v)
-            current = self._ranges[role]
-            if target > current or need < 0.4 * current:
-                if target != current:
-                    self._set_range(role, target)
-
-    def _evaluate(self, k, f, f_next, t_record, capture, roles, drive, waited,
-                  retries) -> _Attempt:
+    def _evaluate(self, step: StepState, f: float, f_next: float | None, moved: bool,
+                  t_record: float, capture, roles, waited: float) -> tuple[PointMeasured, Observation]:
+        k, drive = step.index, step.drive_vpp
         volts = np.stack([np.asarray(capture.volts[self.rig.channels[r]], float) for r in roles])
         fit = fit_sines(volts, capture.dt, f)
         scale = self._scale
@@ -422,7 +360,7 @@ class SweepRunner:
             thd=dict(zip(roles, map(float, fit.thd))),
             overload={r: r in overloaded for r in roles},
             accel_ratio=float(abs(ratio)), accel_phase_rad=float(np.angle(ratio)),
-            drive_vpp=float(drive), level_error_db=float(lvl.error_db), retries=retries,
+            drive_vpp=float(drive), level_error_db=float(lvl.error_db), retries=step.retries,
             settle_s=float(waited))
         point = PointMeasured(k, f, float(t_record), complex(phasor["force"]),
                               complex(phasor["accel1"]), complex(phasor["accel2"]),
@@ -431,8 +369,10 @@ class SweepRunner:
             volts, capture.dt, f, scale, float(self._cup_mass[k]), self.settings.settle_tolerance)
         peak = np.abs(fit.harmonics).sum(axis=1)
         again = level_step(self.settings, drive, abs(est.acceleration), f).drive_vpp
-        return _Attempt(point, lvl.status, lvl.drive_vpp, again, overloaded, unsettled,
-                        dict(zip(roles, map(float, peak))))
+        seen = Observation(f, f_next, moved, overloaded, lvl.status, float(lvl.error_db),
+                           lvl.drive_vpp, again, bool(unsettled), float(waited),
+                           dict(zip(roles, map(float, peak))))
+        return point, seen
 
 
 @dataclass
