@@ -25,7 +25,7 @@ import socket
 
 from effmass.simulators.clock import SimClock
 from effmass.simulators.errors import SimulatorConnectionError, SimulatorError
-from effmass.simulators.scpi_server import Call, Command, ScpiDevice, ScpiError, parse_number
+from effmass.simulators.scpi_parser import Call, Command, ScpiDevice, ScpiError, parse_number
 
 
 class ControlDevice(ScpiDevice):

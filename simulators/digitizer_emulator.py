@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from effmass.simulators.clock import SimClock
-from effmass.simulators.scpi_server import (
+from effmass.simulators.scpi_parser import (
     Call,
     Command,
     ScpiDevice,

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 from effmass.simulators.clock import SimClock
-from effmass.simulators.scpi_server import (
+from effmass.simulators.scpi_parser import (
     Call,
     Command,
     ScpiDevice,

@@ -21,11 +21,11 @@ from effmass.simulators.control import ControlDevice
 from effmass.simulators.digitizer_emulator import DEFAULT_CHANNEL_MAP, DigitizerEmulator
 from effmass.simulators.errors import SimulatorConfigError
 from effmass.simulators.generator_emulator import GeneratorEmulator
+from effmass.simulators.line_server import LineServer
 from effmass.simulators.plant.press import PressPlant
 from effmass.simulators.plant.rig import Plant
 from effmass.simulators.plant.sample import SampleModel
 from effmass.simulators.press_emulator import PressEmulator
-from effmass.simulators.scpi_server import LineServer
 
 SERVERS = ("generator", "digitizer", "press", "control")
 GENERATOR_TIMEOUT_S = 2.0

@@ -22,9 +22,9 @@ from effmass.simulators.clock import SimClock
 from effmass.simulators.digitizer_emulator import DigitizerEmulator, quantise
 from effmass.simulators.errors import SimulatorError
 from effmass.simulators.generator_emulator import GeneratorEmulator, vpp_from_unit, vpp_to_unit
-from effmass.simulators.scpi_server import (
+from effmass.simulators.line_server import LineServer
+from effmass.simulators.scpi_parser import (
     ErrorQueue,
-    LineServer,
     ScpiDevice,
     ScpiError,
     header_regex,
@@ -198,7 +198,7 @@ class Thing(ScpiDevice):
         self.level = 1.0
 
     def commands(self):
-        from effmass.simulators.scpi_server import Command
+        from effmass.simulators.scpi_parser import Command
         return [Command("LEVel", lambda c: setattr(self, "level", self.clamp(
                     parse_number(c.arg(), maximum=10.0), 0.0, 10.0, "level")), 1),
                 Command("LEVel?", lambda c: repr(self.level)),
