@@ -34,7 +34,7 @@ import numpy as np
 
 from effmass.analysis.damping import circle_fit, parabola_fit
 from effmass.analysis.errors import AnalysisError, FitError, InputFormatError
-from effmass.analysis.poles import fit_poles
+from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
 from effmass.analysis.spectrum import Spectrum
 from effmass.analysis.textio import read_spectrum_text
@@ -232,7 +232,7 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
         Constitutive exponent ``sigma ~ (phi - phi_c)^alpha`` from the press calibration and
         its standard error; both or neither.
     method : {"default", "reference"}
-        Pole extraction (:func:`analysis.poles.fit_poles`).
+        Pole extraction (:func:`analysis.pole_fit.fit_poles`).
     fit_options : dict, optional
         Options of the extraction method.
     shear_modulus_pa : float, optional

@@ -1,4 +1,4 @@
-"""Pole extraction from an effective-mass spectrum: the robust default and the dispatcher.
+"""Pole extraction from an effective-mass spectrum: the robust default method.
 
 The default method fits the mirrored pole expansion (paper Eq. pd) to the data in the
 weighted least-squares sense instead of interpolating them:
@@ -47,21 +47,16 @@ weighted least-squares sense instead of interpolating them:
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import dataclasses
 import functools
-import glob
-import os
 import warnings
 
 import numpy as np
-import scipy
 from scipy.interpolate import AAA
 
-from effmass.analysis.errors import AnalysisError, DegenerateModelError, FitError
+from effmass.analysis.errors import DegenerateModelError, FitError
 from effmass.analysis.model import pole_expansion
-from effmass.analysis.prepare import prepare
+from effmass.analysis.prepare import noise_level
 from effmass.analysis.refine import degenerate_pole, refine
 from effmass.analysis.result import PARAMS_PER_POLE, assemble_fit, characteristic_index
 
@@ -103,96 +98,6 @@ DEFAULTS = {
     "constant": False,
 }
 """Default options of the default method (see the module docstring and docs/bench/analysis.md)."""
-
-
-def fit_poles(spectrum, method="default", **options):
-    """Extract the poles and residues of a spectrum (paper Eq. pd).
-
-    Parameters
-    ----------
-    spectrum : analysis.spectrum.Spectrum
-        The measured effective mass.
-    method : {"default", "reference"}
-        ``"default"``: AAA start, spurious-pole removal, weighted least-squares refinement.
-        ``"reference"``: the paper's Bulirsch-Stoer + Muller route (``analysis.reference``).
-    **options
-        For "default", any of ``DEFAULTS``; for "reference", passed to ``fit_reference``.
-
-    Returns
-    -------
-    analysis.result.PoleFit
-
-    Raises
-    ------
-    InvalidSpectrumError
-        The data cannot be analysed.
-    FitError
-        No resonance, or no fit the method can vouch for.
-    AnalysisError
-        Unknown method or option.
-    """
-    prepared = prepare(spectrum)
-    if method == "reference":
-        from effmass.analysis.reference import fit_reference
-
-        return fit_reference(prepared, **options)
-    if method != "default":
-        raise AnalysisError(f"unknown pole-extraction method {method!r}; use 'default' or 'reference'")
-    unknown = set(options) - set(DEFAULTS)
-    if unknown:
-        raise AnalysisError(f"unknown option(s) {sorted(unknown)} for method 'default'; known: {sorted(DEFAULTS)}")
-    with _single_threaded_blas():
-        return fit_default(prepared, **{**DEFAULTS, **options})
-
-
-@functools.cache
-def _blas_thread_setters():
-    """``openblas_set_num_threads_local`` of the OpenBLAS copies bundled with numpy and scipy."""
-    setters = []
-    for module in (np, scipy):
-        libs = os.path.join(os.path.dirname(os.path.dirname(module.__file__)), module.__name__ + ".libs")
-        for path in glob.glob(os.path.join(libs, "*openblas*.so*")):
-            try:
-                setter = ctypes.CDLL(path).openblas_set_num_threads_local
-            except (OSError, AttributeError):
-                continue
-            setter.argtypes, setter.restype = [ctypes.c_int], ctypes.c_int
-            setters.append(setter)
-    return tuple(setters)
-
-
-@contextlib.contextmanager
-def _single_threaded_blas():
-    """Run this thread's BLAS calls on one core.
-
-    The matrices here are a few thousand by a few tens: BLAS threads cannot speed them up,
-    and on a loaded machine they wait for each other (measured 3-10x slower fits). Without
-    an OpenBLAS that offers the thread-local setting, nothing changes.
-    """
-    setters = _blas_thread_setters()
-    previous = [setter(1) for setter in setters]
-    try:
-        yield
-    finally:
-        for setter, count in zip(setters, previous):
-            setter(count)
-
-
-def noise_level(prepared):
-    """Complex-noise std per point in kg: the given one, or a robust estimate from the data.
-
-    Without ``mass_std`` the estimate is the median absolute value of the fourth differences
-    of ``M`` along the grid, divided by ``sqrt(70) * 0.8326`` (white complex noise: the fourth
-    difference has variance ``70 sigma^2``; ``0.8326`` is the median of ``|z|`` for a unit complex
-    Gaussian). A resonance is smooth on the grid, so its differences are negligible except for
-    very narrow peaks, which the median ignores.
-    """
-    if prepared.noise_known:
-        return float(np.median(prepared.sigma_pos))
-    diff = np.diff(prepared.mass_pos, n=4)
-    estimate = float(np.median(np.abs(diff)) / (np.sqrt(70.0) * np.sqrt(np.log(2.0))))
-    # Noiseless (simulated) data: floor at double precision relative to the signal.
-    return max(estimate, 1e-14 * float(np.max(np.abs(prepared.mass_pos))))
 
 
 def _aaa_poles(omega, values, scale_w, rtol, terms, points):

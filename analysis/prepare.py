@@ -165,3 +165,20 @@ def prepare(spectrum):
         notes=tuple(notes),
         spectrum=spectrum,
     )
+
+
+def noise_level(prepared):
+    """Complex-noise std per point in kg: the given one, or a robust estimate from the data.
+
+    Without ``mass_std`` the estimate is the median absolute value of the fourth differences
+    of ``M`` along the grid, divided by ``sqrt(70) * 0.8326`` (white complex noise: the fourth
+    difference has variance ``70 sigma^2``; ``0.8326`` is the median of ``|z|`` for a unit complex
+    Gaussian). A resonance is smooth on the grid, so its differences are negligible except for
+    very narrow peaks, which the median ignores.
+    """
+    if prepared.noise_known:
+        return float(np.median(prepared.sigma_pos))
+    diff = np.diff(prepared.mass_pos, n=4)
+    estimate = float(np.median(np.abs(diff)) / (np.sqrt(70.0) * np.sqrt(np.log(2.0))))
+    # Noiseless (simulated) data: floor at double precision relative to the signal.
+    return max(estimate, 1e-14 * float(np.max(np.abs(prepared.mass_pos))))

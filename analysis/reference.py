@@ -26,7 +26,7 @@ Procedure (paper Sec. rf), on the reflected grid of :func:`analysis.prepare.prep
 
 Uncertainty: Monte-Carlo.  ``draws`` copies of the data with fresh complex Gaussian noise of
 the data's own level (the given ``mass_std``, or the robust estimate of
-:func:`analysis.poles.noise_level`; ``M0`` is kept exact, it is weighed) are extracted again,
+:func:`analysis.prepare.noise_level`; ``M0`` is kept exact, it is weighed) are extracted again,
 each pole search started from the nominal pole, in the same order and with the same windows;
 the covariance of ``(Re p, Im p, Re A, Im A)`` over the draws is the reported covariance.
 Since the draws add noise to data that already carry it, this is a parametric bootstrap of
@@ -67,6 +67,7 @@ from effmass.analysis.crb import cramer_rao
 from effmass.analysis.errors import AnalysisError, FitError
 from effmass.analysis.model import pole_expansion
 from effmass.analysis.muller import muller
+from effmass.analysis.prepare import noise_level
 from effmass.analysis.result import assemble_fit
 
 CONTOUR_POINTS = 32
@@ -122,7 +123,7 @@ def fit_reference(
     max_iterations : int
         Bound on Muller iterations per search.
     **unknown
-        Refused with an AnalysisError naming them (options arrive from ``fit_poles``).
+        Refused with an AnalysisError naming them (options arrive from ``analysis.pole_fit.fit_poles``).
 
     Returns
     -------
@@ -188,8 +189,6 @@ def _noise_sigma(prepared):
     """Complex-noise std on the reflected grid (kg); estimated when the spectrum has none."""
     if prepared.noise_known:
         return np.asarray(prepared.sigma, dtype=float)
-    from effmass.analysis.poles import noise_level  # analysis.poles imports this module lazily
-
     return np.full(prepared.omega.size, noise_level(prepared))
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 
-# The fits are small dense problems: BLAS threads only contend (see analysis.poles); the
+# The fits are small dense problems: BLAS threads only contend (see analysis.blas); the
 # reference method does not limit them itself, so the whole benchmark runs on one thread.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -30,7 +30,8 @@ import numpy as np
 from effmass.analysis.crb import cramer_rao
 from effmass.analysis.errors import AnalysisError
 from effmass.analysis.model import oscillator_pole
-from effmass.analysis.poles import DEFAULTS, fit_poles
+from effmass.analysis.pole_fit import fit_poles
+from effmass.analysis.poles import DEFAULTS
 from effmass.analysis.prepare import prepare
 from effmass.analysis.refine import refine
 from effmass.analysis.result import assemble_fit

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from effmass.analysis.crb import cramer_rao
-from effmass.analysis.poles import fit_poles
+from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.prepare import prepare
 from effmass.analysis.refine import refine
 from effmass.analysis.spectrum import Spectrum

@@ -8,8 +8,9 @@ import pytest
 from effmass.analysis.crb import cramer_rao
 from effmass.analysis.errors import AnalysisError, DegenerateModelError, FitError
 from effmass.analysis.model import oscillator_pole, pole_expansion
-from effmass.analysis.poles import DEFAULTS, fit_poles, noise_level
-from effmass.analysis.prepare import prepare
+from effmass.analysis.pole_fit import fit_poles
+from effmass.analysis.poles import DEFAULTS
+from effmass.analysis.prepare import noise_level, prepare
 from effmass.analysis.refine import _stack, _weighted, mode_jacobian, physical_jacobian, refine
 from effmass.analysis.result import assemble_fit, characteristic_index
 from effmass.analysis.spectrum import Spectrum

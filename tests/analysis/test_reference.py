@@ -5,7 +5,7 @@ import pytest
 
 from effmass.analysis.errors import AnalysisError, FitError
 from effmass.analysis.model import oscillator_pole
-from effmass.analysis.poles import fit_poles
+from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.prepare import prepare
 from effmass.analysis.reference import fit_reference
 from effmass.analysis.spectrum import Spectrum

@@ -6,7 +6,7 @@ import pytest
 
 from effmass.analysis.errors import FitError, InvalidSpectrumError
 from effmass.analysis.model import oscillator_pole
-from effmass.analysis.poles import fit_poles
+from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.spectrum import Spectrum
 from effmass.analysis.synthetic import noisy_spectrum, parabola_mode, standard_grid_hz, tungsten_case
 
