@@ -10,16 +10,16 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
-import h5py
 from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import QLabel, QMainWindow, QMessageBox
 
 from effmass.app.errors import StorageError
 from effmass.app.events import CHANNELS
 from effmass.app.gui.app import qt_application
-from effmass.app.gui.live_view import SweepPlots, checked_positive
+from effmass.app.gui.options import checked_positive
+from effmass.app.gui.sweep_plots import SweepPlots
 from effmass.app.storage import layout
-from effmass.app.storage.reader import LiveRun, RunData, read_run
+from effmass.app.storage.reader import LiveRun, RunData, dataset_units, read_run
 
 # Axis key of SweepPlots -> the dataset whose "units" attribute labels that axis.
 _UNIT_SOURCES = {
@@ -31,22 +31,6 @@ _UNIT_SOURCES = {
 }
 
 
-def file_units(path) -> dict[str, str]:
-    """The units stored in run file ``path`` for the plotted quantities.
-
-    Raises
-    ------
-    StorageError
-        The file cannot be opened or a plotted dataset has no ``units`` attribute.
-    """
-    try:
-        with h5py.File(path, "r", libver="latest", swmr=True) as f:
-            return {key: _text(f[source].attrs["units"]) for key, source in _UNIT_SOURCES.items()}
-    except (OSError, KeyError) as exc:
-        raise StorageError(f"{path} has no readable units for its plotted datasets ({exc}); "
-                           "it is damaged or not a run file: restore it or re-import it") from None
-
-
 @contextlib.contextmanager
 def _damage_is_storage_error(path: Path):
     """Damaged metadata can make h5py raise OSError or RuntimeError past the reader."""
@@ -55,10 +39,6 @@ def _damage_is_storage_error(path: Path):
     except (OSError, RuntimeError) as exc:
         raise StorageError(f"{path} is damaged ({exc}); restore it from a copy or "
                            "re-import its data") from None
-
-
-def _text(value) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
 
 
 def _describe(data: RunData) -> str:
@@ -111,7 +91,7 @@ class RunViewerWindow(QMainWindow):
                 data = read_run(self.path)
                 if follow:
                     self._live = LiveRun(self.path)
-                units = file_units(self.path)
+                units = dataset_units(self.path, _UNIT_SOURCES)
         except StorageError:
             self._stop_following()
             raise

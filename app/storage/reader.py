@@ -208,6 +208,34 @@ def read_run(path) -> RunData:
         return _read(f, path)
 
 
+def dataset_units(path, datasets: Mapping[str, str]) -> dict[str, str]:
+    """The ``units`` attribute of datasets of run file ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        A run file (it may be being written).
+    datasets : mapping of key -> dataset path
+        What to look up, e.g. ``{"M1": layout.M1.path}``.
+
+    Returns
+    -------
+    dict of key -> unit text
+
+    Raises
+    ------
+    StorageError
+        The file cannot be opened or a dataset has no ``units`` attribute.
+    """
+    path = Path(path)
+    try:
+        with _open(path, swmr=True) as f:
+            return {key: _text(f[source].attrs["units"]) for key, source in datasets.items()}
+    except (OSError, KeyError) as exc:
+        raise StorageError(f"{path} has no readable units for {sorted(datasets)} ({exc}); "
+                           "it is damaged or not a run file: restore it or re-import it") from None
+
+
 class LiveRun:
     """Watch a run file while it is written (SWMR reader, e.g. for a live plot).
 
