@@ -1,34 +1,16 @@
-"""What several subcommands share: opening the rig, reading calibration records."""
+"""What several subcommands share: calibration records, new result files, calibration sweeps."""
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 from pathlib import Path
 
 from effmass.app.calibration.cup_mass import CupMassCalibration, cup_mass_from_run
 from effmass.app.calibration.press import PressCalibration
 from effmass.app.calibration.records import CalibrationRecord
-from effmass.app.config import RigConfig
 from effmass.app.errors import StorageError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
-from effmass.app.rig import Rig
-
-
-def open_rig(config_path) -> Rig:
-    """Open every instrument of the rig config at ``config_path`` (a context manager)."""
-    return Rig.open(RigConfig.load(config_path))
-
-
-def simulated_operator(rig):
-    """The simulator's control port, which plays the operator's hands on the simulated rig
-    (emptying the cup, turning the cap), as a context manager; it gives None on real
-    hardware, where the operator acts."""
-    from effmass.simulators.control import ControlClient
-
-    address = rig.config.clock.control
-    return ControlClient.from_address(address) if address else contextlib.nullcontext()
 
 
 def cup_mass_record(path) -> CupMassCalibration:
@@ -67,7 +49,7 @@ def plan_and_settings_of(run) -> tuple[FrequencyPlan, SweepSettings]:
 def calibration_sweep(rig, path, what, plan, settings, cup_mass=0.0, calibrations=(),
                       static_mass_kg=None):
     """A sweep of calibration contents (empty cup, solid mass) into ``path``; its RunData."""
-    from effmass.app.campaign import sweep_to_file
+    from effmass.app.recording import sweep_to_file
     from effmass.app.storage.reader import read_run
     from effmass.app.storage.runfile import RunFileWriter
     from effmass.app.storage.sample import Sample
@@ -94,21 +76,3 @@ def sweep_executor(args):
         return run_with_live_view(runner, start_index=start_index, metadata=metadata)
 
     return live
-
-
-@contextlib.contextmanager
-def simulated_session(config_dir, **rig_options):
-    """The simulated rig in this process, opened through the real drivers as on hardware.
-
-    Yields ``(sim, hands, rig)``: the ``SimulatedRig`` (its plant is the truth), the control
-    port playing the operator's hands, and the opened :class:`app.rig.Rig`; ``config_dir``
-    receives the rig config the drivers read.
-    """
-    from effmass.simulators.control import ControlClient
-    from effmass.simulators.launcher import SimulatedRig
-
-    with SimulatedRig(**rig_options) as sim:
-        config = RigConfig.load(sim.write_config(config_dir))
-        with ControlClient.from_address(sim.resources["control"]) as hands, \
-                Rig.open(config) as rig:
-            yield sim, hands, rig

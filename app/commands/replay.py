@@ -14,11 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from effmass.analysis.textio import read_spectrum_text
-from effmass.app.campaign import sweep_to_file
-from effmass.app.commands.common import calibrate_cup, plan_and_settings_of, simulated_session, writable_new_file
+from effmass.app.commands.common import calibrate_cup, plan_and_settings_of, writable_new_file
+from effmass.app.commands.wiring import simulated_session
 from effmass.app.errors import PlanError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
+from effmass.app.recording import sweep_to_file
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample

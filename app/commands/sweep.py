@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-from effmass.app.campaign import sweep_to_file
-from effmass.app.cli import plan_from_args, settings_from_args
-from effmass.app.commands.common import (
-    cup_mass_record,
-    open_rig,
-    plan_and_settings_of,
-    sweep_executor,
-    writable_new_file,
-)
+from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.common import cup_mass_record, plan_and_settings_of, sweep_executor, writable_new_file
+from effmass.app.commands.wiring import open_rig
 from effmass.app.progress import ProgressBar
+from effmass.app.recording import sweep_to_file
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample

@@ -12,12 +12,12 @@ import pytest
 from effmass.app.calibration.cup_mass import calibrate_cup_mass, cup_mass_from_run
 from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
-from effmass.app.campaign import Campaign, sweep_to_file
-from effmass.app.config import RigConfig
+from effmass.app.campaign import Campaign
+from effmass.app.commands.wiring import open_rig
 from effmass.app.errors import CalibrationError, PlanError, StorageError
 from effmass.app.events import LogMessage, PointMeasured
 from effmass.app.plan import FrequencyPlan
-from effmass.app.rig import Rig
+from effmass.app.recording import sweep_to_file
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import Sample
@@ -45,7 +45,7 @@ def _sample(simulator):
 def rig_and_calibrations(tmp_path, simulated_rig, simulated_rig_config):
     """The tungsten rig, opened, with its cup-mass and press calibrations."""
     cup = _cup_mass(tmp_path)
-    with Rig.open(RigConfig.load(simulated_rig_config)) as rig:
+    with open_rig(simulated_rig_config) as rig:
         press = calibrate_press(record_press_cycle(rig.press, rig.clock,
                                                    PressProcedure(force_limit_n=2500.0)))
         yield simulated_rig, rig, simulated_rig_config, (cup, press)
@@ -126,7 +126,7 @@ def sweep_in_subprocess(folder: str, rig_config: str, turns: float) -> None:
             print(f"stored {self.stored}", flush=True)
 
     campaign = Campaign.open(folder)
-    with Rig.open(RigConfig.load(rig_config)) as rig:
+    with open_rig(rig_config) as rig:
         campaign.run_turn(rig, turns, progress=Progress())
 
 

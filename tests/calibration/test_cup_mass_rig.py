@@ -4,7 +4,7 @@ import pytest
 
 from effmass.app.calibration.cup_mass import cup_mass_from_run
 from effmass.app.calibration.sensor_check import check_known_mass
-from effmass.app.campaign import sweep_to_file
+from effmass.app.recording import sweep_to_file
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import Sample
