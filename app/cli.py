@@ -1,7 +1,8 @@
 """The ``effmass`` command line: one subcommand per operator task.
 
-The parser lives here; each subcommand's work lives in ``app/commands/<name>.py`` and is
-imported only when that subcommand runs, so ``effmass analyze`` never loads Qt or pyvisa.
+The parser lives here; each subcommand's work lives in ``app/commands/<name>.py`` (``import``
+in ``import_text.py``), which never imports this module, and is imported only when that
+subcommand runs, so ``effmass analyze`` never loads Qt or pyvisa.
 An operator's mistake (any ``EffmassError``, ``InstrumentError`` or ``AnalysisError``) is
 printed as one line naming what is wrong and what to do, with exit code 2; Ctrl-C exits
 with 130 after the instruments have been made safe by the code that owned them.
@@ -13,71 +14,13 @@ import argparse
 import importlib
 import sys
 
-from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.commands.arguments import gui_argument, plan_arguments
 
 EXIT_OPERATOR_ERROR = 2
 EXIT_INTERRUPTED = 130
 
-
-def _plan_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("frequency plan (Hz)")
-    group.add_argument("--start-hz", type=float, default=FrequencyPlan.start_hz)
-    group.add_argument("--stop-hz", type=float, default=FrequencyPlan.stop_hz)
-    group.add_argument("--step-hz", type=float, default=FrequencyPlan.step_hz,
-                       help="linear step (default %(default)s Hz)")
-    group.add_argument("--points-per-decade", type=float, default=None,
-                       help="log spacing with this many points per decade instead of --step-hz")
-    group.add_argument("--down", action="store_true", help="sweep from stop to start")
-    group = parser.add_argument_group("per-step settings")
-    group.add_argument("--settle-cycles", type=float, default=SweepSettings.settle_cycles)
-    group.add_argument("--settle-min-s", type=float, default=SweepSettings.settle_min_s)
-    group.add_argument("--measure-cycles", type=float, default=SweepSettings.measure_cycles)
-    group.add_argument("--measure-min-s", type=float, default=SweepSettings.measure_min_s)
-    group.add_argument("--adaptive-settle", action=argparse.BooleanOptionalAction,
-                       default=SweepSettings.adaptive_settle,
-                       help="re-measure a step until its record is settled, bounded wait "
-                            "(default: %(default)s)")
-    group.add_argument("--monitor-drive", action=argparse.BooleanOptionalAction,
-                       default=SweepSettings.monitor_drive,
-                       help="record the generator output on the drive channel "
-                            "(default: %(default)s)")
-    group.add_argument("--accel-ms2", type=float, default=None,
-                       help="hold the cup acceleration amplitude at this level (m/s^2)")
-    group.add_argument("--displacement-m", type=float, default=None,
-                       help="hold the cup displacement amplitude at this level (m) instead")
-    group.add_argument("--max-drive-vpp", type=float, default=SweepSettings.max_drive_vpp,
-                       help="hard maximum generator amplitude (V peak-to-peak)")
-
-
-def _gui_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--gui", action="store_true",
-                        help="show the sweep live (M1, M2, quality) with Pause/Resume/Abort; "
-                             "closing the window aborts the sweep safely")
-
-
-def plan_from_args(args) -> FrequencyPlan:
-    """The frequency plan the operator asked for on the command line."""
-    spacing = "log" if args.points_per_decade else "lin"
-    return FrequencyPlan(start_hz=args.start_hz, stop_hz=args.stop_hz, step_hz=args.step_hz,
-                         spacing=spacing, points_per_decade=args.points_per_decade,
-                         direction="down" if args.down else "up")
-
-
-def settings_from_args(args) -> SweepSettings:
-    """The per-step settings the operator asked for on the command line."""
-    if args.accel_ms2 is not None and args.displacement_m is not None:
-        from effmass.app.errors import PlanError
-        raise PlanError("give either --accel-ms2 or --displacement-m as the level target, not both")
-    level = {}
-    if args.accel_ms2 is not None:
-        level = {"level_kind": "acceleration", "level_value": args.accel_ms2}
-    elif args.displacement_m is not None:
-        level = {"level_kind": "displacement", "level_value": args.displacement_m}
-    return SweepSettings(settle_cycles=args.settle_cycles, settle_min_s=args.settle_min_s,
-                         measure_cycles=args.measure_cycles, measure_min_s=args.measure_min_s,
-                         adaptive_settle=args.adaptive_settle, monitor_drive=args.monitor_drive,
-                         max_drive_vpp=args.max_drive_vpp,
-                         **level)
+#: Subcommands whose module is not their name (``import`` is a Python keyword).
+_MODULES = {"import": "import_text"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -104,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="calibration record to write (JSON)")
     p.add_argument("--table", action="store_true",
                    help="store M_c as a table over frequency instead of a constant")
-    _plan_arguments(p)
+    plan_arguments(p)
 
     p = sub.add_parser("calibrate-press",
                        help="stress-displacement calibration of plug + powder in the cup")
@@ -122,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mass-kg", type=float, required=True, help="the weighed solid mass (kg)")
     p.add_argument("--out", required=True,
                    help="run file of the check (HDF5); the check record goes beside it (.json)")
-    _plan_arguments(p)
+    plan_arguments(p)
 
     p = sub.add_parser("sweep", help="run one stepped-sine sweep into a run file")
     p.add_argument("--rig", required=True)
@@ -134,8 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run file from its last stored point "
                         "(with the plan and settings stored in it)")
-    _gui_argument(p)
-    _plan_arguments(p)
+    gui_argument(p)
+    plan_arguments(p)
 
     p = sub.add_parser("campaign", help="a stress series, one sweep per cap turn")
     csub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
@@ -149,19 +92,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--cup-mass", required=True, help="cup-mass calibration record (JSON)")
     c.add_argument("--press", required=True, help="press calibration record (JSON)")
     c.add_argument("--pitch-m", type=float, default=None, help="cap thread pitch (m per turn)")
-    _plan_arguments(c)
+    plan_arguments(c)
     c = csub.add_parser("turn", help="sweep at the cap turn count the operator has set")
     c.add_argument("folder")
     c.add_argument("--rig", required=True)
     c.add_argument("--turns", type=float, required=True,
                    help="cap turns from first contact, as set on the cup")
-    _gui_argument(c)
+    gui_argument(c)
     c = csub.add_parser("status", help="list the runs of a campaign")
     c.add_argument("folder")
     c = csub.add_parser("resume", help="finish the run an interruption left incomplete")
     c.add_argument("folder")
     c.add_argument("--rig", required=True)
-    _gui_argument(c)
+    gui_argument(c)
 
     p = sub.add_parser("view", help="show a run file (M1, M2 and quality against f)")
     p.add_argument("run", help="run file (HDF5)")
@@ -195,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--realtime", action="store_true")
     p.add_argument("--stresses", type=int, default=13, help="number of stresses (default 13)")
-    _plan_arguments(p)
+    plan_arguments(p)
     # The drive monitor is not needed for M = F/a - M_c; the demo skips it for speed.
     p.set_defaults(monitor_drive=False)
     return parser
@@ -219,7 +162,7 @@ def _operator_errors() -> tuple[type[BaseException], ...]:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    name = args.command.replace("-", "_")
+    name = _MODULES.get(args.command, args.command.replace("-", "_"))
     try:
         module = importlib.import_module(f"effmass.app.commands.{name}")
         return int(module.run(args) or 0)

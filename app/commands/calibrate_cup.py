@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import sys
 
-from effmass.app.cli import plan_from_args, settings_from_args
-from effmass.app.commands.common import calibrate_cup, open_rig, simulated_operator, writable_new_file
+from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.common import calibrate_cup, writable_new_file
+from effmass.app.commands.wiring import open_rig, simulated_operator
 
 
 def run(args) -> int:

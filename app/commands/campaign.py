@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from effmass.app.campaign import Campaign
-from effmass.app.cli import plan_from_args, settings_from_args
-from effmass.app.commands.common import cup_mass_record, open_rig, press_record, simulated_operator, sweep_executor
+from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.common import cup_mass_record, press_record, sweep_executor
+from effmass.app.commands.wiring import open_rig, simulated_operator
 from effmass.app.progress import ProgressBar
 from effmass.app.storage.sample import Sample
 

@@ -3,14 +3,9 @@
 from __future__ import annotations
 
 from effmass.app.calibration.sensor_check import check_known_mass
-from effmass.app.cli import plan_from_args, settings_from_args
-from effmass.app.commands.common import (
-    calibration_sweep,
-    cup_mass_record,
-    open_rig,
-    simulated_operator,
-    writable_new_file,
-)
+from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.common import calibration_sweep, cup_mass_record, writable_new_file
+from effmass.app.commands.wiring import open_rig, simulated_operator
 
 
 def run(args) -> int:

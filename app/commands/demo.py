@@ -32,8 +32,9 @@ from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
 from effmass.app.calibration.sensor_check import check_known_mass
 from effmass.app.campaign import Campaign
-from effmass.app.cli import plan_from_args, settings_from_args
-from effmass.app.commands.common import calibrate_cup, calibration_sweep, simulated_session
+from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.common import calibrate_cup, calibration_sweep
+from effmass.app.commands.wiring import simulated_session
 from effmass.app.errors import CalibrationError, StorageError
 from effmass.app.plan import FrequencyPlan
 from effmass.app.progress import ProgressBar

@@ -1,0 +1,72 @@
+"""Command-line options shared by several subcommands, and the plan and settings they mean.
+
+``app.cli`` adds them to its parser; the subcommands read them back with
+:func:`plan_from_args` and :func:`settings_from_args`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from effmass.app.errors import PlanError
+from effmass.app.plan import FrequencyPlan, SweepSettings
+
+
+def plan_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("frequency plan (Hz)")
+    group.add_argument("--start-hz", type=float, default=FrequencyPlan.start_hz)
+    group.add_argument("--stop-hz", type=float, default=FrequencyPlan.stop_hz)
+    group.add_argument("--step-hz", type=float, default=FrequencyPlan.step_hz,
+                       help="linear step (default %(default)s Hz)")
+    group.add_argument("--points-per-decade", type=float, default=None,
+                       help="log spacing with this many points per decade instead of --step-hz")
+    group.add_argument("--down", action="store_true", help="sweep from stop to start")
+    group = parser.add_argument_group("per-step settings")
+    group.add_argument("--settle-cycles", type=float, default=SweepSettings.settle_cycles)
+    group.add_argument("--settle-min-s", type=float, default=SweepSettings.settle_min_s)
+    group.add_argument("--measure-cycles", type=float, default=SweepSettings.measure_cycles)
+    group.add_argument("--measure-min-s", type=float, default=SweepSettings.measure_min_s)
+    group.add_argument("--adaptive-settle", action=argparse.BooleanOptionalAction,
+                       default=SweepSettings.adaptive_settle,
+                       help="re-measure a step until its record is settled, bounded wait "
+                            "(default: %(default)s)")
+    group.add_argument("--monitor-drive", action=argparse.BooleanOptionalAction,
+                       default=SweepSettings.monitor_drive,
+                       help="record the generator output on the drive channel "
+                            "(default: %(default)s)")
+    group.add_argument("--accel-ms2", type=float, default=None,
+                       help="hold the cup acceleration amplitude at this level (m/s^2)")
+    group.add_argument("--displacement-m", type=float, default=None,
+                       help="hold the cup displacement amplitude at this level (m) instead")
+    group.add_argument("--max-drive-vpp", type=float, default=SweepSettings.max_drive_vpp,
+                       help="hard maximum generator amplitude (V peak-to-peak)")
+
+
+def gui_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--gui", action="store_true",
+                        help="show the sweep live (M1, M2, quality) with Pause/Resume/Abort; "
+                             "closing the window aborts the sweep safely")
+
+
+def plan_from_args(args) -> FrequencyPlan:
+    """The frequency plan the operator asked for on the command line."""
+    spacing = "log" if args.points_per_decade else "lin"
+    return FrequencyPlan(start_hz=args.start_hz, stop_hz=args.stop_hz, step_hz=args.step_hz,
+                         spacing=spacing, points_per_decade=args.points_per_decade,
+                         direction="down" if args.down else "up")
+
+
+def settings_from_args(args) -> SweepSettings:
+    """The per-step settings the operator asked for on the command line."""
+    if args.accel_ms2 is not None and args.displacement_m is not None:
+        raise PlanError("give either --accel-ms2 or --displacement-m as the level target, not both")
+    level = {}
+    if args.accel_ms2 is not None:
+        level = {"level_kind": "acceleration", "level_value": args.accel_ms2}
+    elif args.displacement_m is not None:
+        level = {"level_kind": "displacement", "level_value": args.displacement_m}
+    return SweepSettings(settle_cycles=args.settle_cycles, settle_min_s=args.settle_min_s,
+                         measure_cycles=args.measure_cycles, measure_min_s=args.measure_min_s,
+                         adaptive_settle=args.adaptive_settle, monitor_drive=args.monitor_drive,
+                         max_drive_vpp=args.max_drive_vpp,
+                         **level)
