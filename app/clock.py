@@ -13,8 +13,7 @@ from __future__ import annotations
 import math
 import time
 
-from effmass.app.config import RigConfig
-from effmass.app.errors import ConfigError, PlanError
+from effmass.app.errors import PlanError
 
 
 def _duration(dt: float) -> float:
@@ -66,19 +65,16 @@ class SimulatedClock:
 
     Parameters
     ----------
-    control_address : str
-        ``"host:port"`` of the simulator control port (``[clock] control``).
-    timeout_s : float
-        Reply timeout of the control port, s.
+    control : time source
+        The simulator's control-port client (``simulators.control.ControlClient``): ``now()``,
+        ``advance(dt) -> s`` and ``close()``. The composition root (``app.commands.wiring``)
+        makes it, so acquisition never imports the simulators; this clock closes it.
     """
 
     virtual = True
 
-    def __init__(self, control_address: str, timeout_s: float = 5.0) -> None:
-        # Imported here: a real rig's acquisition must not depend on the simulators.
-        from effmass.simulators.control import ControlClient
-
-        self._client = ControlClient.from_address(control_address, timeout_s)
+    def __init__(self, control) -> None:
+        self._client = control
 
     def now(self) -> float:
         return self._client.now()
@@ -100,13 +96,3 @@ class SimulatedClock:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def clock_from_config(cfg: RigConfig) -> RealClock | SimulatedClock:
-    """The clock a rig config asks for (``[clock] kind``)."""
-    if cfg.clock.kind == "real":
-        return RealClock()
-    if cfg.clock.kind == "simulated":
-        return SimulatedClock(cfg.clock.control)
-    raise ConfigError(f"rig config {cfg.path}: [clock] kind = {cfg.clock.kind!r}; "
-                      "use 'real' or 'simulated'")

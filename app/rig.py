@@ -12,8 +12,9 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 
-from effmass.app.clock import clock_from_config
+from effmass.app.clock import RealClock
 from effmass.app.config import RigConfig
+from effmass.app.errors import ConfigError
 from effmass.app.plan import DeviceLimits
 from effmass.drivers.digitizer import POINTS, Digitizer
 from effmass.drivers.sensors import load_sensor_file
@@ -94,14 +95,18 @@ class Rig:
         self._own_clock = False
 
     @classmethod
-    def open(cls, config: RigConfig, clock=None) -> Rig:
+    def open(cls, config: RigConfig, clock=None, *, owns_clock: bool = False) -> Rig:
         """Open every instrument of ``config`` (the press only when first used).
 
         Parameters
         ----------
         config : RigConfig
         clock : RealClock or SimulatedClock, optional
-            Default: the one ``[clock]`` asks for (owned and closed by the rig).
+            Default: a RealClock (owned by the rig), if ``[clock]`` asks for the real one.
+            The simulator's clock is made by the composition root
+            (``app.commands.wiring.open_rig``), which alone wires the simulators in.
+        owns_clock : bool
+            Close the given ``clock`` with the rig (and if opening fails).
 
         Raises
         ------
@@ -110,12 +115,18 @@ class Rig:
             was already open is made safe and closed again.
         SensorFileError
             The sensor file is missing or invalid.
+        ConfigError
+            ``[clock]`` asks for the simulator's clock and none is given.
         """
-        sensors = load_sensor_file(config.sensor_file)
-        own_clock = clock is None
-        clock = clock_from_config(config) if own_clock else clock
+        if clock is None and config.clock.kind != "real":
+            raise ConfigError(f"rig config {config.path} asks for the {config.clock.kind!r} clock; "
+                              "open it through the effmass commands (they connect the simulator) "
+                              "or set [clock] kind = 'real'")
+        own_clock = clock is None or owns_clock
+        clock = RealClock() if clock is None else clock
         opened = []
         try:
+            sensors = load_sensor_file(config.sensor_file)
             gen = WaveformGenerator.open(config.generator.resource, config.generator.timeout_s)
             opened.append(gen)
             gen.output_off()
@@ -135,7 +146,6 @@ class Rig:
     def press(self):
         """The press of ``[press]``, opened on first use."""
         if self._press is None:
-            from effmass.app.errors import ConfigError
             from effmass.drivers.press import Press
 
             if self.config.press is None:

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from effmass.app.commands.wiring import open_rig
 from effmass.app.config import RigConfig
 from effmass.app.events import PointMeasured
 from effmass.app.plan import FrequencyPlan, SweepSettings
-from effmass.app.rig import Rig
 from effmass.app.runner import SweepRunner
 from effmass.simulators.launcher import SimulatedRig
 
@@ -42,7 +42,7 @@ def measure(noise_scale: float, workdir: Path) -> dict:
         sim.plant.sensors = sim.plant.sensors.with_noise(noise_scale)
         sim.plant.cap_turns = 0.05
         config = RigConfig.load(sim.write_config(workdir / f"rig-{noise_scale:g}"))
-        with Rig.open(config) as rig:
+        with open_rig(config) as rig:
             started = time.perf_counter()
             SweepRunner(rig, PLAN, SETTINGS, cup_mass=sim.plant.cup_mass_kg, clock=rig.clock,
                         subscribers=[keep]).run()

@@ -21,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from effmass.app.config import RigConfig
+from effmass.app.commands.wiring import open_rig
 from effmass.app.events import PointMeasured
 from effmass.app.plan import FrequencyPlan, SweepSettings
-from effmass.app.rig import Rig
 from effmass.app.runner import SweepRunner
 from effmass.simulators.launcher import SimulatedRig
 
@@ -102,7 +101,7 @@ def _sweep(sim, rig, plan, settings):
 
 def _open(fast: bool, directory: str, seed: int = 0):
     sim = SimulatedRig(preset="tungsten", fast=fast, seed=seed).start()
-    rig = Rig.open(RigConfig.load(sim.write_config(directory)))
+    rig = open_rig(sim.write_config(directory))
     return sim, rig
 
 

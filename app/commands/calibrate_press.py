@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, press_curve_from_csv, record_press_cycle
-from effmass.app.commands.common import open_rig, writable_new_file
+from effmass.app.commands.common import writable_new_file
+from effmass.app.commands.wiring import open_rig
 
 
 def _procedure(args) -> PressProcedure:

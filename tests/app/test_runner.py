@@ -7,13 +7,13 @@ import threading
 import numpy as np
 import pytest
 
-from effmass.app.clock import RealClock, SimulatedClock, clock_from_config
+from effmass.app.clock import RealClock, SimulatedClock
+from effmass.app.commands.wiring import clock_for, open_rig
 from effmass.app.config import RigConfig
 from effmass.app.errors import PlanError, SubscriberFailed
 from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
-from effmass.app.rig import Rig
 from effmass.app.runner import SweepRunner
 from effmass.drivers.errors import InstrumentError, InstrumentTimeout
 from effmass.simulators.launcher import SimulatedRig
@@ -25,7 +25,7 @@ SETTINGS = SweepSettings(settle_cycles=100, measure_cycles=10, record_quantum=0.
 
 @pytest.fixture
 def sim(simulated_rig, simulated_rig_config):
-    with Rig.open(RigConfig.load(simulated_rig_config)) as rig:
+    with open_rig(simulated_rig_config) as rig:
         yield simulated_rig, rig
 
 
@@ -250,7 +250,7 @@ def test_steps_cost_few_round_trips(sim):
 
 def test_simulated_clock_advances_virtual_time(sim):
     simulated, rig = sim
-    clock = clock_from_config(rig.config)
+    clock = clock_for(rig.config)
     assert isinstance(clock, SimulatedClock)
     with clock:
         t0 = clock.now()
@@ -330,7 +330,7 @@ def test_rig_opens_from_the_config_and_names_what_is_wrong(sim, simulated_rig_co
     dead.write_text(text.replace(f"::{port}::", "::1::"))
     (tmp_path / "sensors.toml").write_text((simulated_rig_config.parent / "sensors.toml").read_text())
     with pytest.raises(InstrumentError) as err:
-        Rig.open(RigConfig.load(dead))
+        open_rig(dead)
     assert err.value.instrument == "waveform generator" and "::1::SOCKET" in str(err.value)
 
 
@@ -339,7 +339,7 @@ def test_the_same_runner_drives_the_emulators_in_real_time(tmp_path):
     with SimulatedRig(preset="tungsten", fast=False, seed=0) as simulated:
         config = RigConfig.load(simulated.write_config(tmp_path))
         assert config.clock.kind == "real"
-        with Rig.open(config) as rig:
+        with open_rig(config) as rig:
             assert isinstance(rig.clock, RealClock)
             rec = Recorder()
             summary = SweepRunner(rig, plan, SweepSettings(), cup_mass=simulated.plant.cup_mass_kg,
@@ -374,7 +374,7 @@ def test_a_silent_instrument_times_out_into_a_failed_run(simulated_rig, simulate
 
     rec = Recorder(hook)
     try:
-        with Rig.open(RigConfig.load(simulated_rig_config)) as rig:
+        with open_rig(simulated_rig_config) as rig:
             runner = SweepRunner(rig, PLAN, SETTINGS, cup_mass=simulated_rig.plant.cup_mass_kg,
                                  clock=rig.clock, subscribers=[rec])
             with pytest.raises(InstrumentTimeout, match="digitizer.* did not (answer|complete)"):

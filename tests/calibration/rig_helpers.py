@@ -5,9 +5,8 @@ import contextlib
 import numpy as np
 
 from effmass.analysis.spectrum import Spectrum
-from effmass.app.config import RigConfig
+from effmass.app.commands.wiring import open_rig
 from effmass.app.plan import FrequencyPlan, SweepSettings
-from effmass.app.rig import Rig
 from effmass.simulators.launcher import SimulatedRig
 
 # Short plans keep each sweep well under a second in fast mode.
@@ -25,5 +24,5 @@ def flat_mass(mass_kg: float) -> Spectrum:
 def open_simulated_rig(folder, replay=None, seed=0):
     """Yield ``(simulator, rig)`` (tungsten, or ``replay``'s M(f)); closed and stopped after."""
     with SimulatedRig(fast=True, seed=seed, replay=replay) as simulator:
-        with Rig.open(RigConfig.load(simulator.write_config(folder))) as rig:
+        with open_rig(simulator.write_config(folder)) as rig:
             yield simulator, rig

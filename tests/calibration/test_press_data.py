@@ -9,6 +9,7 @@ from effmass.app.calibration.press_data import PressProcedure, press_curve_from_
 from effmass.app.clock import SimulatedClock
 from effmass.app.errors import CalibrationError
 from effmass.drivers.press import Press
+from effmass.simulators.control import ControlClient
 from tests.calibration.synthetic_press import ALPHA, press_cycle
 
 
@@ -16,7 +17,7 @@ from tests.calibration.synthetic_press import ALPHA, press_cycle
 def stand(simulated_rig):
     """The simulated rig's press and clock (fast mode), closed afterwards."""
     with Press.open(simulated_rig.resources["press"]) as press, \
-            SimulatedClock(simulated_rig.resources["control"]) as clock:
+            SimulatedClock(ControlClient.from_address(simulated_rig.resources["control"])) as clock:
         yield simulated_rig, press, clock
 
 

@@ -7,8 +7,7 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 import pytest
 
-from effmass.app.config import RigConfig
-from effmass.app.rig import Rig
+from effmass.app.commands.wiring import open_rig
 
 
 @pytest.fixture(autouse=True)
@@ -23,5 +22,5 @@ def no_leaked_threads():
 @pytest.fixture
 def sim(simulated_rig, simulated_rig_config):
     """(simulated rig, opened app.rig.Rig) for a real SweepRunner."""
-    with Rig.open(RigConfig.load(simulated_rig_config)) as rig:
+    with open_rig(simulated_rig_config) as rig:
         yield simulated_rig, rig
