@@ -49,3 +49,13 @@ class SweepAborted(AbortedError):
 
 class LevelAlarm(SweepAborted):
     """The control channel left the abort window around its target level."""
+
+
+class RunStateError(EffmassError, RuntimeError):
+    """A request the run's present state does not allow (resume while running, pause after
+    a stop); ``state`` and ``request`` name both, the message what the state allows."""
+
+    def __init__(self, state: str, request: str, message: str):
+        super().__init__(message)
+        self.state = state
+        self.request = request

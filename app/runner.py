@@ -30,7 +30,6 @@ I/O, the timing and the events.
 
 from __future__ import annotations
 
-import threading
 import time
 import uuid
 from collections.abc import Callable, Iterable, Mapping
@@ -53,11 +52,13 @@ from effmass.app.events import (
 )
 from effmass.app.level_control import level_step
 from effmass.app.plan import FrequencyPlan, SweepSettings, check_plan
+from effmass.app.run_state import END_REQUESTS, Request, RunControl, RunState
 from effmass.app.step_policy import (
     Action,
     Observation,
     StepState,
     after_pause,
+    before_point,
     first_step,
     judge,
     moves_ahead,
@@ -157,31 +158,46 @@ class SweepRunner:
         self.calibrations = dict(calibrations or {})
         self._f = plan.frequencies()
         self._cup_mass = cup_mass_table(cup_mass, self._f)
-        self._lock = threading.Lock()
-        self._pause = threading.Event()
-        self._wake = threading.Event()
-        self._abort_reason: str | None = None
+        self._control = RunControl()
         self._changed_at = None
         self._steady_s = 0.0
         self.timing = StepTiming()
 
     # -- operator controls (any thread) ---------------------------------------------------
 
+    @property
+    def state(self) -> RunState:
+        """Where the run stands (:class:`app.run_state.RunState`)."""
+        return self._control.state
+
     def pause(self) -> None:
-        """Pause before the next step: the shaker ramps down until :meth:`resume`."""
-        self._pause.set()
+        """Pause before the next step: the shaker ramps down until :meth:`resume`.
+
+        Raises
+        ------
+        RunStateError
+            No run is in progress, it is paused already or it is stopping.
+        """
+        self._control.request(Request.PAUSE)
 
     def resume(self) -> None:
-        """Continue a paused run at the step it stopped before."""
-        self._pause.clear()
-        self._wake.set()
+        """Continue a paused run at the step it stopped before (or withdraw a pause the
+        runner has not reached yet).
+
+        Raises
+        ------
+        RunStateError
+            The run is not paused (running, stopping or ended).
+        """
+        self._control.request(Request.RESUME)
 
     def abort(self, reason: str = "aborted by the operator") -> None:
-        """Stop the run before the next record; the shaker is ramped down and switched off."""
-        with self._lock:
-            if self._abort_reason is None:
-                self._abort_reason = reason
-        self._wake.set()
+        """Stop the run before the next record; the shaker is ramped down and switched off.
+
+        Never refused: after the end of a run it changes nothing, before the first start it
+        makes that run stop before it drives (see :mod:`app.run_state`).
+        """
+        self._control.request(Request.ABORT, reason)
 
     # -- the run ----------------------------------------------------------------------------
 
@@ -211,6 +227,7 @@ class SweepRunner:
         if limits.moving_mass_kg is None:  # the cup alone bounds the force from below
             limits = replace(limits, moving_mass_kg=float(self._cup_mass.max()))
         check_plan(self.plan, self.settings, limits)
+        self._control.request(Request.START)
         run_id = uuid.uuid4().hex
         t_wall = _perf()
         self.timing = StepTiming()
@@ -234,20 +251,14 @@ class SweepRunner:
                 wall = _perf() - t_wall
                 tm = self.timing
                 tm.software_s = wall - tm.waiting_s - tm.record_s - tm.io_s
-                self.rig.safe()
+                try:
+                    self.rig.safe()
+                finally:
+                    self._control.request(END_REQUESTS[stop.status])
                 bus.publish(stop)
-                # A paused or aborted run leaves no state behind for run(start_index=k).
-                self._pause.clear()
-                self._abort_reason = None
         return RunSummary(run_id, stop.status, stop.reason, stop.n_points, wall, self.timing)
 
     # -- internals ----------------------------------------------------------------------------
-
-    def _check_abort(self) -> None:
-        with self._lock:
-            reason = self._abort_reason
-        if reason is not None:
-            raise SweepAborted(reason)
 
     def _io(self, call, *args):
         t = _perf()
@@ -274,16 +285,14 @@ class SweepRunner:
         step = first_step(s, roles, start)
         for role in roles:
             self._io(rig.digitizer.setup_channel, rig.channels[role], step.ranges[role])
-        self._check_abort()
+        if before_point(self._control.state) is Action.ABORT:
+            raise SweepAborted(self._control.reason)
         self._drive(float(self._f[start]), step.drive_vpp)
         t0_run = self._now()
         record = None
         while step.index < len(self._f):
+            step = self._between_points(step, bus)
             k = step.index
-            self._check_abort()
-            if self._pause.is_set():
-                self._paused(k, bus, step.drive_vpp)
-                step = after_pause(step)
             f = float(self._f[k])
             if record != s.record(f):
                 record = s.record(f)
@@ -325,16 +334,22 @@ class SweepRunner:
             self._set_ranges(step.ranges, decision.step.ranges)
             step = decision.step
 
-    def _paused(self, k: int, bus: EventBus, drive: float) -> None:
-        self._io(self.rig.shaker.ramp_down)
-        bus.publish(RunPaused(k))
-        while self._pause.is_set():
-            self._check_abort()
-            self._wake.wait(0.05)
-            self._wake.clear()
-        self._check_abort()
-        bus.publish(RunResumed(k))
-        self._drive(float(self._f[k]), drive)
+    def _between_points(self, step: StepState, bus: EventBus) -> StepState:
+        """Act on the operator's requests: abort, or pause (shaker ramped down) until resumed."""
+        action = before_point(self._control.checkpoint())
+        if action is Action.PAUSE:
+            self._io(self.rig.shaker.ramp_down)
+            bus.publish(RunPaused(step.index))
+            while action is Action.PAUSE:  # a pause asked again while waking stays one pause
+                self._control.wait_while_paused()
+                action = before_point(self._control.checkpoint())
+            if action is Action.RECORD:
+                bus.publish(RunResumed(step.index))
+                self._drive(float(self._f[step.index]), step.drive_vpp)
+                step = after_pause(step)
+        if action is Action.ABORT:
+            raise SweepAborted(self._control.reason)
+        return step
 
     def _set_ranges(self, old: Mapping[str, float], new: Mapping[str, float]) -> None:
         for role, range_v in new.items():

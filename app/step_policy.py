@@ -33,17 +33,20 @@ from types import MappingProxyType
 
 from effmass.app.level_control import ABORT, ALARM
 from effmass.app.plan import SweepSettings
+from effmass.app.run_state import RunState
 from effmass.drivers.digitizer import RANGE_V, next_range_125
 
 
 class Action(Enum):
-    """What the runner does after a record."""
+    """What the runner does before a point and after a record."""
 
+    RECORD = "record"          # before a point: go on and record it
+    PAUSE = "pause"            # before a point: ramp down, wait for resume
     RANGE_UP = "range up"      # an overload: larger range, same point again
     RELEVEL = "re-level"       # level beyond the alarm window: corrected drive, same point
     RERECORD = "re-record"     # adaptive settle: the halves disagree, same point again
     ADVANCE = "advance"        # the point is kept; on to the next one
-    ABORT = "abort"            # level beyond the abort window: the run stops
+    ABORT = "abort"            # an abort request, or a level beyond the abort window
 
     @property
     def retries(self) -> bool:
@@ -92,6 +95,16 @@ def first_step(settings: SweepSettings, roles, index: int) -> StepState:
     """The state before the first record of a run that starts at plan point ``index``."""
     return StepState(index, float(settings.initial_drive_vpp),
                      {r: float(settings.initial_range_v) for r in roles})
+
+
+def before_point(state: RunState) -> Action:
+    """Before each point: ABORT once an abort was requested, PAUSE for a pause (pending or
+    reached), otherwise RECORD."""
+    if state in (RunState.STOPPING, RunState.CANCELLED):
+        return Action.ABORT
+    if state in (RunState.PAUSING, RunState.PAUSED):
+        return Action.PAUSE
+    return Action.RECORD
 
 
 def after_pause(step: StepState) -> StepState:

@@ -21,6 +21,7 @@ import numpy as np
 from PySide6.QtCore import QEventLoop, Qt, QTimer, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QMainWindow, QPushButton, QVBoxLayout, QWidget
 
+from effmass.app.errors import RunStateError
 from effmass.app.events import CHANNELS, LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.bridge import EventBridge
@@ -262,13 +263,16 @@ class LiveSweepWindow(QMainWindow):
         self.abort_button.setEnabled(enabled)
 
     def _toggle_pause(self) -> None:
-        if self._pause_requested:
-            self.runner.resume()
-            self.pause_button.setText("Pause")
-        else:
-            self.runner.pause()
-            self.pause_button.setText("Resume")
+        try:
+            if self._pause_requested:
+                self.runner.resume()
+            else:
+                self.runner.pause()
+        except RunStateError as exc:  # the run ended or is stopping as the button was pressed
+            self.log_label.setText(f"error: {exc}")
+            return
         self._pause_requested = not self._pause_requested
+        self.pause_button.setText("Resume" if self._pause_requested else "Pause")
 
     def closeEvent(self, event) -> None:
         if self.running:

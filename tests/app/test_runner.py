@@ -10,10 +10,11 @@ import pytest
 from effmass.app.clock import RealClock, SimulatedClock
 from effmass.app.commands.wiring import clock_for, open_rig
 from effmass.app.config import RigConfig
-from effmass.app.errors import PlanError, SubscriberFailed
+from effmass.app.errors import PlanError, RunStateError, SubscriberFailed
 from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
+from effmass.app.run_state import RunState
 from effmass.app.runner import SweepRunner
 from effmass.drivers.errors import InstrumentError, InstrumentTimeout
 from effmass.simulators.launcher import SimulatedRig
@@ -136,6 +137,67 @@ def test_abort_ramps_down_and_leaves_the_output_off(sim):
     resumed = runner.run(start_index=summary.n_points)         # the abort left no state behind
     assert resumed.status == "completed"
     assert resumed.n_points == PLAN.n_points - summary.n_points
+
+
+def _refused(call) -> str:
+    """The message of the RunStateError ``call()`` raises ("" if it does not)."""
+    try:
+        call()
+    except RunStateError as exc:
+        return str(exc)
+    return ""
+
+
+def test_requests_the_run_state_does_not_allow_are_refused_with_a_clear_error(sim):
+    refused = {}
+
+    def hook(event):
+        if isinstance(event, PointMeasured) and event.index == 2:
+            refused["resume while running"] = _refused(runner.resume)
+            refused["second run"] = _refused(runner.run)
+            runner.pause()
+        elif isinstance(event, RunPaused):
+            refused["second pause"] = _refused(runner.pause)
+            runner.resume()
+
+    rec = Recorder(hook)
+    runner = _runner(sim, rec, FrequencyPlan(1000.0, 1100.0, 10.0))
+    assert runner.run().status == "completed" and runner.state is RunState.COMPLETED
+    assert refused == {"resume while running": "cannot resume the run: it is running; pause or abort it",
+                       "second run": "cannot start the run: it is running; pause or abort it",
+                       "second pause": "cannot pause the run: it is paused already; resume or abort it"}
+    assert len(rec.of(RunPaused)) == len(rec.of(RunResumed)) == 1
+    assert "has completed" in _refused(runner.pause) and "has completed" in _refused(runner.resume)
+    runner.abort("too late")                                   # the run is over: no effect
+    assert runner.state is RunState.COMPLETED
+
+
+def test_pause_after_an_abort_is_refused(sim):
+    refused = []
+
+    def hook(event):
+        if isinstance(event, PointMeasured) and event.index == 2:
+            runner.abort("operator pressed stop")
+            refused.append(_refused(runner.pause))
+
+    runner = _runner(sim, Recorder(hook))
+    assert runner.run().status == "aborted" and runner.state is RunState.ABORTED
+    assert refused == ["cannot pause the run: it is stopping after an abort; wait for it to end"]
+    assert "was aborted" in _refused(runner.pause)
+
+
+def test_an_abort_before_the_start_stops_the_run_before_it_drives(sim):
+    simulated, rig = sim
+    rec = Recorder()
+    runner = _runner(sim, rec)
+    untouched = simulated.generator.frequency_hz
+    runner.abort("the window was closed as the run started")
+    summary = runner.run()
+    assert summary.status == "aborted" and summary.n_points == 0
+    assert summary.reason == "the window was closed as the run started"
+    assert rec.of(PointMeasured) == [] and rec.events[-1].status == "aborted"
+    assert simulated.generator.frequency_hz == untouched and not _output_on(simulated)
+    assert runner.run(start_index=PLAN.n_points - 2).status == "completed"   # a fresh start
 
 
 def test_resume_from_index_k_measures_only_the_rest(sim):

@@ -115,6 +115,15 @@ def test_pause_resume_and_abort_buttons_drive_the_runner(qtbot, sim):
     assert not simulated.generator.output_on
 
 
+def test_pause_pressed_as_the_run_ends_shows_the_refusal_and_keeps_the_window(qtbot, sim):
+    window = _window(qtbot, _runner(sim, SHORT))
+    with qtbot.waitSignal(window.run_finished, timeout=5000):
+        window.start()
+    window._toggle_pause()                  # the click that raced the run's end
+    assert window.log_label.text() == "error: cannot pause the run: it has completed; start a new run"
+    assert window.pause_button.text() == "Pause"
+
+
 def test_log_messages_show_under_the_plots(qtbot, sim):
     window = _window(qtbot, _runner(sim, SHORT))
     window.bridge.subscriber(LogMessage("warning", "point 3 (1000 Hz): overload on force"))
