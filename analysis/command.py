@@ -11,10 +11,10 @@ Choices made here (documented for the operator):
 * Damping per run: parabola fit (paper Eq. quadratic) over the run's poles, weighted by the
   pole uncertainties when all are finite, else by ``|A_n|``; the circle fit (Eq. cost_function)
   needs three poles or more.
-* Scaling: the characteristic power law uses the runs on the increasing stress path
-  (``direction`` metadata ``up`` or absent; all runs if that leaves fewer than two stresses),
-  as the paper's Table does.  When both ``up`` and ``down`` runs span two stresses or more,
-  their exponents are compared (paper Fig. up-down).
+* Scaling: the characteristic power law uses the runs on the load branch of the stress path
+  (``Spectrum.branch`` LOAD or unknown; all runs, with a note, if that leaves fewer than two
+  stresses), as the paper's Table does.  When both the load and the unload runs span two
+  stresses or more, their exponents are compared (paper Fig. up-down).
 * Second mode: in each run the next mode up from ``omega*``: the lowest pole inside the band,
   clear of ``omega*`` by both half-widths, resolved (its std under its half-width) and with a
   residue at least ``SECOND_MODE_MIN_RESIDUE`` of ``omega*``'s. Its power law is fitted over
@@ -38,6 +38,7 @@ from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
 from effmass.analysis.spectrum import Spectrum
 from effmass.analysis.textio import read_spectrum_text
+from effmass.common.stress_path import LoadBranch
 
 SECOND_MODE_MIN_RESIDUE = 0.1
 """Least ``|A_2| / |A*|`` of the second mode: the remainder's tiny modes stay far below."""
@@ -368,10 +369,6 @@ def _second(run):
     return abs(p), float(np.hypot(p.real * sd.real, p.imag * sd.imag) / abs(p))
 
 
-def _direction(run):
-    return str(run.spectrum.metadata.get("direction", "")).strip().lower()
-
-
 def _distinct(runs):
     return len({r.spectrum.stress_pa for r in runs})
 
@@ -379,8 +376,11 @@ def _distinct(runs):
 def _scaling(runs, alpha, alpha_std, shear_modulus_pa):
     notes = []
     staged = [r for r in runs if r.spectrum.stress_pa]
-    upward = [r for r in staged if _direction(r) != "down"]
-    used = upward if _distinct(upward) >= 2 else staged
+    loading = [r for r in staged if r.spectrum.branch is not LoadBranch.UNLOAD]
+    used = loading if _distinct(loading) >= 2 else staged
+    if len(used) > len(loading):
+        notes.append(f"characteristic fit: fewer than two stresses on the load branch, so the "
+                     f"{len(used) - len(loading)} unload run(s) are pooled in")
     main = power_law_fit(*_series(used, _star), shear_modulus_pa=shear_modulus_pa)
     with_second = [r for r in used if r.second_mode_index is not None]
     if with_second:
@@ -406,10 +406,14 @@ def _scaling(runs, alpha, alpha_std, shear_modulus_pa):
         [r.fit.abs_omega_star for r in used],
     )
     rev = None
-    up = [r for r in staged if _direction(r) == "up"]
-    down = [r for r in staged if _direction(r) == "down"]
-    if _distinct(up) >= 2 and _distinct(down) >= 2:
-        rev = _attempt(notes, "no up/down comparison", reversibility, _series(up, _star), _series(down, _star))
+    load = [r for r in staged if r.spectrum.branch is LoadBranch.LOAD]
+    unload = [r for r in staged if r.spectrum.branch is LoadBranch.UNLOAD]
+    if _distinct(load) >= 2 and _distinct(unload) >= 2:
+        rev = _attempt(notes, "no load/unload comparison", reversibility, _series(load, _star),
+                       _series(unload, _star))
+    elif unload:
+        notes.append(f"no load/unload comparison: {_distinct(load)} load and {_distinct(unload)} unload "
+                     "stress(es); each branch needs two")
     return ScalingAnalysis(
         characteristic=main,
         exponents=exps,

@@ -2,15 +2,16 @@
 
 The JSON object (``to_json``) is a public contract::
 
-    {"format": "effmass-analysis", "version": 1, "method": ..., "units": {...},
-     "runs": [{"source", "stress_pa", "static_mass_kg",
+    {"format": "effmass-analysis", "version": 2, "method": ..., "units": {...},
+     "runs": [{"source", "stress_pa", "static_mass_kg", "branch",      # "load" | "unload" | null
                "omega_star": {"re", "im", "re_std", "im_std"},           # rad/s
                "poles": [{"re", "im", "re_std", "im_std",                # rad/s
                           "residue_re", "residue_im", "residue_re_std", "residue_im_std"}],  # kg rad/s
                "f_star_hz", "abs_omega_star_rad_s", "abs_omega_star_std_rad_s", "quality_factor",
                "damping": {...} | null, "circle": {...} | null, ...}],
      "failed": [{"source", "error"}],
-     "scaling": {"omega_prime", "omega_prime_std", "r2", ...} | null,
+     "scaling": {"omega_prime", "omega_prime_std", "r2", ...,
+                 "reversibility": {"load", "unload", "difference", ...} | null} | null,
      "notes": [...]}
 
 Poles follow the convention ``M = sum_n A_n/(omega - omega_n) - conj(A_n)/(omega + conj(omega_n))``
@@ -29,7 +30,7 @@ import numpy as np
 from effmass.analysis.scaling import DELTA_MEAN_FIELD, THEORY_ROWS
 
 FORMAT = "effmass-analysis"
-VERSION = 1
+VERSION = 2
 TWO_PI = 2.0 * np.pi
 TABLE_KEYS = ("material", "size", "shape", "damping")
 
@@ -104,6 +105,7 @@ def _run_json(run):
         "source": run.spectrum.source,
         "stress_pa": run.spectrum.stress_pa,
         "static_mass_kg": run.spectrum.static_mass_kg,
+        "branch": None if run.spectrum.branch is None else run.spectrum.branch.value,
         "metadata": run.spectrum.metadata,
         "omega_star": _pole(fit.omega_star, fit.omega_star_std),
         "abs_omega_star_rad_s": fit.abs_omega_star,
@@ -138,8 +140,8 @@ def _scaling_json(scaling):
     out["collapse"] = _fields(scaling.collapse, _COLLAPSE)
     rev = scaling.reversibility
     out["reversibility"] = None if rev is None else {
-        "up": _fields(rev.up, _POWER),
-        "down": _fields(rev.down, _POWER),
+        "load": _fields(rev.load, _POWER),
+        "unload": _fields(rev.unload, _POWER),
         "difference": rev.difference,
         "difference_std": rev.difference_std,
         "difference_sigmas": rev.difference_sigmas,
@@ -205,7 +207,8 @@ def summary_table(analysis):
     -------
     str
         Table rows (material, size, shape, damping, Omega', alpha, Omega, delta) for the
-        campaign and the theory rows, then per run: source, stress in kPa, ``|f*|`` in Hz
+        campaign and the theory rows, the load/unload comparison when there is one, then per
+        run: source, stress in kPa, branch of the stress path, ``|f*|`` in Hz
         with its error, ``Q`` of ``omega*``, number of poles and ``xi`` (Hz reading).
     """
     head = ("Material", "Size", "Shape", "Damping", "Omega'", "alpha", "Omega = alpha Omega'", "delta")
@@ -245,11 +248,12 @@ def summary_table(analysis):
         if sc.reversibility is not None:
             rv = sc.reversibility
             lines.append(
-                f"up/down: Omega' {rv.up.omega_prime:.3f} / {rv.down.omega_prime:.3f}, "
-                f"difference {rv.difference:+.3f} +- {rv.difference_std:.3f} ({rv.difference_sigmas:.1f} sigma)"
+                f"load/unload: Omega' {_pm(rv.load.omega_prime, rv.load.omega_prime_std, '.3f')} / "
+                f"{_pm(rv.unload.omega_prime, rv.unload.omega_prime_std, '.3f')}, "
+                f"difference {_pm(rv.difference, rv.difference_std, '.3f')} ({rv.difference_sigmas:.1f} sigma)"
             )
     lines.append("")
-    per_run = [("run", "stress [kPa]", "|f*| [Hz]", "Q", "poles", "xi [s] (Hz reading)")]
+    per_run = [("run", "stress [kPa]", "branch", "|f*| [Hz]", "Q", "poles", "xi [s] (Hz reading)")]
     for run in analysis.runs:
         fit = run.fit
         stress = run.spectrum.stress_pa
@@ -257,13 +261,14 @@ def summary_table(analysis):
         per_run.append((
             run.spectrum.source or "-",
             "-" if stress is None else f"{stress / 1e3:.4g}",
+            "-" if run.spectrum.branch is None else run.spectrum.branch.value,
             _pm(fit.f_star_hz, fit.abs_omega_star_std / TWO_PI, ".1f"),
             f"{run.quality_factor:.2f}",
             str(fit.poles.size),
             _pm(pb.xi_s, pb.xi_std_s, ".3g") if pb else "-",
         ))
     for src, why in analysis.failed:
-        per_run.append((src or "-", "failed", why, "", "", ""))
+        per_run.append((src or "-", "failed", "", why, "", "", ""))
     lines.extend(_columns(per_run))
     return "\n".join(lines) + "\n"
 

@@ -324,46 +324,46 @@ def collapse_quality(f_hz_list, mass_list, static_mass_kg_list, omega_star_abs_r
 
 @dataclass(frozen=True)
 class Reversibility:
-    """Up vs down stress path (paper Fig. up-down): ``Omega'`` per direction and their difference.
+    """Load vs unload branch of the stress path (paper Fig. up-down): ``Omega'`` per branch.
 
     Attributes
     ----------
-    up, down : PowerLawFit
+    load, unload : PowerLawFit
     difference : float
-        ``Omega'_down - Omega'_up``.
+        ``Omega'_unload - Omega'_load``.
     difference_std : float
-        ``sqrt(std_up^2 + std_down^2)`` (independent runs).
+        ``sqrt(std_load^2 + std_unload^2)`` (independent runs).
     difference_sigmas : float
-        ``|difference| / difference_std``; below 2 the paths agree (reversible scaling).
+        ``|difference| / difference_std``; below 2 the branches agree (reversible scaling).
     """
 
-    up: PowerLawFit
-    down: PowerLawFit
+    load: PowerLawFit
+    unload: PowerLawFit
     difference: float
     difference_std: float
     difference_sigmas: float
 
 
-def reversibility(up, down):
-    """Compare the exponents of the increasing and decreasing stress paths.
+def reversibility(load, unload):
+    """Compare the exponents of the load and unload branches of the stress path.
 
     Parameters
     ----------
-    up, down : tuple
-        ``(stress_pa, omega_abs_rad_s, omega_std_rad_s or None)`` of each path, as for
+    load, unload : tuple
+        ``(stress_pa, omega_abs_rad_s, omega_std_rad_s or None)`` of each branch, as for
         :func:`power_law_fit`.
 
     Returns
     -------
     Reversibility
     """
-    fit_up = power_law_fit(*up)
-    fit_down = power_law_fit(*down)
-    diff = fit_down.omega_prime - fit_up.omega_prime
-    std = float(np.hypot(fit_up.omega_prime_std, fit_down.omega_prime_std))
+    fit_load = power_law_fit(*load)
+    fit_unload = power_law_fit(*unload)
+    diff = fit_unload.omega_prime - fit_load.omega_prime
+    std = float(np.hypot(fit_load.omega_prime_std, fit_unload.omega_prime_std))
     return Reversibility(
-        up=fit_up,
-        down=fit_down,
+        load=fit_load,
+        unload=fit_unload,
         difference=float(diff),
         difference_std=std,
         difference_sigmas=float(abs(diff) / std) if std > 0 else float("inf"),

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from effmass.analysis.errors import InvalidSpectrumError
+from effmass.common.stress_path import LoadBranch
 
 
 def _frozen_array(values, dtype, name):
@@ -62,6 +63,9 @@ class Spectrum:
         Where the data came from (file name, run id, generator name).
     metadata : dict
         Free-form attributes carried along (not interpreted by the analysis).
+    branch : LoadBranch or None
+        Branch of the stress path (None: unknown). The characteristic power law is fitted
+        on the load branch (and unknown); load and unload are compared.
     """
 
     f_hz: np.ndarray
@@ -71,6 +75,7 @@ class Spectrum:
     static_mass_kg: float | None = None
     source: str = ""
     metadata: dict = field(default_factory=dict)
+    branch: LoadBranch | None = None
 
     def __post_init__(self):
         f_hz = _frozen_array(self.f_hz, float, "f_hz")
@@ -98,6 +103,10 @@ class Spectrum:
         )
         object.__setattr__(self, "source", str(self.source))
         object.__setattr__(self, "metadata", dict(self.metadata))
+        if self.branch is not None and not isinstance(self.branch, LoadBranch):
+            raise InvalidSpectrumError(
+                f"branch = {self.branch!r}; pass LoadBranch.LOAD, LoadBranch.UNLOAD or None (unknown)"
+            )
 
     def _checked_std(self, n):
         if self.mass_std is None:

@@ -13,8 +13,10 @@ Format::
 
 * Before the header, lines starting with ``#`` are comments; those of the form
   ``# key: value`` (key of letters, digits and ``_``) are metadata.  ``stress_pa`` (Pa, >= 0)
-  and ``static_mass_kg`` (kg, > 0) become the spectrum's fields; every other key (direction,
-  material, size, shape, damping, ...) is kept as a string in ``Spectrum.metadata``.
+  and ``static_mass_kg`` (kg, > 0) become the spectrum's fields, ``direction`` (``up``: the
+  load branch of the stress path, ``down``: unload; ``load``/``unload`` are read too) becomes
+  ``Spectrum.branch``; every other key (material, size, shape, damping, ...) is kept as a
+  string in ``Spectrum.metadata``.  This is the only place that spells the branch up/down.
 * The header is the first non-comment line and names the columns, in any order:
   ``f_hz`` (Hz, > 0), ``M1_kg`` and ``M2_kg`` (real and imaginary part of ``M``, kg) are
   required, ``M_std_kg`` (complex-noise standard deviation, kg, > 0) is optional.
@@ -34,11 +36,16 @@ import numpy as np
 
 from effmass.analysis.errors import InputFormatError
 from effmass.analysis.spectrum import Spectrum
+from effmass.common.stress_path import LoadBranch
 
 REQUIRED = ("f_hz", "M1_kg", "M2_kg")
 OPTIONAL = ("M_std_kg",)
 _META = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s?(.*)$")
 _NUMERIC_META = {"stress_pa": (True, "Pa"), "static_mass_kg": (False, "kg")}
+DIRECTION_KEY = "direction"
+DIRECTION_WORDS = {LoadBranch.LOAD: "up", LoadBranch.UNLOAD: "down"}
+_BRANCH_OF_WORD = {**{word: branch for branch, word in DIRECTION_WORDS.items()},
+                   **{branch.value: branch for branch in LoadBranch}}
 
 
 def read_spectrum_text(path):
@@ -120,6 +127,9 @@ def parse_spectrum_text(text, source="<text>"):
         raise InputFormatError(f"{source}:{header_at}: header but no data lines; add one line per frequency")
     data = {name: np.array([row[i] for row in rows]) for i, name in enumerate(columns)}
     fields = {key: _numeric_meta(metadata.pop(key), key, source) for key in _NUMERIC_META if key in metadata}
+    if metadata.get(DIRECTION_KEY, "").strip():
+        fields["branch"] = _branch_meta(metadata.pop(DIRECTION_KEY), source)
+    metadata.pop(DIRECTION_KEY, None)
     return Spectrum(
         f_hz=data["f_hz"],
         mass=data["M1_kg"] + 1j * data["M2_kg"],
@@ -181,6 +191,16 @@ def _numeric_meta(value, key, source):
     return number
 
 
+def _branch_meta(value, source):
+    branch = _BRANCH_OF_WORD.get(value.strip().lower())
+    if branch is None:
+        raise InputFormatError(
+            f"{source}: metadata {DIRECTION_KEY} = {value!r}; write 'up' (load branch of the stress path) "
+            "or 'down' (unload branch), or leave the line out if unknown"
+        )
+    return branch
+
+
 def format_spectrum_text(spectrum):
     """The text of ``spectrum`` in the file format (pure; exact float round trip).
 
@@ -199,6 +219,8 @@ def format_spectrum_text(spectrum):
     """
     out = ["# effmass spectrum: M = M1 + i M2 = F/a - M_c in kg, exp(-i omega t) phasors"]
     meta = dict(spectrum.metadata)
+    if spectrum.branch is not None:
+        meta[DIRECTION_KEY] = DIRECTION_WORDS[spectrum.branch]
     if spectrum.stress_pa is not None:
         meta["stress_pa"] = repr(spectrum.stress_pa)
     if spectrum.static_mass_kg is not None:

@@ -29,7 +29,8 @@ from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import sweep_to_file
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
-from effmass.app.storage.sample import LoadState, Sample
+from effmass.app.storage.sample import LoadState, Sample, read_branch, stored_branch
+from effmass.common.stress_path import LoadBranch
 
 CAMPAIGN_FILE = "campaign.json"
 FORMAT = "effmass-campaign"
@@ -39,16 +40,35 @@ _FINISHED = ("completed",)
 
 @dataclass(frozen=True)
 class RunEntry:
-    """One sweep of the campaign (stress in Pa, turns from first contact)."""
+    """One sweep of the campaign (stress in Pa, turns from first contact).
+
+    ``campaign.json`` stores ``branch`` as ``direction`` (``"load"``/``"unload"``).
+    """
 
     index: int
     file: str
     turns: float
     stress_pa: float
-    direction: str
+    branch: LoadBranch
     status: str
     completed_points: int
     started_utc: str = ""
+
+    def to_json(self) -> dict:
+        """The entry as ``campaign.json`` lists it."""
+        fields = dataclasses.asdict(self)
+        fields["direction"] = stored_branch(fields.pop("branch"))
+        return fields
+
+    @classmethod
+    def from_json(cls, fields: dict, where: str) -> RunEntry:
+        """An entry of ``campaign.json`` at ``where`` (StorageError if its branch is unknown)."""
+        fields = dict(fields)
+        branch = read_branch(fields.pop("direction"), where)
+        if branch is None:
+            raise StorageError(f"{where}: run {fields.get('index')} has no stress-path branch; "
+                               "restore the campaign file from a copy")
+        return cls(branch=branch, **fields)
 
 
 class Campaign:
@@ -133,7 +153,7 @@ class Campaign:
                               "file": f"calibrations/{r.kind}_{r.id}.json"} for r in self.records],
             "plan": dataclasses.asdict(self.plan),
             "settings": dataclasses.asdict(self.settings),
-            "runs": [dataclasses.asdict(r) for r in self.runs],
+            "runs": [r.to_json() for r in self.runs],
         }
         write_json(self.folder / CAMPAIGN_FILE, data, "campaign file", StorageError)
 
@@ -153,24 +173,24 @@ class Campaign:
                        CapCalibration(PressCalibration.from_record(by_kind["press"]),
                                       data["cap"]["pitch_m"]),
                        FrequencyPlan(**data["plan"]), SweepSettings(**data["settings"]),
-                       [RunEntry(**r) for r in data["runs"]],
+                       [RunEntry.from_json(r, str(path)) for r in data["runs"]],
                        tuple(r for r in records if r.kind not in ("cup_mass", "press")))
         except (KeyError, TypeError) as exc:
             raise StorageError(f"{path} lacks or misnames an entry ({exc!r}); restore it from "
                                "a copy") from None
 
     # -- the stress path ----------------------------------------------------------------------
-    def direction_for(self, turns: float) -> str:
-        """Branch a new run at ``turns`` is on: "load" while turning forward, "unload" after
+    def branch_for(self, turns: float) -> LoadBranch:
+        """Branch a new run at ``turns`` is on: load while turning forward, unload after
         turning back (equal turns keep the previous branch)."""
         if not self.runs:
-            return "load"
+            return LoadBranch.LOAD
         last = self.runs[-1]
         if turns > last.turns:
-            return "load"
+            return LoadBranch.LOAD
         if turns < last.turns:
-            return "unload"
-        return last.direction
+            return LoadBranch.UNLOAD
+        return last.branch
 
     def load_for_turns(self, turns: float) -> LoadState:
         """Stress, branch and turns a run at ``turns`` would have (shown before the sweep).
@@ -180,9 +200,9 @@ class Campaign:
         CalibrationError
             If ``turns`` is outside the press calibration's range.
         """
-        direction = self.direction_for(turns)
-        return LoadState(stress_pa=self.cap.stress_for_turns(turns, direction),
-                         direction=direction, cap_turns=float(turns))
+        branch = self.branch_for(turns)
+        return LoadState(stress_pa=self.cap.stress_for_turns(turns, branch),
+                         branch=branch, cap_turns=float(turns))
 
     def stress_for_turns(self, turns: float) -> float:
         """Stress in Pa a run at ``turns`` would have (see :meth:`load_for_turns`)."""
@@ -222,14 +242,14 @@ class Campaign:
         load = self.load_for_turns(turns)
         index = len(self.runs) + 1
         entry = RunEntry(index=index, file=f"run_{index:02d}_{load.stress_pa:.0f}Pa.h5",
-                         turns=float(turns), stress_pa=load.stress_pa, direction=load.direction,
+                         turns=float(turns), stress_pa=load.stress_pa, branch=load.branch,
                          status="running", completed_points=0, started_utc=utc_now())
         writer = RunFileWriter(self.folder / entry.file, self.sample, load, self.records)
         self.runs.append(entry)
         self.save()
         if progress is not None:
             progress(LogMessage("info", f"cap at {turns:g} turns: {load.stress_pa / 1e3:.1f} kPa "
-                                        f"on the {load.direction} branch -> {entry.file}"))
+                                        f"on the {load.branch.value} branch -> {entry.file}"))
         return self._sweep(rig, entry, writer, 0, progress, execute)
 
     def resume_incomplete(self, rig, progress: Callable | None = None,
@@ -241,7 +261,7 @@ class Campaign:
         path = self.folder / entry.file
         if not path.exists():
             # The sweep died before its file was created: measure it from the start.
-            load = LoadState(entry.stress_pa, entry.direction, entry.turns)
+            load = LoadState(entry.stress_pa, entry.branch, entry.turns)
             writer = RunFileWriter(path, self.sample, load, self.records)
             return self._sweep(rig, entry, writer, 0, progress, execute)
         writer = RunFileWriter.resume(path, self.plan.frequencies())
@@ -253,7 +273,7 @@ class Campaign:
     def _sweep(self, rig, entry: RunEntry, writer: RunFileWriter, start: int,
                progress: Callable | None, execute: Callable | None = None) -> RunEntry:
         metadata = {"campaign": str(self.folder), "run_index": entry.index,
-                    "cap_turns": entry.turns, "direction": entry.direction}
+                    "cap_turns": entry.turns, "direction": stored_branch(entry.branch)}
         try:
             sweep_to_file(rig, writer, self.plan, self.settings, cup_mass=self.cup_mass.mass_at,
                           start_index=start, calibrations=self.records, metadata=metadata,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from effmass.app.calibration.press import PressCalibration
 from effmass.app.errors import CalibrationError
+from effmass.common.stress_path import LoadBranch
 
 # The simulated and the reference cup: M33x1 thread, 1 mm of travel per turn.
 DEFAULT_PITCH_M = 1.0e-3
@@ -43,7 +44,7 @@ class CapCalibration:
     @property
     def max_turns(self) -> float:
         """Largest turn count the press calibration covers."""
-        return self.press.branch_range_m("load")[1] / self.pitch_m
+        return self.press.branch_range_m(LoadBranch.LOAD)[1] / self.pitch_m
 
     def displacement_for_turns(self, turns: float) -> float:
         """Axial displacement in m from first contact after ``turns`` rotations."""
@@ -55,6 +56,6 @@ class CapCalibration:
                 "and stay below the press calibration's largest displacement")
         return t * self.pitch_m
 
-    def stress_for_turns(self, turns: float, direction: str = "load") -> float:
-        """Stress in Pa after ``turns`` rotations on the ``direction`` ("load"/"unload") branch."""
-        return float(self.press.stress_at(self.displacement_for_turns(turns), direction))
+    def stress_for_turns(self, turns: float, branch: LoadBranch = LoadBranch.LOAD) -> float:
+        """Stress in Pa after ``turns`` rotations on ``branch`` of the press map."""
+        return float(self.press.stress_at(self.displacement_for_turns(turns), branch))

@@ -26,6 +26,7 @@ from scipy.optimize import least_squares
 
 from effmass.app.calibration.records import CalibrationRecord
 from effmass.app.errors import CalibrationError
+from effmass.common.stress_path import LoadBranch
 
 CUP_INNER_DIAMETER_M = 0.0254
 MIN_BRANCH_POINTS = 8
@@ -187,12 +188,12 @@ class PressCalibration:
     def alpha_std(self) -> float:
         return self.record.number("alpha_std")
 
-    def branch_range_m(self, branch: str) -> tuple[float, float]:
+    def branch_range_m(self, branch: LoadBranch) -> tuple[float, float]:
         """Displacements from first contact (m) the ``branch`` map covers."""
         x = self.record.array(f"{_branch(branch)}_displacement_m")
         return float(x[0]), float(x[-1])
 
-    def stress_at(self, displacement_m, branch: str = "load") -> np.ndarray:
+    def stress_at(self, displacement_m, branch: LoadBranch = LoadBranch.LOAD) -> np.ndarray:
         """Stress in Pa at displacements (m) from first contact on the ``branch`` map.
 
         On the unload branch, displacements below the loss of contact give 0 Pa. Anything
@@ -216,7 +217,7 @@ class PressCalibration:
         if record.kind != "press":
             raise CalibrationError(f"calibration {record.id} is a {record.kind} record, "
                                    "not a press calibration")
-        for name in ("load", "unload"):
+        for name in (branch.value for branch in LoadBranch):
             x = record.array(f"{name}_displacement_m")
             if x.size < 2 or np.any(np.diff(x) <= 0):
                 raise CalibrationError(f"press calibration {record.id}: the {name} map is not "
@@ -225,10 +226,11 @@ class PressCalibration:
         return cls(record)
 
 
-def _branch(branch: str) -> str:
-    if branch not in ("load", "unload"):
-        raise CalibrationError(f"stress branch {branch!r}; use 'load' or 'unload'")
-    return branch
+def _branch(branch: LoadBranch) -> str:
+    """The record's name of ``branch``'s map (``load_...``, ``unload_...``)."""
+    if not isinstance(branch, LoadBranch):
+        raise CalibrationError(f"stress branch {branch!r}; use LoadBranch.LOAD or LoadBranch.UNLOAD")
+    return branch.value
 
 
 def calibrate_press(curve: PressCurve, cup_inner_diameter_m: float = CUP_INNER_DIAMETER_M,

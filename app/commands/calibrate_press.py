@@ -6,6 +6,7 @@ from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, press_curve_from_csv, record_press_cycle
 from effmass.app.commands.common import writable_new_file
 from effmass.app.commands.wiring import open_rig
+from effmass.common.stress_path import LoadBranch
 
 
 def _procedure(args) -> PressProcedure:
@@ -23,7 +24,7 @@ def run(args) -> int:
             curve = record_press_cycle(rig.press, rig.clock, procedure)
     calibration = calibrate_press(curve)
     calibration.record.save(out)
-    low, high = calibration.branch_range_m("load")
+    low, high = calibration.branch_range_m(LoadBranch.LOAD)
     print(f"alpha = {calibration.alpha:.4f} +- {calibration.alpha_std:.4f} (mean of load and "
           f"unload); load map {low * 1e3:.3f} to {high * 1e3:.3f} mm from first contact, "
           f"up to {float(calibration.stress_at(high)) / 1e3:.1f} kPa; record {out}")

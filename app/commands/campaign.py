@@ -38,7 +38,7 @@ def _turn(args) -> None:
     campaign = Campaign.open(args.folder)
     load = campaign.load_for_turns(args.turns)
     print(f"cap at {args.turns:g} turns -> {load.stress_pa / 1e3:.1f} kPa on the "
-          f"{load.direction} branch")
+          f"{load.branch.value} branch")
     with open_rig(args.rig) as rig:
         with simulated_operator(rig) as hands:
             if hands is not None:
@@ -56,7 +56,7 @@ def _status(args) -> None:
     print(f"{'run':>3}  {'turns':>8}  {'stress [kPa]':>12}  {'branch':<6}  {'status':<9}  "
           f"{'points':>6}  file")
     for r in campaign.runs:
-        print(f"{r.index:>3}  {r.turns:>8.4f}  {r.stress_pa / 1e3:>12.1f}  {r.direction:<6}  "
+        print(f"{r.index:>3}  {r.turns:>8.4f}  {r.stress_pa / 1e3:>12.1f}  {r.branch.value:<6}  "
               f"{r.status:<9}  {r.completed_points:>6}  {r.file}")
 
 

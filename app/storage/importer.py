@@ -17,12 +17,11 @@ from effmass.app.errors import StorageError
 from effmass.app.storage import layout
 from effmass.app.storage.runfile import RunHeader, write_complete_run
 from effmass.app.storage.sample import LoadState, Sample
-
-_DIRECTIONS = {"up": "load", "load": "load", "down": "unload", "unload": "unload"}
+from effmass.common.stress_path import LoadBranch
 
 
 def import_text(text_path, run_path, stress_pa: float | None = None, sample: Sample | None = None,
-                direction: str | None = None) -> Path:
+                branch: LoadBranch | None = None) -> Path:
     """Convert a spectrum text file into a run file.
 
     Parameters
@@ -35,8 +34,8 @@ def import_text(text_path, run_path, stress_pa: float | None = None, sample: Sam
         Stress of the run in Pa; overrides the file's ``stress_pa`` (one of them is required).
     sample : Sample, optional
         Overrides the file's ``material`` / ``static_mass_kg`` metadata.
-    direction : {"load", "unload"}, optional
-        Stress-path branch; default from the file's ``direction`` (up/load, down/unload).
+    branch : LoadBranch, optional
+        Stress-path branch; default the file's (its ``# direction:`` line, up or down).
 
     Returns
     -------
@@ -64,8 +63,7 @@ def import_text(text_path, run_path, stress_pa: float | None = None, sample: Sam
                                "static_mass_kg or add a '# static_mass_kg: <kg>' line")
         sample = Sample(material=meta.pop("material", "unknown"),
                         static_mass_kg=spectrum.static_mass_kg)
-    branch = direction or _DIRECTIONS.get(meta.pop("direction", "").strip().lower(), "")
-    load = LoadState(stress_pa=stress, direction=branch)
+    load = LoadState(stress_pa=stress, branch=branch or spectrum.branch)
     order = np.argsort(spectrum.f_hz, kind="stable")
     f = spectrum.f_hz[order]
     std = (np.full(f.size, np.nan) if spectrum.mass_std is None else spectrum.mass_std[order])

@@ -18,6 +18,8 @@ from effmass.analysis.spectrum import Spectrum
 from effmass.app.calibration.records import CalibrationRecord
 from effmass.app.errors import CalibrationError, StorageError
 from effmass.app.storage import layout
+from effmass.app.storage.sample import read_branch
+from effmass.common.stress_path import LoadBranch
 
 _OPEN_FOR_WRITE = "already open for write"
 
@@ -95,10 +97,15 @@ class RunData:
     def completed_points(self) -> int:
         return int(self.run["completed_points"])
 
+    @property
+    def branch(self) -> LoadBranch | None:
+        """Branch of the stress path the run was measured on (None: unknown)."""
+        return read_branch(self.sample.get("direction", ""), f"run file {self.path}")
+
     def to_spectrum(self) -> Spectrum:
         """The measured effective mass as the analysis takes it (stress and M0 included)."""
         std = self.mass_std if np.any(np.isfinite(self.mass_std)) else None
-        keys = ("material", "direction", "cap_turns", "size_m", "shape", "coating")
+        keys = ("material", "cap_turns", "size_m", "shape", "coating")
         metadata = {k: self.sample[k] for k in keys if k in self.sample}
         # The columns of the paper's Table, for the analysis' summary.
         if self.sample.get("size_m"):
@@ -110,7 +117,7 @@ class RunData:
         return Spectrum(self.f_hz, self.mass, mass_std=std,
                         stress_pa=self.sample.get("stress_pa"),
                         static_mass_kg=self.sample.get("static_mass_kg"),
-                        source=self.path, metadata=metadata)
+                        source=self.path, metadata=metadata, branch=self.branch)
 
 
 def _size_text(size_m: float) -> str:

@@ -5,9 +5,34 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from effmass.app.errors import CalibrationError
+from effmass.app.errors import CalibrationError, StorageError
+from effmass.common.stress_path import LoadBranch
 
-DIRECTIONS = ("load", "unload", "")
+#: How the run file's ``/entry/sample/direction`` spells an unknown branch.
+UNKNOWN_BRANCH = ""
+
+
+def stored_branch(branch: LoadBranch | None) -> str:
+    """``branch`` as the run file stores it: ``"load"``, ``"unload"`` or ``""`` (unknown)."""
+    return UNKNOWN_BRANCH if branch is None else branch.value
+
+
+def read_branch(text, where: str) -> LoadBranch | None:
+    """The branch stored as ``text`` in ``where`` (see :func:`stored_branch`).
+
+    Raises
+    ------
+    StorageError
+        ``text`` is none of the stored spellings.
+    """
+    text = str(text)
+    if text == UNKNOWN_BRANCH:
+        return None
+    try:
+        return LoadBranch(text)
+    except ValueError:
+        raise StorageError(f"{where} gives the stress-path branch {text!r}; only 'load', 'unload' "
+                           "or '' (unknown) are valid: restore the file from a copy") from None
 
 
 def _positive(name: str, value, optional: bool = False):
@@ -66,14 +91,14 @@ class LoadState:
     ----------
     stress_pa : float, optional
         Uniaxial stress in Pa (from the cap map, or given on import).
-    direction : {"load", "unload", ""}
-        Branch of the stress path ("" when unknown).
+    branch : LoadBranch, optional
+        Branch of the stress path (None when unknown); stored as ``direction``.
     cap_turns : float, optional
         Cap rotations from first contact.
     """
 
     stress_pa: float | None = None
-    direction: str = ""
+    branch: LoadBranch | None = None
     cap_turns: float | None = None
 
     def __post_init__(self):
@@ -82,10 +107,13 @@ class LoadState:
             if not math.isfinite(v) or v < 0:
                 raise CalibrationError(f"stress_pa = {self.stress_pa!r} must be finite and >= 0 Pa")
             object.__setattr__(self, "stress_pa", v)
-        if self.direction not in DIRECTIONS:
-            raise CalibrationError(f"direction = {self.direction!r}; use 'load' or 'unload'")
+        if self.branch is not None and not isinstance(self.branch, LoadBranch):
+            raise CalibrationError(f"branch = {self.branch!r}; use LoadBranch.LOAD, LoadBranch.UNLOAD "
+                                   "or None (unknown)")
         if self.cap_turns is not None:
             object.__setattr__(self, "cap_turns", float(self.cap_turns))
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The run file's sample fields (``direction`` spelled by :func:`stored_branch`)."""
+        return {"stress_pa": self.stress_pa, "direction": stored_branch(self.branch),
+                "cap_turns": self.cap_turns}

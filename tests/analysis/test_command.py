@@ -10,6 +10,7 @@ from effmass.analysis.errors import AnalysisError, FitError, InputFormatError
 from effmass.analysis.spectrum import Spectrum
 from effmass.analysis.synthetic import XI_S
 from effmass.analysis.textio import read_spectrum_text, write_spectrum_text
+from effmass.common.stress_path import LoadBranch
 
 from .campaign_cases import OMEGA_PRIME, campaign
 
@@ -38,7 +39,7 @@ def test_load_inputs_expands_folders_sorted_and_dispatches(tmp_path):
     assert asked == [str(folder / "c.h5")]
     assert spectra[2].metadata["reader_source"] == "run-0007"
     assert spectra[0].stress_pa == runs[1].stress_pa
-    assert spectra[0].metadata["cup"] == "A" and spectra[0].metadata["direction"] == "up"
+    assert spectra[0].metadata["cup"] == "A" and spectra[0].branch is LoadBranch.LOAD
 
 
 def test_load_inputs_overrides_static_mass(tmp_path):
@@ -108,14 +109,14 @@ def test_second_mode_keeps_its_identity_when_a_stronger_one_leaves_the_band():
 
 
 def test_reference_method_campaign_and_reversibility():
-    up = campaign(STRESSES[:3], direction="up")
-    down = campaign(STRESSES[:3][::-1], direction="down", omega_prime=0.25, seed=10)
-    result = analyze(up + down, method="reference", fit_options={"draws": 5})
+    load = campaign(STRESSES[:3], branch=LoadBranch.LOAD)
+    unload = campaign(STRESSES[:3][::-1], branch=LoadBranch.UNLOAD, omega_prime=0.25, seed=10)
+    result = analyze(load + unload, method="reference", fit_options={"draws": 5})
     sc = result.scaling
-    assert sc.runs_used == tuple(s.source for s in up)
+    assert sc.runs_used == tuple(s.source for s in load)
     rev = sc.reversibility
-    assert rev.up.omega_prime == pytest.approx(0.15, abs=0.01)
-    assert rev.down.omega_prime == pytest.approx(0.25, abs=0.01)
+    assert rev.load.omega_prime == pytest.approx(0.15, abs=0.01)
+    assert rev.unload.omega_prime == pytest.approx(0.25, abs=0.01)
     assert rev.difference_sigmas > 3
     assert all("reference" in r.fit.method for r in result.runs)
 

@@ -30,7 +30,7 @@ def test_json_contract(result):
     report = to_json(result)
     text = json.dumps(report, allow_nan=False)
     assert json.loads(text) == report
-    assert report["format"] == "effmass-analysis" and report["version"] == 1
+    assert report["format"] == "effmass-analysis" and report["version"] == 2
     assert len(report["runs"]) == 4
     for run, fit in zip(report["runs"], result.runs):
         assert set(run) >= {"source", "stress_pa", "static_mass_kg", "omega_star", "poles"}

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from effmass.analysis.errors import InputFormatError
 from effmass.analysis.spectrum import Spectrum
 from effmass.analysis.textio import format_spectrum_text, parse_spectrum_text, read_spectrum_text, write_spectrum_text
+from effmass.common.stress_path import LoadBranch
 
 GOOD = """# tungsten run 3
 # stress_pa: 44800
@@ -34,7 +35,8 @@ def test_parses_columns_in_header_order_and_metadata():
     np.testing.assert_array_equal(s.mass_std, [1e-4, 2e-4, 1e-4])
     assert s.stress_pa == 44800.0
     assert s.static_mass_kg == 0.1
-    assert s.metadata == {"direction": "up", "material": "tungsten powder"}
+    assert s.metadata == {"material": "tungsten powder"}
+    assert s.branch is LoadBranch.LOAD
     assert s.source == "run3.csv"
 
 
@@ -86,7 +88,7 @@ def test_unreadable_and_non_utf8_files(tmp_path):
 
 _floats = st.floats(allow_nan=False, allow_infinity=False, width=64, min_value=-1e6, max_value=1e6)
 _keys = st.text(alphabet=string.ascii_letters + "_", min_size=1, max_size=12).filter(
-    lambda k: k not in ("stress_pa", "static_mass_kg")
+    lambda k: k not in ("stress_pa", "static_mass_kg", "direction")
 )
 _values = st.text(alphabet=string.ascii_letters + string.digits + " .-:,", min_size=0, max_size=20).map(str.strip)
 
@@ -99,14 +101,15 @@ _values = st.text(alphabet=string.ascii_letters + string.digits + " .-:,", min_s
     stress=st.one_of(st.none(), st.floats(min_value=0, max_value=1e9)),
     m0=st.one_of(st.none(), st.floats(min_value=1e-6, max_value=10.0)),
     meta=st.dictionaries(_keys, _values, max_size=4),
+    branch=st.sampled_from([None, *LoadBranch]),
 )
-def test_write_read_round_trip(f, data, with_std, stress, m0, meta):
+def test_write_read_round_trip(f, data, with_std, stress, m0, meta, branch):
     n = len(f)
     m1 = data.draw(st.lists(_floats, min_size=n, max_size=n))
     m2 = data.draw(st.lists(_floats, min_size=n, max_size=n))
     std = data.draw(st.lists(st.floats(min_value=1e-12, max_value=1e3), min_size=n, max_size=n)) if with_std else None
     original = Spectrum(f, np.array(m1) + 1j * np.array(m2), mass_std=std, stress_pa=stress,
-                        static_mass_kg=m0, source="x.csv", metadata=meta)
+                        static_mass_kg=m0, source="x.csv", metadata=meta, branch=branch)
     back = parse_spectrum_text(format_spectrum_text(original), source="x.csv")
     np.testing.assert_array_equal(back.f_hz, original.f_hz)
     np.testing.assert_array_equal(back.mass, original.mass)
@@ -117,6 +120,19 @@ def test_write_read_round_trip(f, data, with_std, stress, m0, meta):
     assert back.stress_pa == original.stress_pa
     assert back.static_mass_kg == original.static_mass_kg
     assert back.metadata == original.metadata
+    assert back.branch is original.branch
+
+
+@pytest.mark.parametrize("word, branch", [("up", LoadBranch.LOAD), ("Down", LoadBranch.UNLOAD),
+                                          ("unload", LoadBranch.UNLOAD), ("", None)])
+def test_direction_line_is_the_branch_of_the_stress_path(word, branch):
+    s = parse_spectrum_text(f"# direction: {word}\nf_hz,M1_kg,M2_kg\n100,0.1,0\n")
+    assert s.branch is branch and "direction" not in s.metadata
+
+
+def test_unknown_direction_is_refused():
+    with pytest.raises(InputFormatError, match="direction = 'sideways'; write 'up'"):
+        parse_spectrum_text("# direction: sideways\nf_hz,M1_kg,M2_kg\n100,0.1,0\n", source="bad.csv")
 
 
 def test_write_refuses_multiline_metadata(tmp_path):

@@ -21,6 +21,7 @@ from effmass.app.recording import sweep_to_file
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import Sample
+from effmass.common.stress_path import LoadBranch
 from effmass.simulators.control import ControlClient
 from tests.calibration.rig_helpers import PLAN, SETTINGS, flat_mass, open_simulated_rig
 
@@ -60,14 +61,14 @@ def test_turns_preview_runs_on_both_branches_and_reopen(tmp_path, rig_and_calibr
         for turns in (1.0, 2.0, 1.5):
             preview = campaign.load_for_turns(turns)
             control.cap_turns = turns           # the operator's hand on the cap
-            if preview.direction == "load":     # the press map's load branch is the plant's
+            if preview.branch is LoadBranch.LOAD:     # the press map's load branch is the plant's
                 assert preview.stress_pa == pytest.approx(control.stress_pa(), rel=0.01)
             entries.append(campaign.run_turn(rig, turns))
     finally:
         control.close()
-    assert [e.direction for e in entries] == ["load", "load", "unload"]
+    assert [e.branch for e in entries] == [LoadBranch.LOAD, LoadBranch.LOAD, LoadBranch.UNLOAD]
     assert all(e.status == "completed" and e.completed_points == PLAN.n_points for e in entries)
-    assert entries[2].stress_pa < campaign.cap.stress_for_turns(1.5, "load")
+    assert entries[2].stress_pa < campaign.cap.stress_for_turns(1.5, LoadBranch.LOAD)
     assert entries[0].file == f"run_01_{entries[0].stress_pa:.0f}Pa.h5"
 
     run = read_run(tmp_path / "c" / entries[1].file)

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from effmass.app.calibration.cap import CapCalibration
 from effmass.app.calibration.press import PressCalibration, PressCurve, calibrate_press
 from effmass.app.errors import CalibrationError
+from effmass.common.stress_path import LoadBranch
 from tests.calibration.synthetic_press import ALPHA, CONTACT_M, SET_M, TRAVEL_M, load_stress, press_cycle, unload_stress
 
 
@@ -30,12 +31,12 @@ def test_exponent_and_contact_are_recovered(calibration):
 
 def test_maps_follow_each_branch(calibration):
     x = np.linspace(0.3e-3, 1.25e-3, 7)
-    np.testing.assert_allclose(calibration.stress_at(x, "load"), load_stress(x), rtol=0.02)
-    np.testing.assert_allclose(calibration.stress_at(x, "unload"), unload_stress(x), rtol=0.02,
+    np.testing.assert_allclose(calibration.stress_at(x, LoadBranch.LOAD), load_stress(x), rtol=0.02)
+    np.testing.assert_allclose(calibration.stress_at(x, LoadBranch.UNLOAD), unload_stress(x), rtol=0.02,
                                atol=1e3)
-    assert calibration.stress_at(0.1e-3, "unload") == 0.0
-    dense = np.linspace(0, calibration.branch_range_m("load")[1], 500)
-    assert np.all(np.diff(calibration.stress_at(dense, "load")) >= 0)
+    assert calibration.stress_at(0.1e-3, LoadBranch.UNLOAD) == 0.0
+    dense = np.linspace(0, calibration.branch_range_m(LoadBranch.LOAD)[1], 500)
+    assert np.all(np.diff(calibration.stress_at(dense, LoadBranch.LOAD)) >= 0)
 
 
 def test_the_load_map_holds_near_first_contact():
@@ -43,7 +44,7 @@ def test_the_load_map_holds_near_first_contact():
     # MPa); a noiseless, finely read cycle must map it to a fraction of a percent.
     calibration = calibrate_press(press_cycle(noise_n=0.0, n=3000))
     x = TRAVEL_M * np.array([0.005, 0.01, 0.03, 0.1])
-    np.testing.assert_allclose(calibration.stress_at(x, "load"), load_stress(x), rtol=3e-3)
+    np.testing.assert_allclose(calibration.stress_at(x, LoadBranch.LOAD), load_stress(x), rtol=3e-3)
 
 
 def test_displacement_outside_the_calibration_is_refused(calibration):
@@ -51,7 +52,7 @@ def test_displacement_outside_the_calibration_is_refused(calibration):
         calibration.stress_at(2 * TRAVEL_M)
     with pytest.raises(CalibrationError, match="outside"):
         calibration.stress_at(-1e-4)
-    with pytest.raises(CalibrationError, match="'load' or 'unload'"):
+    with pytest.raises(CalibrationError, match="LoadBranch.LOAD or LoadBranch.UNLOAD"):
         calibration.stress_at(1e-4, "sideways")
 
 
@@ -59,7 +60,7 @@ def test_cap_turns_map_to_stress_through_the_pitch(calibration):
     cap = CapCalibration(calibration, pitch_m=0.5e-3)
     assert cap.max_turns == pytest.approx(TRAVEL_M / 0.5e-3, rel=1e-3)
     assert cap.stress_for_turns(2.0) == pytest.approx(load_stress(1.0e-3), rel=0.02)
-    assert cap.stress_for_turns(2.0, "unload") == pytest.approx(unload_stress(1.0e-3), rel=0.02)
+    assert cap.stress_for_turns(2.0, LoadBranch.UNLOAD) == pytest.approx(unload_stress(1.0e-3), rel=0.02)
     assert cap.stress_for_turns(0.0) == 0.0
     for turns in (-0.5, 3.0, float("nan")):
         with pytest.raises(CalibrationError, match="outside the calibrated range"):

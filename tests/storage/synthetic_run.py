@@ -17,10 +17,11 @@ from effmass.app.events import CHANNELS, PointMeasured, PointQuality, RunStart, 
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample
+from effmass.common.stress_path import LoadBranch
 
 SAMPLE = Sample(material="tungsten", static_mass_kg=0.1, size_m=150e-6, shape="irregular",
                 coating="PDMS 894 cP")
-LOAD = LoadState(stress_pa=44.8e3, direction="load", cap_turns=1.5)
+LOAD = LoadState(stress_pa=44.8e3, branch=LoadBranch.LOAD, cap_turns=1.5)
 CUP = CalibrationRecord(kind="cup_mass", values={"mass_kg": 0.05, "std_kg": 1e-4},
                         units={"mass_kg": "kg", "std_kg": "kg"}, source="synthetic")
 

@@ -1,0 +1,1 @@
+"""Vocabulary every layer shares: imports nothing of effmass (see docs/ARCHITECTURE.md)."""
