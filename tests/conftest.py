@@ -1,8 +1,16 @@
-"""Fixtures shared by every test layer.
+"""Fixtures shared by every test layer, and the guard every test runs under.
 
-``simulated_rig``: a `simulators.launcher.SimulatedRig` (tungsten preset, seed 0, fast
-virtual time) with its generator, digitizer, press and control servers on free localhost
-ports, started for one test and stopped (threads joined, sockets closed) after it. Use
+``no_leaks`` (autouse): a test must end every thread it started and close every socket it
+opened. The threads (``threading.enumerate()``) and open socket descriptors (Linux:
+``/proc/self/fd`` links ``socket:[inode]``) after the test are compared with those before it,
+after a short grace for threads that are finishing; anything new fails the test, named.
+
+``start_simulated_rig(**kwargs)``: start a `simulators.launcher.SimulatedRig` (keyword
+arguments as its constructor's: preset, fast, seed, replay, ...) with its generator,
+digitizer, press and control servers on free localhost ports; every rig started is stopped
+(threads joined, sockets closed) after the test, whatever happened in it.
+
+``simulated_rig``: the default one (tungsten preset, seed 0, fast virtual time). Use
 ``rig.resources`` for the resource strings, ``rig.plant`` for the truth
 (``rig.plant.true_mass(f_hz)``, ``rig.plant.stress_pa``), ``rig.clock`` for the simulated time
 and ``rig.servers[name].stop()`` to make an instrument disappear mid-test.
@@ -10,20 +18,79 @@ and ``rig.servers[name].stop()`` to make an instrument disappear mid-test.
 ``simulated_rig_config``: the path of ``rig.toml`` (with ``sensors.toml`` next to it) for
 that rig, written into the test's ``tmp_path``; ``[clock]`` is ``simulated`` with the rig's
 control port.
+
+``open_rig_on(simulated)``: an `app.rig.Rig` opened through the real drivers on a started
+simulated rig (its config written under ``tmp_path``, opened by the composition root
+``app.commands.wiring.open_rig``); closed after the test, before the simulated rig stops.
+``sim``: ``(simulated_rig, open_rig_on(simulated_rig))``.
 """
+
+import contextlib
+import gc
+import os
+import time
+
+# GUI tests run offscreen (no display): the platform must be chosen before Qt starts.
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 import pytest
 
+from tests.leaks import leaks_since, snapshot
+
+# Threads that are finishing (a server's accept loop noticing its stop flag, a worker after
+# its last event) get this long to end; a thread still alive then is a leak, not a slow exit.
+LEAK_GRACE_S = 2.0
+
+
+@pytest.fixture(autouse=True)
+def no_leaks():
+    """Fail the test if it leaves a thread running or a socket open (named in the failure)."""
+    before = snapshot()
+    yield
+    deadline = time.monotonic() + LEAK_GRACE_S
+    while True:
+        # Unreachable sockets in reference cycles are closed by the collector, not by refcount;
+        # their ResourceWarning (an error under filterwarnings) names them instead.
+        gc.collect()
+        leaked = leaks_since(before)
+        if not leaked or time.monotonic() > deadline:
+            break
+        time.sleep(0.02)
+    if leaked:
+        pytest.fail("leaked by this test:\n  " + "\n  ".join(leaked), pytrace=False)
+
 
 @pytest.fixture
-def simulated_rig():
+def start_simulated_rig():
     # Imported here so that collecting other layers' tests never needs the simulators.
     from effmass.simulators.launcher import SimulatedRig
 
-    with SimulatedRig(preset="tungsten", fast=True, seed=0) as rig:
-        yield rig
+    with contextlib.ExitStack() as started:
+        yield lambda **kwargs: started.enter_context(SimulatedRig(**kwargs))
+
+
+@pytest.fixture
+def simulated_rig(start_simulated_rig):
+    return start_simulated_rig(preset="tungsten", fast=True, seed=0)
 
 
 @pytest.fixture
 def simulated_rig_config(simulated_rig, tmp_path):
     return simulated_rig.write_config(tmp_path / "simulated-rig")
+
+
+@pytest.fixture
+def open_rig_on(start_simulated_rig, tmp_path):
+    from effmass.app.commands.wiring import open_rig
+
+    with contextlib.ExitStack() as opened:
+        def open_(simulated):
+            folder = tmp_path / f"rig-{simulated.resources['control'].rsplit(':', 1)[-1]}"
+            return opened.enter_context(open_rig(simulated.write_config(folder)))
+
+        yield open_
+
+
+@pytest.fixture
+def sim(simulated_rig, open_rig_on):
+    return simulated_rig, open_rig_on(simulated_rig)

@@ -23,16 +23,14 @@ from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import Sample
 from effmass.common.stress_path import LoadBranch
 from effmass.simulators.control import ControlClient
-from tests.calibration.rig_helpers import PLAN, SETTINGS, flat_mass, open_simulated_rig
+from tests.calibration.rig_helpers import PLAN, SETTINGS, flat_mass
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _cup_mass(folder):
-    """Cup mass from a sweep of the simulated empty cup."""
-    with open_simulated_rig(folder / "empty_rig", replay=flat_mass(0.0)) as (_, rig):
-        sweep_to_file(rig, RunFileWriter(folder / "empty_cup.h5", Sample("empty cup", None)),
-                      PLAN, SETTINGS)
+def _cup_mass(folder, rig):
+    """Cup mass from a sweep of the simulated empty cup on ``rig``."""
+    sweep_to_file(rig, RunFileWriter(folder / "empty_cup.h5", Sample("empty cup", None)), PLAN, SETTINGS)
     return cup_mass_from_run(read_run(folder / "empty_cup.h5"))
 
 
@@ -43,9 +41,9 @@ def _sample(simulator):
 
 
 @pytest.fixture
-def rig_and_calibrations(tmp_path, simulated_rig, simulated_rig_config):
+def rig_and_calibrations(tmp_path, start_simulated_rig, open_rig_on, simulated_rig, simulated_rig_config):
     """The tungsten rig, opened, with its cup-mass and press calibrations."""
-    cup = _cup_mass(tmp_path)
+    cup = _cup_mass(tmp_path, open_rig_on(start_simulated_rig(replay=flat_mass(0.0))))
     with open_rig(simulated_rig_config) as rig:
         press = calibrate_press(record_press_cycle(rig.press, rig.clock,
                                                    PressProcedure(force_limit_n=2500.0)))

@@ -17,17 +17,10 @@ from effmass.app.progress import ProgressBar
 from effmass.app.run_state import RunState
 from effmass.app.runner import SweepRunner
 from effmass.drivers.errors import InstrumentError, InstrumentTimeout
-from effmass.simulators.launcher import SimulatedRig
 
 # Log spacing: big steps, so the settle must be long enough for the sample's modes (Q ~ 8).
 PLAN = FrequencyPlan(200.0, 14000.0, spacing="log", points_per_decade=14)
 SETTINGS = SweepSettings(settle_cycles=100, measure_cycles=10, record_quantum=0.05)
-
-
-@pytest.fixture
-def sim(simulated_rig, simulated_rig_config):
-    with open_rig(simulated_rig_config) as rig:
-        yield simulated_rig, rig
 
 
 class Recorder:
@@ -396,26 +389,26 @@ def test_rig_opens_from_the_config_and_names_what_is_wrong(sim, simulated_rig_co
     assert err.value.instrument == "waveform generator" and "::1::SOCKET" in str(err.value)
 
 
-def test_the_same_runner_drives_the_emulators_in_real_time(tmp_path):
+def test_the_same_runner_drives_the_emulators_in_real_time(tmp_path, start_simulated_rig):
     plan = FrequencyPlan(10000.0, 10060.0, 10.0)
-    with SimulatedRig(preset="tungsten", fast=False, seed=0) as simulated:
-        config = RigConfig.load(simulated.write_config(tmp_path))
-        assert config.clock.kind == "real"
-        with open_rig(config) as rig:
-            assert isinstance(rig.clock, RealClock)
-            rec = Recorder()
-            summary = SweepRunner(rig, plan, SweepSettings(), cup_mass=simulated.plant.cup_mass_kg,
-                                  clock=rig.clock, subscribers=[rec]).run()
-            assert summary.status == "completed" and summary.n_points == plan.n_points
-            points = rec.of(PointMeasured)
-            t = np.array([p.time_s for p in points])
-            physics = SweepSettings().measure_s(10000.0) + SweepSettings().settle_s(10000.0)
-            assert np.all(np.diff(t) > 0.9 * physics)     # records really wait for the physics
-            f = np.array([p.frequency_hz for p in points])
-            z = np.abs(np.array([p.mass for p in points]) - simulated.plant.true_mass(f)) / \
-                np.array([p.mass_std for p in points])
-            assert np.median(z) < 2.0
-        assert not simulated.generator.output_on
+    simulated = start_simulated_rig(preset="tungsten", fast=False, seed=0)
+    config = RigConfig.load(simulated.write_config(tmp_path))
+    assert config.clock.kind == "real"
+    with open_rig(config) as rig:
+        assert isinstance(rig.clock, RealClock)
+        rec = Recorder()
+        summary = SweepRunner(rig, plan, SweepSettings(), cup_mass=simulated.plant.cup_mass_kg,
+                              clock=rig.clock, subscribers=[rec]).run()
+        assert summary.status == "completed" and summary.n_points == plan.n_points
+        points = rec.of(PointMeasured)
+        t = np.array([p.time_s for p in points])
+        physics = SweepSettings().measure_s(10000.0) + SweepSettings().settle_s(10000.0)
+        assert np.all(np.diff(t) > 0.9 * physics)     # records really wait for the physics
+        f = np.array([p.frequency_hz for p in points])
+        z = np.abs(np.array([p.mass for p in points]) - simulated.plant.true_mass(f)) / \
+            np.array([p.mass_std for p in points])
+        assert np.median(z) < 2.0
+    assert not simulated.generator.output_on
 
 
 def test_a_silent_instrument_times_out_into_a_failed_run(simulated_rig, simulated_rig_config):

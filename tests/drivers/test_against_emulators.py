@@ -11,25 +11,17 @@ from effmass.drivers.press import Press
 from effmass.drivers.sensors import load_sensor_file
 from effmass.drivers.shaker import Shaker
 from effmass.drivers.waveform_generator import WaveformGenerator
-from effmass.simulators.launcher import SimulatedRig
 
 
 @pytest.fixture
-def rig(tmp_path):
-    with SimulatedRig(preset="tungsten", fast=True, seed=0) as simulated:
-        simulated.config_path = simulated.write_config(tmp_path)
-        yield simulated
-
-
-@pytest.fixture
-def generator(rig):
-    with WaveformGenerator.open(rig.resources["generator"], timeout_s=2.0) as gen:
+def generator(simulated_rig):
+    with WaveformGenerator.open(simulated_rig.resources["generator"], timeout_s=2.0) as gen:
         yield gen
 
 
 @pytest.fixture
-def scope(rig):
-    with Digitizer.open(rig.resources["digitizer"], timeout_s=5.0) as digitizer:
+def scope(simulated_rig):
+    with Digitizer.open(simulated_rig.resources["digitizer"], timeout_s=5.0) as digitizer:
         yield digitizer
 
 
@@ -61,13 +53,13 @@ def test_generator_identity_settings_and_error_queue(generator):
     assert err.value.code < 0
 
 
-def test_shaker_drive_measured_mass_matches_the_plant(rig, generator, scope):
-    sensors = load_sensor_file(rig.config_path.parent / "sensors.toml")
-    shaker = Shaker.from_config(generator, rig.plant.shaker_limits_dict(),
-                                sleep=rig.clock.advance)
+def test_shaker_drive_measured_mass_matches_the_plant(simulated_rig, simulated_rig_config, generator, scope):
+    sensors = load_sensor_file(simulated_rig_config.parent / "sensors.toml")
+    shaker = Shaker.from_config(generator, simulated_rig.plant.shaker_limits_dict(),
+                                sleep=simulated_rig.clock.advance)
     frequency = 1500.0
     shaker.set_drive(frequency, 0.5)
-    rig.clock.advance(0.2)                        # let the transient decay
+    simulated_rig.clock.advance(0.2)              # let the transient decay
     for ch in sensors.channels.values():
         scope.setup_channel(ch, 2.0, coupling="AC")
     dt, n = scope.set_record(20 / frequency, 4000)
@@ -85,17 +77,17 @@ def test_shaker_drive_measured_mass_matches_the_plant(rig, generator, scope):
                         for ch, v in capture.volts.items()})
     accel = (si["accel1"] + si["accel2"]) / 2
     shaker.check_response(frequency, accel, si["force"])
-    mass = si["force"] / accel - rig.plant.cup_mass_kg
-    truth = complex(rig.plant.true_mass(frequency))
+    mass = si["force"] / accel - simulated_rig.plant.cup_mass_kg
+    truth = complex(simulated_rig.plant.true_mass(frequency))
     assert abs(mass - truth) < 0.01 * abs(truth)
     shaker.ramp_down(steps=2, duration_s=0.01)
     assert generator.output is False
 
 
-def test_overload_is_flagged_and_range_up_clears_it(rig, generator, scope):
-    shaker = Shaker.from_config(generator, rig.plant.shaker_limits_dict())
+def test_overload_is_flagged_and_range_up_clears_it(simulated_rig, generator, scope):
+    shaker = Shaker.from_config(generator, simulated_rig.plant.shaker_limits_dict())
     shaker.set_drive(1000.0, 1.0)
-    rig.clock.advance(0.2)
+    simulated_rig.clock.advance(0.2)
     scope.setup_channel(1, 0.008)                 # far too sensitive for the force signal
     scope.set_record(0.01, 1000)
     scope.digitize([1])
@@ -112,23 +104,23 @@ def test_overload_is_flagged_and_range_up_clears_it(rig, generator, scope):
     shaker.safe()
 
 
-def test_press_identity_readings_and_motion(rig):
-    with Press.open(rig.resources["press"], timeout_s=1.0) as press:
+def test_press_identity_readings_and_motion(simulated_rig):
+    with Press.open(simulated_rig.resources["press"], timeout_s=1.0) as press:
         assert press.identity[0] in "UDS"
         travel, force = press.read_travel_force()
         assert math.isfinite(travel) and math.isfinite(force)
         press.zero()
         assert abs(press.read_travel()) < 1e-6
         press.move("down", 10.0)
-        rig.clock.advance(6.0)                   # 1 mm at 10 mm/min
+        simulated_rig.clock.advance(6.0)     # 1 mm at 10 mm/min
         moved = press.read_travel()
         press.stop()
         assert abs(moved) == pytest.approx(1e-3, rel=0.05)
         assert press.status()[0] == "S"
 
 
-def test_stopped_server_gives_a_clear_error(rig):
-    resource = rig.resources["generator"]
-    rig.servers["generator"].stop()
+def test_stopped_server_gives_a_clear_error(simulated_rig):
+    resource = simulated_rig.resources["generator"]
+    simulated_rig.servers["generator"].stop()
     with pytest.raises(ConnectionFailed, match="could not open .* for the waveform generator"):
         WaveformGenerator.open(resource, timeout_s=0.5)
