@@ -11,6 +11,7 @@ import math
 import re
 import socket
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -273,9 +274,12 @@ def test_fast_clock_moves_only_when_told_and_is_thread_safe():
 
 def test_real_clock_follows_wall_time():
     clock = SimClock(fast=False)
+    wall_before = time.monotonic()
     start = clock.now()
-    clock.advance(0.02)
-    assert 0.019 <= clock.now() - start < 0.5
+    after = clock.advance(0.02)
+    wall_after = time.monotonic()
+    assert after - start >= 0.02 - 1e-9                 # advancing waits the whole step
+    assert after - start <= wall_after - wall_before    # and never runs ahead of the wall clock
 
 
 # ------------------------------------------------------------------ generator

@@ -6,7 +6,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 import tomllib
 from types import SimpleNamespace
 
@@ -72,14 +71,13 @@ def test_drivers_measure_the_plants_effective_mass(simulated_rig, simulated_rig_
     assert abs(mass - truth) < 0.01 * abs(truth)
 
 
-def test_replayed_spectrum_is_what_the_drivers_measure(tmp_path):
+def test_replayed_spectrum_is_what_the_drivers_measure(tmp_path, start_simulated_rig):
     f_hz = np.linspace(100.0, 5000.0, 50)
     recorded = SimpleNamespace(f_hz=f_hz, mass=0.08 + 0.02j * np.sin(f_hz / 800.0),
                                stress_pa=1e5, static_mass_kg=0.1)
-    with SimulatedRig(replay=recorded, seed=2) as rig:
-        config = rig.write_config(tmp_path)
-        mass = measure_mass(rig, config, 1500.0)
-        assert rig.control.preset == "replay"
+    rig = start_simulated_rig(replay=recorded, seed=2)
+    mass = measure_mass(rig, rig.write_config(tmp_path), 1500.0)
+    assert rig.control.preset == "replay"
     expected = 0.08 + 0.02j * np.sin(1500.0 / 800.0)
     assert abs(mass - expected) < 0.01 * abs(expected)
 
@@ -182,13 +180,15 @@ def test_rig_stop_joins_all_threads_and_rejects_bad_ports():
         SimulatedRig(ports={"scope": 5026})
 
 
-def test_real_time_record_takes_real_time():
-    with SimulatedRig(fast=False) as rig, \
-            Digitizer.open(rig.resources["digitizer"]) as scope:
-        scope.set_record(0.05, 1000)
-        start = time.monotonic()
+def test_real_time_record_is_over_on_the_wall_clock_when_digitize_returns(start_simulated_rig):
+    rig = start_simulated_rig(fast=False)
+    assert not rig.clock.fast                         # simulated time is the monotonic wall clock
+    with Digitizer.open(rig.resources["digitizer"]) as scope:
+        dt, n = scope.set_record(0.05, 1000)
         scope.digitize([1])
-        assert time.monotonic() - start >= 0.05
+        returned = rig.clock.now()
+        capture = scope.fetch([1])
+    assert returned >= capture.t0 + n * dt
 
 
 def test_serve_forever_prints_resources_and_stops_on_ctrl_c(tmp_path):

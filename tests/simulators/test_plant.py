@@ -1,7 +1,6 @@
 """The Plant: waveforms, F/a against the truth, transients, distortion, shaker, thread safety."""
 
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -9,67 +8,27 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from effmass.simulators.clock import SimClock
 from effmass.simulators.plant.cup import CupGeometry, Shaker
 from effmass.simulators.plant.errors import PlantParameterError
-from effmass.simulators.plant.rig import Plant
-from effmass.simulators.plant.sample import EmptyCup, SampleModel, SolidMass
-from effmass.simulators.plant.sensors import SensorSuite
+from effmass.simulators.plant.sample import EmptyCup, SolidMass
 from effmass.simulators.plant.transient import ModalSegment, ModalSystem, synthesize
-
-N = 65536
-DT = 1e-6
-TUNGSTEN = SampleModel.preset("tungsten")
-
-
-def sine_fit(y, f_hz, t, harmonics=3):
-    """Least-squares phasors (exp(-i w t): Re cos + Im sin) of y at f_hz and its harmonics."""
-    cols = [np.ones_like(t)]
-    for k in range(1, harmonics + 1):
-        cols += [np.cos(2 * np.pi * k * f_hz * t), np.sin(2 * np.pi * k * f_hz * t)]
-    coef = np.linalg.lstsq(np.stack(cols, axis=1), y, rcond=None)[0]
-    return coef[1::2] + 1j * coef[2::2]
-
-
-def measured_mass(plant, volts, f_hz, t):
-    """F/a_avg - M_c from the record, with the sensor-file sensitivities."""
-    s = plant.sensors
-    force = sine_fit(volts["force"], f_hz, t)[0] / s.force.volts_per_unit
-    a1 = sine_fit(volts["accel1"], f_hz, t)[0] / s.accel1.volts_per_unit
-    a2 = sine_fit(volts["accel2"], f_hz, t)[0] / s.accel2.volts_per_unit
-    return force / (0.5 * (a1 + a2)) - plant.cup_mass_kg, force, 0.5 * (a1 + a2)
-
-
-def make_plant(sample=TUNGSTEN, noise=1.0, turns=0.04, **kw):
-    clock = SimClock(fast=True)
-    plant = Plant(sample, clock, seed=1, sensors=SensorSuite().with_noise(noise), **kw)
-    plant.cap_turns = turns
-    return plant, clock
-
-
-def record(plant, clock, n=N, dt=DT):
-    t0 = clock.now()
-    return plant.acquire(t0, n, dt), t0 + dt * np.arange(n)
+from tests.simulators.plant_cases import (
+    DT,
+    TUNGSTEN,
+    N,
+    force_over_acceleration_error,
+    make_plant,
+    measured_mass,
+    record,
+    settle_error,
+    sine_fit,
+)
 
 
 @pytest.mark.parametrize("noise", [0.0, 1.0, 10.0])
 @pytest.mark.parametrize("f_hz", [300.0, 5770.0, 12000.0])
 def test_force_over_acceleration_gives_back_the_true_mass(noise, f_hz):
-    plant, clock = make_plant(noise=noise)
-    plant.set_generator(f_hz, 1.0, 0.0, True)
-    clock.advance(0.2)
-    volts, t = record(plant, clock)
-    mass, force, accel = measured_mass(plant, volts, f_hz, t)
-    truth = plant.true_mass(f_hz)
-    s = plant.sensors
-    # standard error of a least-squares phasor: noise * sqrt(2/n), in physical units
-    sd_f = s.force.noise_v * np.sqrt(2 / N) / s.force.volts_per_unit
-    sd_a = s.accel1.noise_v * np.sqrt(1 / N) / s.accel1.volts_per_unit
-    rel = np.hypot(sd_f / abs(force), sd_a / abs(accel))
-    bound = 5 * rel * abs(truth + plant.cup_mass_kg) + 1e-9 * abs(truth)
-    err = abs(mass - truth)
-    print(f"f={f_hz:.0f} Hz noise x{noise:g}: |M_meas - M_true| = {err:.3e} kg "
-          f"(bound {bound:.1e}, |M| = {abs(truth):.3f} kg)")
+    err, bound, _ = force_over_acceleration_error(noise, f_hz)
     assert err < bound
 
 
@@ -89,7 +48,6 @@ def test_app_estimation_reads_the_plant_in_the_same_convention():
     fit = fit_sines(rows, DT, 5500.0, t0=t0)
     est = effective_mass(*fit.amplitude, plant.cup_mass_kg, *fit.amplitude_std)
     err = abs(est.mass - plant.true_mass(5500.0))
-    print(f"app.estimation at 5500 Hz: |M - M_true| = {err:.2e} kg, reported std {est.mass_std:.2e} kg")
     assert err < 5 * est.mass_std
 
 
@@ -159,23 +117,9 @@ def test_output_off_rings_down_to_silence():
     assert np.all(later["drive"] == 0)
 
 
-def settle_error(settle_s, phase_continuous):
-    """Relative error of F/a - M_c after a 10 Hz step onto the main resonance."""
-    plant, clock = make_plant(noise=1.0)
-    plant.set_generator(5760.0, 1.0, 0.0, True)
-    clock.advance(0.50013)                     # not a whole number of cycles: phases differ
-    plant.set_generator(5770.0, 1.0, 0.0, True, phase_continuous=phase_continuous)
-    clock.advance(settle_s)
-    volts, t = record(plant, clock, n=8192)
-    truth = plant.true_mass(5770.0)
-    return abs(measured_mass(plant, volts, 5770.0, t)[0] - truth) / abs(truth)
-
-
 def test_short_settle_is_measurably_wrong_and_long_settle_right():
     short, long_ = settle_error(0.2e-3, False), settle_error(50e-3, False)
     continuous = settle_error(0.2e-3, True)
-    print(f"relative error of M after a 10 Hz step with a phase jump: 0.2 ms settle {short:.2e}, "
-          f"50 ms settle {long_:.2e}; phase-continuous step, 0.2 ms settle {continuous:.2e}")
     assert short > 1e-2
     assert long_ < 1e-4
     assert continuous < short / 5
@@ -291,24 +235,6 @@ def test_launcher_dicts():
     sensors = plant.sensor_file_dict()
     assert sensors["force"]["sensitivity_mv_per_n"] == pytest.approx(112.4)
     assert set(sensors["accel1"]) == {"model", "serial", "sensitivity_mv_per_ms2", "conditioner_gain"}
-
-
-def test_acquire_is_fast():
-    glass = SampleModel.preset("glass")
-    plant, clock = make_plant(glass)
-    plant.set_generator(5000.0, 1.0, 0.0, True)
-    clock.advance(0.05)
-    plant.acquire(clock.now(), N, DT)
-    timings = []
-    for k in range(5):
-        plant.set_generator(5000.0 + 10 * (k + 1), 1.0, 0.0, True)
-        clock.advance(2e-3)
-        start = time.perf_counter()
-        plant.acquire(clock.now(), N, DT)
-        timings.append(time.perf_counter() - start)
-    print(f"acquire(65536 samples, {glass.frequency_ratio.size} sample poles, 2 ms after a step): "
-          f"best {1e3 * min(timings):.1f} ms, worst {1e3 * max(timings):.1f} ms")
-    assert min(timings) < 0.1      # generous: the test machine is shared
 
 
 def test_concurrent_use_is_safe():

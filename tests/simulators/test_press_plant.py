@@ -27,8 +27,6 @@ def test_load_and_unload_give_alpha_back(name):
     d_unload = d_load[::-1][1:]
     unload = np.array([press.move_to(d) for d in d_unload])
     a_load, a_unload = loglog_slope(d_load, load), loglog_slope(d_unload, unload)
-    print(f"{name}: load exponent {a_load:.4f}, unload {a_unload:.4f}, mean {(a_load + a_unload) / 2:.4f} "
-          f"(alpha {sample.alpha})")
     assert (a_load + a_unload) / 2 == pytest.approx(sample.alpha, abs=1e-9)
     assert a_unload > a_load
 
@@ -54,7 +52,6 @@ def test_force_is_stress_times_cup_area_and_zero_before_contact():
 def test_the_paper_stresses_take_a_sensible_number_of_turns():
     press, cap = PressPlant(), CapThread()
     turns = np.array([cap.turns_for(press.displacement_for_stress(s)) for s in PAPER_STRESSES_PA])
-    print("cap turns for the 13 paper stresses:", np.round(turns, 3))
     assert 0.02 < turns[0] < 0.1 and 2.0 < turns[-1] < 4.0
     for s, n in zip(PAPER_STRESSES_PA, turns):
         assert press.load_stress_pa(cap.displacement_m(n)) == pytest.approx(s, rel=1e-9)
