@@ -48,14 +48,14 @@ def no_leaks():
     before = snapshot()
     yield
     deadline = time.monotonic() + LEAK_GRACE_S
-    while True:
-        # Unreachable sockets in reference cycles are closed by the collector, not by refcount;
-        # their ResourceWarning (an error under filterwarnings) names them instead.
+    leaked = leaks_since(before)
+    while leaked and time.monotonic() < deadline:
+        # A socket left unreachable in a reference cycle is closed by the collector, not by
+        # refcount (its ResourceWarning is an error then). A collection walks the whole heap
+        # (numpy, Qt, HDF5 objects), so it runs only when something is left over.
         gc.collect()
-        leaked = leaks_since(before)
-        if not leaked or time.monotonic() > deadline:
-            break
         time.sleep(0.02)
+        leaked = leaks_since(before)
     if leaked:
         pytest.fail("leaked by this test:\n  " + "\n  ".join(leaked), pytrace=False)
 
