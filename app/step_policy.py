@@ -14,8 +14,8 @@ Decisions on a record, first match wins:
 2. level beyond the alarm window: measure again at the corrected drive (re-level) while
    ``retries < max_level_retries``; then a level beyond the abort window aborts the run,
    one inside it is kept with a warning;
-3. adaptive settle, halves of the record disagree: record again while the drive has been
-   steady for less than ``settle_max_s`` (settle + two records);
+3. adaptive settle, halves of the record disagree: record again at the same drive while
+   it has been steady for less than ``settle_max_s`` (settle + two records);
 4. otherwise advance to the next point, at the drive the level loop chose for it.
 
 A decision concerns one record at one frequency, however it was acquired: an acquisition
@@ -152,10 +152,12 @@ def moves_ahead(settings: SweepSettings, step: StepState, has_next: bool) -> boo
 
     The next point then settles while this record is fetched and fitted. Adaptive settle
     near a sharp mode judges a record before stepping on, so that an unsettled point is
-    simply recorded again, without a jump back that would excite a new transient; where the
-    previous point settled at once it steps ahead.
+    simply recorded again, without a jump back that would excite a new transient: it steps
+    ahead only on the first record of a point after one that settled at once. (A point that
+    moved ahead on each of its records would restart its settle every time and could be
+    recorded again without end.)
     """
-    return has_next and (not settings.adaptive_settle or step.settled_at_once)
+    return has_next and (not settings.adaptive_settle or (step.settled_at_once and step.retries == 0))
 
 
 def steady_after(record: Settle, moved: bool, signal_s: float) -> float:
@@ -310,7 +312,9 @@ def judge(settings: SweepSettings, step: StepState, seen: Observation) -> Decisi
 
 
 def _again(action: Action, step: StepState, seen: Observation, ranges, warnings) -> Decision:
-    drive = seen.retry_drive_vpp
+    # A record taken again for its halves keeps the drive: the steady time then adds up to
+    # settle_max_s. A new drive would restart the settle.
+    drive = step.drive_vpp if action is Action.RERECORD else seen.retry_drive_vpp
     back = seen.moved_ahead or drive != step.drive_vpp
     return Decision(action, replace(step, drive_vpp=drive, ranges=ranges, retries=step.retries + 1),
                     (seen.frequency_hz, drive) if back else None, tuple(warnings))

@@ -104,9 +104,10 @@ def test_fixed_settle_always_moves_ahead_but_never_past_the_last_point():
     assert not moves_ahead(FIXED, _step(), False)
 
 
-def test_adaptive_settle_moves_ahead_only_after_a_point_that_settled_at_once():
+def test_adaptive_settle_moves_ahead_only_on_a_first_record_after_a_point_that_settled_at_once():
     assert moves_ahead(S, _step(settled_at_once=True), True)
     assert not moves_ahead(S, _step(settled_at_once=False), True)
+    assert not moves_ahead(S, _step(settled_at_once=True, retries=1), True)
     assert not moves_ahead(S, _step(settled_at_once=True), False)
 
 
@@ -236,6 +237,13 @@ def test_an_unsettled_record_is_recorded_again_while_the_drive_time_allows():
     assert late.action is Action.ADVANCE
 
 
+def test_a_record_taken_again_for_its_halves_keeps_the_drive_the_level_loop_would_change():
+    d = judge(S, _step(), _seen(unsettled=True, retry_drive_vpp=0.8))
+    assert d.action is Action.RERECORD and d.step.drive_vpp == 0.5
+    assert d.drive == (1000.0, 0.5)                           # only back from the next frequency
+    assert judge(S, _step(), _seen(unsettled=True, retry_drive_vpp=0.8, moved_ahead=False)).drive is None
+
+
 @st.composite
 def _cases(draw):
     settings = SweepSettings(adaptive_settle=draw(st.booleans()),
@@ -269,10 +277,11 @@ def test_every_decision_leaves_a_consistent_state(case):
         assert seen.level_status == ABORT and step.retries >= settings.max_level_retries
     elif d.action.retries:
         assert d.step.index == step.index and d.step.retries == step.retries + 1
-        assert d.step.drive_vpp == seen.retry_drive_vpp
-        assert d.drive is None or d.drive == (seen.frequency_hz, seen.retry_drive_vpp)
+        drive = step.drive_vpp if d.action is Action.RERECORD else seen.retry_drive_vpp
+        assert d.step.drive_vpp == drive
+        assert d.drive is None or d.drive == (seen.frequency_hz, drive)
         if seen.moved_ahead:                                  # back to the point's frequency
-            assert d.drive == (seen.frequency_hz, seen.retry_drive_vpp)
+            assert d.drive == (seen.frequency_hz, drive)
     else:
         assert d.step.index == step.index + 1 and d.step.retries == 0 and not d.step.levelling
         assert d.step.drive_vpp == seen.next_drive_vpp
@@ -287,3 +296,47 @@ def test_every_decision_leaves_a_consistent_state(case):
     if d.action is Action.RERECORD:
         assert seen.unsettled
         assert seen.settle_s + 2 * float(settings.measure_s(1000.0)) <= settings.settle_max_s
+
+
+@st.composite
+def _adversary(draw):
+    """Settings and an endless supply of bad records: any mix of overload, level trouble,
+    disagreeing halves and a level loop that changes the drive every time."""
+    settings = SweepSettings(adaptive_settle=draw(st.booleans()),
+                             max_overload_retries=draw(st.integers(0, 4)),
+                             max_level_retries=draw(st.integers(0, 9)),
+                             settle_max_s=draw(st.floats(0.0, 0.5)))
+    records = draw(st.lists(st.tuples(
+        st.lists(st.sampled_from(ROLES), unique=True, max_size=2).map(tuple),
+        st.sampled_from([OK, ADJUST, ALARM, ABORT]), st.floats(0.01, 2.0), st.booleans()),
+        min_size=1, max_size=8))
+    return settings, records
+
+
+@hsettings(max_examples=150, deadline=None)
+@given(case=_adversary())
+def test_every_point_ends_after_a_bounded_number_of_records(case):
+    """The runner's loop at one point, on the pure functions: however bad the records, the
+    point is kept or the run aborts after at most (range-ups + re-levels + 2) settles of at
+    most settle_max_s each. Setting the drive restarts the settle clock, as in the runner."""
+    settings, records = case
+    f = 1000.0
+    signal = float(settings.measure_s(f))
+    bound = (settings.max_overload_retries + settings.max_level_retries + 2) * (
+        int(settings.settle_max_s / signal) + 2)
+    step, steady = first_step(settings, ROLES, 0), 0.0
+    for n in range(bound + 1):
+        overloaded, status, retry_drive, unsettled = records[n % len(records)]
+        wait = settle(settings, f, steady)
+        moved = moves_ahead(settings, step, True)
+        steady = steady_after(wait, moved, signal)
+        seen = Observation(f, 1010.0, moved, overloaded, status, -7.0, 0.5, retry_drive,
+                           settings.adaptive_settle and (unsettled or n % 2 == 0),
+                           wait.steady_s, {r: 0.1 for r in ROLES})
+        d = judge(settings, step, seen)
+        if d.drive is not None:
+            steady = 0.0
+        if not d.action.retries:
+            return
+        step = d.step
+    pytest.fail(f"point still not kept after {bound + 1} records: {step}")
