@@ -2,7 +2,7 @@
 
 All are frozen dataclasses in SI units. Complex amplitudes follow the project's phasor
 convention ``x(t) = Re(X) cos(wt) + Im(X) sin(wt)`` (docs/ARCHITECTURE.md). Per-channel
-quality figures are mappings keyed by the names in :data:`CHANNELS`.
+quality figures are mappings keyed by the names in :data:`app.channels.CHANNELS`.
 
 A subscriber is any callable taking one event. The runner calls it on a dispatch thread
 (see :class:`EventBus`), so a slow listener never stalls acquisition.
@@ -16,8 +16,6 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 from effmass.app.plan import FrequencyPlan, SweepSettings
-
-CHANNELS = ("force", "accel1", "accel2", "drive")
 
 
 @dataclass(frozen=True)

@@ -37,10 +37,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from effmass.app.channels import CHANNELS
 from effmass.app.errors import LevelAlarm, MeasurementError, PlanError, SubscriberFailed, SweepAborted
 from effmass.app.estimation import effective_mass, fit_halves, fit_sines
 from effmass.app.events import (
-    CHANNELS,
     EventBus,
     LogMessage,
     PointMeasured,

@@ -24,8 +24,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import least_squares
 
-from effmass.app.calibration.records import CalibrationRecord
 from effmass.app.errors import CalibrationError
+from effmass.app.records import CalibrationRecord
 from effmass.common.stress_path import LoadBranch
 
 CUP_INNER_DIAMETER_M = 0.0254

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from effmass.app.calibration.records import CalibrationRecord
 from effmass.app.errors import CalibrationError
+from effmass.app.records import CalibrationRecord
 
 
 @dataclass(frozen=True)

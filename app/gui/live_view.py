@@ -21,8 +21,9 @@ import numpy as np
 from PySide6.QtCore import QEventLoop, Qt, QTimer, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QMainWindow, QPushButton, QVBoxLayout, QWidget
 
+from effmass.app.channels import CHANNELS
 from effmass.app.errors import RunStateError
-from effmass.app.events import CHANNELS, LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
+from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.bridge import EventBridge
 from effmass.app.gui.options import checked_positive

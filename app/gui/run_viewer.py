@@ -13,8 +13,8 @@ from pathlib import Path
 from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import QLabel, QMainWindow, QMessageBox
 
+from effmass.app.channels import CHANNELS
 from effmass.app.errors import StorageError
-from effmass.app.events import CHANNELS
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.options import checked_positive
 from effmass.app.gui.sweep_plots import SweepPlots

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 import numpy as np
 import pyqtgraph as pg
 
-from effmass.app.events import CHANNELS
+from effmass.app.channels import CHANNELS
 
 _CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#e8574c", "accel2": "#5cc15c", "drive": "#b0b0b0"}
 

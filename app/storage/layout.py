@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from effmass.app.events import CHANNELS
+from effmass.app.channels import CHANNELS
 
 LAYOUT_VERSION = "1.0"
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from effmass.app.calibration.records import CalibrationRecord
 from effmass.app.errors import CalibrationError
+from effmass.app.records import CalibrationRecord
 
 finite = st.floats(allow_nan=True, allow_infinity=False, width=64)
 

@@ -3,7 +3,8 @@
 A record is a kind (``"cup_mass"``, ``"press"``, ``"sensor_check"``), named values (numbers,
 1-D arrays of numbers, or text), the unit of every numeric value, and where it came from.
 Records are saved as JSON next to a campaign and embedded in every run file that uses them
-(``app.storage.runfile`` writes them as an HDF5 group), so a run file stands on its own.
+(``app.storage.builder`` writes them as an HDF5 group), so a run file stands on its own. The
+calibrations make records and storage keeps them: this module sits below both.
 """
 
 from __future__ import annotations
