@@ -22,11 +22,12 @@ from pathlib import Path
 from effmass.app.calibration.cap import DEFAULT_PITCH_M, CapCalibration
 from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.calibration.press import PressCalibration
-from effmass.app.calibration.records import CalibrationRecord, read_json, utc_now, write_json
 from effmass.app.errors import CalibrationError, StorageError
 from effmass.app.events import LogMessage
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import sweep_to_file
+from effmass.app.records import CalibrationRecord, read_json, utc_now, write_json
+from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample, read_branch, stored_branch
@@ -298,6 +299,6 @@ class Campaign:
 
     def spectra(self):
         """The completed runs as ``analysis.spectrum.Spectrum`` objects, in run order."""
-        return [read_run(self.folder / r.file).to_spectrum() for r in self.runs
+        return [spectrum_of(read_run(self.folder / r.file)) for r in self.runs
                 if r.status in _FINISHED]
 

@@ -1,16 +1,76 @@
-"""One sweep measured into a run file: the runner on the rig, the writer subscribed.
+"""Runs recorded into run files: the adapter between the runner's events and storage.
 
-Used by every sweep that ends in a file: a campaign's runs, the calibration runs (empty cup,
-known mass), ``effmass sweep`` and ``effmass replay``.
+:class:`RunRecorder` subscribes to a run's events and gives the run-file writer what it stores
+(the header at the start, per-point values by dataset path, the final status), so storage
+never imports the events and the runner never imports storage. :func:`sweep_to_file` measures
+one sweep into a file: a campaign's runs, the calibration runs (empty cup, known mass),
+``effmass sweep`` and ``effmass replay``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
+from effmass.app.channels import CHANNELS
+from effmass.app.events import PointMeasured, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import SweepRunner
+from effmass.app.storage import layout
+from effmass.app.storage.builder import RunHeader, as_record
 from effmass.app.storage.runfile import RunFileWriter
+
+
+class RunRecorder:
+    """Event subscriber storing a run through ``writer``.
+
+    Parameters
+    ----------
+    writer : RunFileWriter
+        A new writer, or one from :meth:`RunFileWriter.resume`.
+    """
+
+    def __init__(self, writer: RunFileWriter):
+        self.writer = writer
+
+    def __call__(self, event) -> None:
+        if isinstance(event, RunStart):
+            self.writer.begin(header_of(event), event.resume_index)
+        elif isinstance(event, PointMeasured):
+            self.writer.add_point(event.index, point_values(event))
+        elif isinstance(event, RunStop):
+            self.writer.close(event.status)
+        else:
+            self.writer.flush()  # a pause or a message: no point waits through it
+
+    def idle(self) -> None:
+        """The event bus ran empty: let the writer write what it holds (see its ``idle``)."""
+        self.writer.idle()
+
+
+def header_of(event: RunStart) -> RunHeader:
+    """What a run file stores once, from the run's start event."""
+    return RunHeader(
+        run_id=event.run_id, frequencies_hz=event.plan.frequencies(),
+        plan=dataclasses.asdict(event.plan), settings=dataclasses.asdict(event.settings),
+        level_kind=event.settings.level_kind, instruments=dict(event.instruments),
+        metadata=dict(event.metadata),
+        records=[as_record(c) for c in event.calibrations.values()])
+
+
+def point_values(event: PointMeasured) -> dict[str, object]:
+    """One point's values by per-point dataset path (``app.storage.layout``)."""
+    values = {layout.M1.path: event.mass.real, layout.M2.path: event.mass.imag}
+    for attribute, field in layout.EVENT_FIELDS.items():
+        values[field.path] = getattr(event, attribute)
+    q = event.quality
+    for name in layout.QUALITY_PER_CHANNEL:
+        per_channel = getattr(q, name)
+        for channel in CHANNELS:
+            values[f"{layout.QUALITY}/{name}_{channel}"] = per_channel.get(channel)
+    for name in layout.QUALITY_SCALARS:
+        values[f"{layout.QUALITY}/{name}"] = getattr(q, name)
+    return values
 
 
 def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: SweepSettings,
@@ -47,7 +107,7 @@ def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: Swe
     app.runner.RunSummary
         The writer is closed whatever ends the sweep.
     """
-    subscribers = [writer] + ([progress] if progress is not None else [])
+    subscribers = [RunRecorder(writer)] + ([progress] if progress is not None else [])
     runner = SweepRunner(rig, plan, settings, cup_mass=cup_mass, clock=rig.clock,
                          subscribers=subscribers, calibrations={r.kind: r for r in calibrations})
     try:

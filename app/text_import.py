@@ -1,8 +1,9 @@
 """Import a legacy text/CSV spectrum (f in Hz, M1 and M2 in kg) into a run file.
 
-The text format is the analysis's (``analysis.textio``); this module only adds what a run
-file needs: the sample (its static mass may come from the file or the caller), the stress
-(required, from the file's ``# stress_pa:`` line or the caller) and the provenance.
+The text format is the analysis's (``analysis.textio``), the run file storage's; this adapter
+sits above both and adds what a run file needs: the sample (its static mass may come from the
+file or the caller), the stress (required, from the file's ``# stress_pa:`` line or the
+caller) and the provenance.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from effmass.analysis.errors import AnalysisError
 from effmass.analysis.textio import read_spectrum_text
 from effmass.app.errors import StorageError
 from effmass.app.storage import layout
-from effmass.app.storage.runfile import RunHeader, write_complete_run
+from effmass.app.storage.builder import RunHeader, write_complete_run
 from effmass.app.storage.sample import LoadState, Sample
 from effmass.common.stress_path import LoadBranch
 

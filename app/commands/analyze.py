@@ -21,18 +21,19 @@ class _RunFiles:
         self.press_records = {}
 
     def __call__(self, path):
+        from effmass.app.spectra import spectrum_of
         from effmass.app.storage.reader import read_run
 
         run = read_run(path)
         for record in run.calibrations:
             if record.kind == "press":
                 self.press_records[record.id] = record
-        return run.to_spectrum()
+        return spectrum_of(run)
 
 
 def _press_alpha(path, embedded):
     from effmass.app.calibration.press import PressCalibration
-    from effmass.app.calibration.records import CalibrationRecord
+    from effmass.app.records import CalibrationRecord
 
     if path is not None:
         record = CalibrationRecord.load(path)

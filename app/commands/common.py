@@ -7,10 +7,10 @@ from pathlib import Path
 
 from effmass.app.calibration.cup_mass import CupMassCalibration, cup_mass_from_run
 from effmass.app.calibration.press import PressCalibration
-from effmass.app.calibration.records import CalibrationRecord
 from effmass.app.errors import StorageError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
+from effmass.app.records import CalibrationRecord
 
 
 def cup_mass_record(path) -> CupMassCalibration:

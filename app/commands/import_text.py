@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from effmass.analysis.textio import read_spectrum_text
 from effmass.app.commands.common import writable_new_file
-from effmass.app.storage.importer import import_text
 from effmass.app.storage.sample import Sample
+from effmass.app.text_import import import_text
 
 
 def run(args) -> int:

@@ -20,6 +20,7 @@ from effmass.app.errors import PlanError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
 from effmass.app.recording import sweep_to_file
+from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample
@@ -37,7 +38,7 @@ def _plan_of_text(spectrum) -> FrequencyPlan:
 def _recording(path):
     if Path(path).suffix.lower() in (".h5", ".hdf5"):
         run = read_run(path)
-        return run.to_spectrum(), *plan_and_settings_of(run)
+        return spectrum_of(run), *plan_and_settings_of(run)
     spectrum = read_spectrum_text(path)
     return spectrum, _plan_of_text(spectrum), SweepSettings()
 

@@ -12,8 +12,9 @@ def replay_source(path):
     if path is None:
         return None
     if Path(path).suffix.lower() in (".h5", ".hdf5"):
+        from effmass.app.spectra import spectrum_of
         from effmass.app.storage.reader import read_run
-        return read_run(path).to_spectrum()
+        return spectrum_of(read_run(path))
     return path
 
 

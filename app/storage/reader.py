@@ -14,9 +14,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from effmass.analysis.spectrum import Spectrum
-from effmass.app.calibration.records import CalibrationRecord
 from effmass.app.errors import CalibrationError, StorageError
+from effmass.app.records import CalibrationRecord
 from effmass.app.storage import layout
 from effmass.app.storage.sample import read_branch
 from effmass.common.stress_path import LoadBranch
@@ -101,27 +100,6 @@ class RunData:
     def branch(self) -> LoadBranch | None:
         """Branch of the stress path the run was measured on (None: unknown)."""
         return read_branch(self.sample.get("direction", ""), f"run file {self.path}")
-
-    def to_spectrum(self) -> Spectrum:
-        """The measured effective mass as the analysis takes it (stress and M0 included)."""
-        std = self.mass_std if np.any(np.isfinite(self.mass_std)) else None
-        keys = ("material", "cap_turns", "size_m", "shape", "coating")
-        metadata = {k: self.sample[k] for k in keys if k in self.sample}
-        # The columns of the paper's Table, for the analysis' summary.
-        if self.sample.get("size_m"):
-            metadata["size"] = _size_text(float(self.sample["size_m"]))
-        if "coating" in self.sample:
-            uncoated = str(self.sample["coating"]).strip().lower() in ("", "none", "no")
-            metadata["damping"] = "no coating" if uncoated else "coating"
-        metadata.update(run_id=self.run.get("run_id", ""), status=self.status)
-        return Spectrum(self.f_hz, self.mass, mass_std=std,
-                        stress_pa=self.sample.get("stress_pa"),
-                        static_mass_kg=self.sample.get("static_mass_kg"),
-                        source=self.path, metadata=metadata, branch=self.branch)
-
-
-def _size_text(size_m: float) -> str:
-    return f"{size_m * 1e3:g} mm" if size_m >= 1e-3 else f"{size_m * 1e6:g} um"
 
 
 def _open(path: Path, swmr: bool) -> h5py.File:

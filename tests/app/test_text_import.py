@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from effmass.app.errors import StorageError
-from effmass.app.storage.importer import import_text
+from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.sample import Sample
+from effmass.app.text_import import import_text
 
 TEXT = """# legacy export
 # static_mass_kg: 0.1
@@ -30,7 +31,7 @@ def test_import_keeps_values_sorted_by_frequency(tmp_path):
     assert run.status == "completed" and run.completed_points == 3
     assert run.sample["material"] == "tungsten powder"
     assert run.sample["direction"] == "unload"
-    spectrum = run.to_spectrum()
+    spectrum = spectrum_of(run)
     assert spectrum.stress_pa == 44.8e3 and spectrum.static_mass_kg == 0.1
     assert run.run["metadata"]["imported_from"] == str(text)
 
@@ -44,7 +45,7 @@ def test_import_needs_a_stress_and_a_static_mass(tmp_path):
         import_text(text, tmp_path / "b.h5", stress_pa=1e3)
     path = import_text(text, tmp_path / "c.h5", stress_pa=1e3,
                        sample=Sample(material="glass", static_mass_kg=0.05))
-    assert read_run(path).to_spectrum().mass_std is None
+    assert spectrum_of(read_run(path)).mass_std is None
 
 
 def test_bad_text_names_the_file_and_line(tmp_path):

@@ -11,6 +11,7 @@ from effmass.app.errors import PlanError
 from effmass.app.events import LogMessage, PointMeasured
 from effmass.app.gui.live_view import GUI_CPU_SHARE, LiveSweepWindow, run_with_live_view
 from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.recording import RunRecorder
 from effmass.app.runner import SweepRunner
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
@@ -146,7 +147,7 @@ def test_redraws_slow_down_when_drawing_takes_the_gui_thread_too_long(qtbot):
 def test_closing_mid_sweep_aborts_safely_and_storage_keeps_every_point(qtbot, sim, tmp_path):
     simulated, rig = sim
     path = tmp_path / "run.h5"
-    window = _window(qtbot, _runner(sim, LONG, RunFileWriter(path, SAMPLE, LoadState())))
+    window = _window(qtbot, _runner(sim, LONG, RunRecorder(RunFileWriter(path, SAMPLE, LoadState()))))
     window.start()
     qtbot.waitUntil(lambda: window.trace.measured >= 3, timeout=3000)
     window.close()

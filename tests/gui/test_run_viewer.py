@@ -9,6 +9,7 @@ from PySide6.QtWidgets import QApplication
 from effmass.app.errors import StorageError
 from effmass.app.events import RunStop
 from effmass.app.gui.run_viewer import RunViewerWindow, show_run_file
+from effmass.app.recording import RunRecorder
 from effmass.app.runner import SweepRunner
 from effmass.app.storage.runfile import RunFileWriter
 from tests.gui.test_live_view import SAMPLE, SETTINGS, SHORT, Recorder
@@ -24,8 +25,9 @@ def _viewer(qtbot, path, **options):
 
 def _store(writer, indices):
     """Points as the event bus hands them over at a sweep's pace: each then flushed."""
+    record = RunRecorder(writer)
     for i in indices:
-        writer(point(i))
+        record(point(i))
         writer.flush()
 
 
@@ -38,7 +40,7 @@ def test_viewer_shows_a_run_measured_on_the_simulated_rig(qtbot, sim, tmp_path):
     path = tmp_path / "run.h5"
     rec = Recorder()
     SweepRunner(rig, SHORT, SETTINGS, cup_mass=simulated.plant.cup_mass_kg, clock=rig.clock,
-                subscribers=[rec, RunFileWriter(path, SAMPLE)]).run()
+                subscribers=[rec, RunRecorder(RunFileWriter(path, SAMPLE))]).run()
     window = _viewer(qtbot, path)
     f = np.array([p.frequency_hz for p in rec.points])
     mass = np.array([p.mass for p in rec.points])
@@ -61,7 +63,8 @@ def test_viewer_shows_a_run_measured_on_the_simulated_rig(qtbot, sim, tmp_path):
 def test_viewer_follows_a_run_while_it_is_written(qtbot, tmp_path):
     path = tmp_path / "live.h5"
     writer = RunFileWriter(path, SYNTHETIC_SAMPLE, LOAD)
-    writer(run_start(10))
+    record = RunRecorder(writer)
+    record(run_start(10))
     _store(writer, range(3))
     window = _viewer(qtbot, path, follow=True, refresh_s=0.02)
     assert window.following and _xy(window, "M1")[0].size == 3
@@ -69,7 +72,7 @@ def test_viewer_follows_a_run_while_it_is_written(qtbot, tmp_path):
     qtbot.waitUntil(lambda: _xy(window, "M1")[0].size == 7, timeout=2000)
     x, y = _xy(window, "M2")
     np.testing.assert_allclose(y, mass_at(x).imag)
-    writer(RunStop("aborted", "operator", 7))
+    record(RunStop("aborted", "operator", 7))
     qtbot.waitUntil(lambda: not window.following, timeout=2000)
     assert "status aborted  |  7 of 10 points" in window.info_label.text()
 
@@ -77,7 +80,8 @@ def test_viewer_follows_a_run_while_it_is_written(qtbot, tmp_path):
 def test_a_file_damaged_while_followed_stops_the_follow_with_a_message(qtbot, tmp_path):
     path = tmp_path / "live.h5"
     writer = RunFileWriter(path, SYNTHETIC_SAMPLE, LOAD)
-    writer(run_start(10))
+    record = RunRecorder(writer)
+    record(run_start(10))
     _store(writer, [0])
     window = _viewer(qtbot, path, follow=True, refresh_s=0.02)
     writer.close()
@@ -98,7 +102,8 @@ def test_a_bad_file_is_a_storage_error_naming_it(qtbot, tmp_path, damage):
         path.write_bytes(b"this is not HDF5\n" * 100)
     elif damage == "truncated":
         writer = RunFileWriter(path, SYNTHETIC_SAMPLE, LOAD)
-        writer(run_start(10))
+        record = RunRecorder(writer)
+        record(run_start(10))
         writer.close("completed")
         path.write_bytes(path.read_bytes()[:4096])
     for follow in (False, True):
@@ -109,8 +114,9 @@ def test_a_bad_file_is_a_storage_error_naming_it(qtbot, tmp_path, damage):
 def test_damage_anywhere_in_a_run_file_is_shown_or_a_storage_error(qtbot, tmp_path):
     path = tmp_path / "run.h5"
     writer = RunFileWriter(path, SYNTHETIC_SAMPLE, LOAD)
-    writer(run_start(10))
-    writer(point(0))
+    record = RunRecorder(writer)
+    record(run_start(10))
+    record(point(0))
     writer.close("completed")
     original = path.read_bytes()
     outcomes = set()

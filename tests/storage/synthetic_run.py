@@ -12,9 +12,11 @@ import time
 
 import numpy as np
 
-from effmass.app.calibration.records import CalibrationRecord
-from effmass.app.events import CHANNELS, PointMeasured, PointQuality, RunStart, RunStop
+from effmass.app.channels import CHANNELS
+from effmass.app.events import PointMeasured, PointQuality, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.recording import RunRecorder
+from effmass.app.records import CalibrationRecord
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample
 from effmass.common.stress_path import LoadBranch
@@ -62,15 +64,16 @@ def write_run(writer, n_points: int, start: int = 0, stop_status: str | None = "
     """Feed ``writer`` a run, each point flushed as at the pace of a live sweep; ``report``
     gets "started", then "point <i>" once the point is stored."""
     report = report or (lambda message: None)
-    writer(run_start(n_points, resume_index=start))
+    record = RunRecorder(writer)
+    record(run_start(n_points, resume_index=start))
     report("started")
     for i in range(start, n_points):
-        writer(point(i))
+        record(point(i))
         writer.flush()
         report(f"point {i}")
         time.sleep(delay_s)
     if stop_status is not None:
-        writer(RunStop(status=stop_status, reason="", n_points=n_points))
+        record(RunStop(status=stop_status, reason="", n_points=n_points))
 
 
 def _main(argv) -> None:

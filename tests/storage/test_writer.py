@@ -14,8 +14,11 @@ from hypothesis import strategies as st
 
 from effmass.app.errors import StorageError
 from effmass.app.events import RunStop
+from effmass.app.recording import RunRecorder
+from effmass.app.spectra import spectrum_of
+from effmass.app.storage.builder import check_free_space
 from effmass.app.storage.reader import read_run
-from effmass.app.storage.runfile import RunFileWriter, check_free_space
+from effmass.app.storage.runfile import RunFileWriter
 from tests.storage.conftest import N_POINTS
 from tests.storage.synthetic_run import CUP, LOAD, SAMPLE, mass_at, point, run_start, write_run
 
@@ -42,7 +45,7 @@ def test_round_trip_of_points_quality_and_description(finished_run):
 
 
 def test_to_spectrum_carries_stress_and_static_mass(finished_run):
-    spectrum = read_run(finished_run).to_spectrum()
+    spectrum = spectrum_of(read_run(finished_run))
     assert spectrum.stress_pa == LOAD.stress_pa
     assert spectrum.static_mass_kg == SAMPLE.static_mass_kg
     assert spectrum.f_hz.size == N_POINTS and spectrum.source == str(finished_run)
@@ -52,10 +55,11 @@ def test_to_spectrum_carries_stress_and_static_mass(finished_run):
 def test_aborted_run_keeps_its_points_and_status(tmp_path):
     path = tmp_path / "aborted.h5"
     writer = RunFileWriter(path, SAMPLE, LOAD)
-    writer(run_start(N_POINTS))
+    record = RunRecorder(writer)
+    record(run_start(N_POINTS))
     for i in range(4):
-        writer(point(i))
-    writer(RunStop(status="aborted", reason="operator", n_points=4))
+        record(point(i))
+    record(RunStop(status="aborted", reason="operator", n_points=4))
     run = read_run(path)
     assert run.status == "aborted" and run.completed_points == 4
     assert run.run["planned_points"] == N_POINTS
@@ -73,33 +77,36 @@ def test_folder_removed_before_the_run_starts(tmp_path):
     folder = tmp_path / "runs"
     folder.mkdir()
     writer = RunFileWriter(folder / "run.h5", SAMPLE, LOAD)
+    record = RunRecorder(writer)
     folder.rmdir()
     with pytest.raises(StorageError, match=r"run\.h5.*writable"):
-        writer(run_start(N_POINTS))
+        record(run_start(N_POINTS))
 
 
 def test_a_gap_in_the_point_indices_is_refused(tmp_path):
     writer = RunFileWriter(tmp_path / "gap.h5", SAMPLE, LOAD)
-    writer(run_start(N_POINTS))
-    writer(point(0))
+    record = RunRecorder(writer)
+    record(run_start(N_POINTS))
+    record(point(0))
     with pytest.raises(StorageError, match="point index 2 does not follow the 1 points"):
-        writer(point(2))
+        record(point(2))
     writer.close("failed")
 
 
 def test_an_io_error_mid_run_keeps_flushed_points(tmp_path, monkeypatch):
     path = tmp_path / "full.h5"
     writer = RunFileWriter(path, SAMPLE, LOAD)
-    writer(run_start(N_POINTS))
+    record = RunRecorder(writer)
+    record(run_start(N_POINTS))
     for i in range(5):
-        writer(point(i))
+        record(point(i))
         writer.flush()
 
     def no_space(self):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(h5py.File, "flush", no_space)
-    writer(point(5))
+    record(point(5))
     with pytest.raises(StorageError, match="the 5 points flushed before are safe"):
         writer.flush()
     monkeypatch.undo()
@@ -113,8 +120,9 @@ def test_an_io_error_mid_run_keeps_flushed_points(tmp_path, monkeypatch):
 def test_a_second_writer_cannot_open_a_run_in_progress(tmp_path):
     path = tmp_path / "busy.h5"
     writer = RunFileWriter(path, SAMPLE, LOAD)
-    writer(run_start(N_POINTS))
-    writer(point(0))
+    record = RunRecorder(writer)
+    record(run_start(N_POINTS))
+    record(point(0))
     with pytest.raises(StorageError, match="being written by another process"):
         RunFileWriter.resume(path, run_start(N_POINTS).plan.frequencies())
     writer.close("completed")
@@ -154,8 +162,9 @@ def test_any_point_values_round_trip(tmp_path_factory, force, mass, snr, retries
                                   overload={"accel1": overload})
     event = dataclasses.replace(base, force=force, mass=mass, quality=quality)
     writer = RunFileWriter(path, SAMPLE, LOAD)
-    writer(run_start(2))
-    writer(event)
+    record = RunRecorder(writer)
+    record(run_start(2))
+    record(event)
     writer.close("completed")
     run = read_run(path)
     np.testing.assert_array_equal(run.force, [force])
@@ -178,11 +187,13 @@ from pathlib import Path
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (30_000, 30_000))
 from effmass.app.errors import StorageError
+from effmass.app.recording import RunRecorder
 from effmass.app.storage.runfile import RunFileWriter
 from tests.storage.synthetic_run import LOAD, SAMPLE, run_start
 writer = RunFileWriter(Path(sys.argv[1]) / "run.h5", SAMPLE, LOAD)
+record = RunRecorder(writer)
 try:
-    writer(run_start(1490))
+    record(run_start(1490))
 except StorageError as exc:
     print("StorageError:", exc)
 """
@@ -211,7 +222,7 @@ def test_points_arriving_faster_than_writes_are_stored_in_blocks(tmp_path):
         def idle(self):
             flushed_at_idle.append(writer.completed_points)
 
-    with EventBus([writer, Watcher()]) as bus:
+    with EventBus([RunRecorder(writer), Watcher()]) as bus:
         bus.publish(run_start(N_POINTS))
         for i in range(N_POINTS):
             bus.publish(point(i))
