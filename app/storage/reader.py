@@ -42,7 +42,7 @@ def _group_values(group: h5py.Group) -> dict:
 
 
 def read_calibrations(group: h5py.Group) -> tuple[CalibrationRecord, ...]:
-    """The calibration records embedded under ``group`` (see ``runfile.embed_calibrations``)."""
+    """The calibration records embedded under ``group`` (see ``builder.embed_calibrations``)."""
     records = []
     for sub in group.values():
         values = {k: (float(v) if isinstance(v, int | float) else v)

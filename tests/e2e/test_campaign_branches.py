@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from effmass.app.cli import main
+from effmass.app.spectra import spectrum_of
 from effmass.app.storage import layout
+from effmass.app.storage.builder import RunHeader, write_complete_run
 from effmass.app.storage.reader import read_run
-from effmass.app.storage.runfile import RunHeader, write_complete_run
 from effmass.app.storage.sample import LoadState, Sample
 from effmass.common.stress_path import LoadBranch
 from tests.analysis.campaign_cases import OMEGA_PRIME, campaign
@@ -53,7 +54,7 @@ def campaign_folder(tmp_path):
 def test_run_files_keep_the_branch(campaign_folder):
     _, load, unload = campaign_folder
     assert read_run(load[0]).sample["direction"] == "load"       # the documented run-file layout
-    assert read_run(unload[0]).to_spectrum().branch is LoadBranch.UNLOAD
+    assert spectrum_of(read_run(unload[0])).branch is LoadBranch.UNLOAD
 
 
 def test_unload_runs_stay_out_of_omega_prime_and_the_branches_are_compared(campaign_folder, tmp_path, capsys):
