@@ -11,6 +11,8 @@ from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
 from effmass.app.errors import ConfigError
+from effmass.drivers.errors import LimitError
+from effmass.drivers.shaker import ShakerLimits
 
 _TYPES = {"float": (float, int), "int": (int,), "str": (str,)}
 
@@ -23,13 +25,10 @@ class GeneratorConfig:
 
 @dataclass(frozen=True)
 class ShakerConfig:
+    """``[shaker]``: the power amplifier's gain (V/V) and the shaker's hard limits, one flat table."""
+
     amplifier_gain: float
-    max_drive_vpp: float
-    max_acceleration_ms2: float
-    max_displacement_m: float
-    max_force_n: float
-    min_frequency_hz: float
-    max_frequency_hz: float
+    limits: ShakerLimits
 
 
 @dataclass(frozen=True)
@@ -107,7 +106,7 @@ class RigConfig:
         cfg = cls(
             path=path,
             generator=_section(path, data, "generator", GeneratorConfig),
-            shaker=_section(path, data, "shaker", ShakerConfig),
+            shaker=_shaker_section(path, data),
             digitizer=_section(path, data, "digitizer", DigitizerConfig),
             sensors=_section(path, data, "sensors", SensorsConfig),
             clock=_section(path, data, "clock", ClockConfig, optional=True) or ClockConfig(),
@@ -118,6 +117,22 @@ class RigConfig:
 
 
 def _section(path: Path, data: dict, name: str, kind, optional: bool = False):
+    values = _values(path, data, name, fields(kind), optional)
+    return None if values is None else kind(**values)
+
+
+def _shaker_section(path: Path, data: dict) -> ShakerConfig:
+    gain = [f for f in fields(ShakerConfig) if f.name == "amplifier_gain"]
+    values = _values(path, data, "shaker", gain + list(fields(ShakerLimits)))
+    try:
+        limits = ShakerLimits.from_config(values)
+    except LimitError as exc:
+        raise ConfigError(f"rig config {path}: {exc.message}") from None
+    return ShakerConfig(amplifier_gain=values["amplifier_gain"], limits=limits)
+
+
+def _values(path: Path, data: dict, name: str, expected, optional: bool = False) -> dict | None:
+    """The ``[name]`` table's values, checked against the dataclass fields ``expected``."""
     if name not in data:
         if optional:
             return None
@@ -126,13 +141,13 @@ def _section(path: Path, data: dict, name: str, kind, optional: bool = False):
     table = data[name]
     if not isinstance(table, dict):
         raise ConfigError(f"rig config {path}: '{name}' must be a [{name}] section, not a value")
-    known = {f.name for f in fields(kind)}
+    known = {f.name for f in expected}
     unknown = set(table) - known
     if unknown:
         raise ConfigError(f"rig config {path}: unknown key(s) {sorted(unknown)} in [{name}]; "
                           f"the keys are {sorted(known)}")
     values = {}
-    for f in fields(kind):
+    for f in expected:
         if f.name not in table:
             if f.default is MISSING:
                 raise ConfigError(f"rig config {path}: [{name}] {f.name} is missing; add it")
@@ -142,7 +157,7 @@ def _section(path: Path, data: dict, name: str, kind, optional: bool = False):
             raise ConfigError(f"rig config {path}: [{name}] {f.name} = {value!r} should be "
                               f"a {f.type}")
         values[f.name] = float(value) if f.type == "float" else value
-    return kind(**values)
+    return values
 
 
 def _check_values(cfg: RigConfig) -> None:
@@ -150,13 +165,9 @@ def _check_values(cfg: RigConfig) -> None:
     for section in ("generator", "digitizer"):
         if not getattr(cfg, section).timeout_s > 0:
             raise ConfigError(f"rig config {path}: [{section}] timeout_s must be positive")
-    for f in fields(ShakerConfig):
-        value = getattr(cfg.shaker, f.name)
-        if not 0 < value < float("inf"):
-            raise ConfigError(f"rig config {path}: [shaker] {f.name} = {value} must be a "
-                              "positive finite number")
-    if cfg.shaker.min_frequency_hz >= cfg.shaker.max_frequency_hz:
-        raise ConfigError(f"rig config {path}: [shaker] min_frequency_hz must be below max_frequency_hz")
+    if not 0 < cfg.shaker.amplifier_gain < float("inf"):
+        raise ConfigError(f"rig config {path}: [shaker] amplifier_gain = {cfg.shaker.amplifier_gain} must be "
+                          "a positive finite number")
     channels = {k: getattr(cfg.digitizer, k) for k in
                 ("force_channel", "accel1_channel", "accel2_channel", "drive_channel")}
     for key, ch in channels.items():

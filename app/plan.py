@@ -13,6 +13,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from effmass.app.errors import PlanError
+from effmass.drivers.shaker import ShakerLimits
 
 # Harmonics 2..5 are fitted next to the fundamental: the record must resolve the 5th.
 HIGHEST_HARMONIC = 5
@@ -262,15 +263,11 @@ class SweepSettings:
 class DeviceLimits:
     """What the rig can do, gathered from the drivers and the rig config (SI).
 
+    ``shaker`` holds the drive frequencies the whole rig allows (the generator's range too).
     ``moving_mass_kg`` (cup + sample, if known) lets the dry check test the force rating.
     """
 
-    min_frequency_hz: float
-    max_frequency_hz: float
-    max_drive_vpp: float
-    max_acceleration_ms2: float
-    max_displacement_m: float
-    max_force_n: float
+    shaker: ShakerLimits
     max_sample_rate_hz: float
     max_record_points: int
     moving_mass_kg: float | None = None
@@ -286,30 +283,31 @@ def check_plan(plan: FrequencyPlan, settings: SweepSettings, limits: DeviceLimit
     """
     f = plan.frequencies()
     lo, hi = float(f.min()), float(f.max())
+    shaker = limits.shaker
     problems = []
-    if lo < limits.min_frequency_hz or hi > limits.max_frequency_hz:
+    if lo < shaker.min_frequency_hz or hi > shaker.max_frequency_hz:
         problems.append(f"frequencies {lo:g}..{hi:g} Hz leave the rig range "
-                        f"{limits.min_frequency_hz:g}..{limits.max_frequency_hz:g} Hz")
-    if settings.max_drive_vpp > limits.max_drive_vpp:
+                        f"{shaker.min_frequency_hz:g}..{shaker.max_frequency_hz:g} Hz")
+    if settings.max_drive_vpp > shaker.max_drive_vpp:
         problems.append(f"max_drive_vpp {settings.max_drive_vpp:g} V exceeds the shaker limit "
-                        f"{limits.max_drive_vpp:g} V")
+                        f"{shaker.max_drive_vpp:g} V")
     accel = settings.target_acceleration(f)
     disp = accel / (2 * np.pi * f) ** 2
     i = int(np.argmax(accel))
-    if accel[i] > limits.max_acceleration_ms2:
+    if accel[i] > shaker.max_acceleration_ms2:
         problems.append(f"the level target needs {accel[i]:.3g} m/s^2 at {f[i]:g} Hz, above the "
-                        f"shaker's {limits.max_acceleration_ms2:g} m/s^2; lower level_value")
+                        f"shaker's {shaker.max_acceleration_ms2:g} m/s^2; lower level_value")
     i = int(np.argmax(disp))
-    if disp[i] > limits.max_displacement_m:
+    if disp[i] > shaker.max_displacement_m:
         problems.append(f"the level target needs {disp[i]:.3g} m displacement at {f[i]:g} Hz, "
-                        f"above the shaker stroke {limits.max_displacement_m:g} m; "
+                        f"above the shaker stroke {shaker.max_displacement_m:g} m; "
                         "raise start_hz or lower level_value")
     if limits.moving_mass_kg is not None:
         force = accel * limits.moving_mass_kg
         i = int(np.argmax(force))
-        if force[i] > limits.max_force_n:
+        if force[i] > shaker.max_force_n:
             problems.append(f"the level target needs about {force[i]:.3g} N at {f[i]:g} Hz for "
-                            f"{limits.moving_mass_kg:g} kg, above the shaker's {limits.max_force_n:g} N")
+                            f"{limits.moving_mass_kg:g} kg, above the shaker's {shaker.max_force_n:g} N")
     rate = settings.samples_per_cycle * hi
     if rate > limits.max_sample_rate_hz:
         problems.append(f"{settings.samples_per_cycle} samples per cycle at {hi:g} Hz need "

@@ -80,8 +80,8 @@ class Rig:
         self.traffic = {"generator": Traffic(), "digitizer": Traffic()}
         generator.transport = _CountedLink(generator.transport, self.traffic["generator"])
         digitizer.transport = _CountedLink(digitizer.transport, self.traffic["digitizer"])
-        self.shaker = Shaker.from_config(generator, dataclasses.asdict(config.shaker),
-                                         sleep=clock.sleep)
+        self.shaker = Shaker(generator, config.shaker.limits, config.shaker.amplifier_gain,
+                             sleep=clock.sleep)
         d = config.digitizer
         self.sensors = sensors.with_channels(force=d.force_channel, accel1=d.accel1_channel,
                                              accel2=d.accel2_channel)
@@ -157,13 +157,10 @@ class Rig:
 
     def limits(self) -> DeviceLimits:
         """The limits a plan is dry-checked against (shaker config and driver ranges)."""
-        sh = self.config.shaker
-        return DeviceLimits(
-            min_frequency_hz=sh.min_frequency_hz,
-            max_frequency_hz=min(sh.max_frequency_hz, self.generator.max_frequency_hz),
-            max_drive_vpp=sh.max_drive_vpp, max_acceleration_ms2=sh.max_acceleration_ms2,
-            max_displacement_m=sh.max_displacement_m, max_force_n=sh.max_force_n,
-            max_sample_rate_hz=MAX_SAMPLE_RATE_HZ, max_record_points=POINTS[1])
+        shaker = self.config.shaker.limits
+        top = min(shaker.max_frequency_hz, self.generator.max_frequency_hz)
+        return DeviceLimits(shaker=dataclasses.replace(shaker, max_frequency_hz=top),
+                            max_sample_rate_hz=MAX_SAMPLE_RATE_HZ, max_record_points=POINTS[1])
 
     def identities(self) -> dict[str, str]:
         """Identity strings of the instruments and sensors, for the run metadata."""

@@ -44,7 +44,7 @@ def _write(tmp_path, text):
 def test_loads_the_documented_format_with_defaults(tmp_path):
     cfg = RigConfig.load(_write(tmp_path, GOOD))
     assert cfg.generator.resource.endswith("5025::SOCKET")
-    assert cfg.shaker.max_force_n == 100.0 and isinstance(cfg.shaker.max_force_n, float)
+    assert cfg.shaker.limits.max_force_n == 100.0 and isinstance(cfg.shaker.limits.max_force_n, float)
     assert cfg.digitizer.timeout_s == 5.0 and cfg.digitizer.accel2_channel == 3
     assert cfg.digitizer.drive_channel == 0
     assert cfg.press.baudrate == 115200

@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -7,10 +8,11 @@ from hypothesis import strategies as st
 
 from effmass.app.errors import PlanError
 from effmass.app.plan import DeviceLimits, FrequencyPlan, SweepSettings, check_plan, estimate_duration
+from effmass.drivers.shaker import ShakerLimits
 
-LIMITS = DeviceLimits(min_frequency_hz=5.0, max_frequency_hz=20000.0, max_drive_vpp=4.0,
-                      max_acceleration_ms2=400.0, max_displacement_m=2e-3, max_force_n=100.0,
-                      max_sample_rate_hz=5e6, max_record_points=100000)
+SHAKER = ShakerLimits(min_frequency_hz=5.0, max_frequency_hz=20000.0, max_drive_vpp=4.0,
+                      max_acceleration_ms2=400.0, max_displacement_m=2e-3, max_force_n=100.0)
+LIMITS = DeviceLimits(shaker=SHAKER, max_sample_rate_hz=5e6, max_record_points=100000)
 
 
 def test_standard_plan_has_1490_points_on_a_10_hz_grid():
@@ -117,7 +119,7 @@ def test_dry_check_refuses_1um_displacement_at_15_khz():
 def test_dry_check_lists_every_violation_at_once():
     s = SweepSettings(level_value=500.0, max_drive_vpp=5.0, samples_per_cycle=400,
                       max_points=200000)
-    limits = DeviceLimits(**{**LIMITS.__dict__, "moving_mass_kg": 0.5})
+    limits = dataclasses.replace(LIMITS, moving_mass_kg=0.5)
     with pytest.raises(PlanError) as err:
         check_plan(FrequencyPlan(1.0, 30000.0, 10.0), s, limits)
     text = str(err.value)

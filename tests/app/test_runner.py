@@ -377,7 +377,7 @@ def test_rig_opens_from_the_config_and_names_what_is_wrong(sim, simulated_rig_co
     assert set(ids) >= {"generator", "digitizer", "force", "accel1", "accel2"}
     assert rig.channels == {"force": 1, "accel1": 2, "accel2": 3, "drive": 4}
     limits = rig.limits()
-    assert limits.max_acceleration_ms2 == simulated.plant.shaker.max_acceleration_ms2
+    assert limits.shaker.max_acceleration_ms2 == simulated.plant.shaker.max_acceleration_ms2
     assert rig.press is rig.press and "press" in rig.identities()   # opened once, on demand
     text = simulated_rig_config.read_text()
     port = simulated.servers["generator"].port
