@@ -5,4 +5,5 @@ one quality dataset per name; the digitizer channel each role is wired to is rig
 configuration (``[digitizer]``), not part of the name.
 """
 
-CHANNELS = ("force", "accel1", "accel2", "drive")
+#: The roles of the conditioned signals a point measures (not scope inputs: see above).
+SIGNAL_ROLES = ("force", "accel1", "accel2", "drive")

@@ -2,7 +2,7 @@
 
 All are frozen dataclasses in SI units. Complex amplitudes follow the project's phasor
 convention ``x(t) = Re(X) cos(wt) + Im(X) sin(wt)`` (docs/ARCHITECTURE.md). Per-channel
-quality figures are mappings keyed by the names in :data:`app.channels.CHANNELS`.
+quality figures are mappings keyed by the names in :data:`app.channels.SIGNAL_ROLES`.
 
 A subscriber is any callable taking one event. The runner calls it on a dispatch thread
 (see :class:`EventBus`), so a slow listener never stalls acquisition.

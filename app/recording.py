@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-from effmass.app.channels import CHANNELS
+from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.events import PointMeasured, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import SweepRunner
@@ -66,7 +66,7 @@ def point_values(event: PointMeasured) -> dict[str, object]:
     q = event.quality
     for name in layout.QUALITY_PER_CHANNEL:
         per_channel = getattr(q, name)
-        for channel in CHANNELS:
+        for channel in SIGNAL_ROLES:
             values[f"{layout.QUALITY}/{name}_{channel}"] = per_channel.get(channel)
     for name in layout.QUALITY_SCALARS:
         values[f"{layout.QUALITY}/{name}"] = getattr(q, name)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from effmass.app.channels import CHANNELS
+from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import LevelAlarm, MeasurementError, PlanError, SubscriberFailed, SweepAborted
 from effmass.app.estimation import effective_mass, fit_halves, fit_sines
 from effmass.app.events import (
@@ -279,7 +279,7 @@ class SweepRunner:
     def _sweep(self, start: int, bus: EventBus, count: _Counter) -> None:
         s = self.settings
         rig = self.rig
-        roles = [r for r in CHANNELS if r in rig.channels and (s.monitor_drive or r != "drive")]
+        roles = [r for r in SIGNAL_ROLES if r in rig.channels and (s.monitor_drive or r != "drive")]
         scope_channels = [rig.channels[r] for r in roles]
         self._scale = np.array([rig.volts_per_unit[r] for r in roles], dtype=float)
         step = first_step(s, roles, start)

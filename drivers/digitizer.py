@@ -36,7 +36,8 @@ from effmass.drivers.ieee_block import FORMAT_BYTE, FORMAT_NAMES, FORMAT_WORD, P
 from effmass.drivers.instrument import ScpiInstrument, checked_number, control, in_range
 from effmass.drivers.transport import VisaTransport
 
-CHANNELS = (1, 2, 3, 4)
+#: The scope's analog inputs, by number.
+ANALOG_CHANNELS = (1, 2, 3, 4)
 #: Full-scale vertical range (8 divisions) at 1 Mohm input, V.
 RANGE_V = (8e-3, 40.0)
 MAX_OFFSET_V = 40.0
@@ -107,9 +108,9 @@ class Capture:
 
 
 def _check_channel(n, instrument: str) -> int:
-    if n not in CHANNELS:
+    if n not in ANALOG_CHANNELS:
         raise LimitError(instrument, f"digitizer channel {n!r} does not exist; use one of "
-                         f"{CHANNELS} (see the channel map in the rig config).")
+                         f"{ANALOG_CHANNELS} (see the channel map in the rig config).")
     return int(n)
 
 

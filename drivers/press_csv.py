@@ -35,8 +35,8 @@ WHAT = "press CSV"
 
 
 @dataclass(frozen=True)
-class PressCurve:
-    """A force-displacement record of the sample in its cup.
+class ExportedPressCurve:
+    """A force-displacement record as another frame exported it (SI units, its own signs and origin).
 
     Attributes
     ----------
@@ -110,8 +110,8 @@ def _units_row(rows: Iterator[tuple[int, list[str]]], columns: tuple[int, int]):
     return ["", ""], itertools.chain([first], rows)
 
 
-def parse_press_csv(text: str, source: str = "<press CSV>") -> PressCurve:
-    """Parse a CSV export into a :class:`PressCurve` in SI units.
+def parse_press_csv(text: str, source: str = "<press CSV>") -> ExportedPressCurve:
+    """Parse a CSV export into a :class:`ExportedPressCurve` in SI units.
 
     Parameters
     ----------
@@ -122,7 +122,7 @@ def parse_press_csv(text: str, source: str = "<press CSV>") -> PressCurve:
 
     Returns
     -------
-    PressCurve
+    ExportedPressCurve
 
     Raises
     ------
@@ -166,11 +166,11 @@ def parse_press_csv(text: str, source: str = "<press CSV>") -> PressCurve:
         raise _fail(source, f"only {len(data)} data rows after the header; export the "
                     "whole test")
     values = np.array(data, dtype=np.float64) * factors
-    return PressCurve(displacement_m=values[:, 0], force_n=values[:, 1], source=source,
+    return ExportedPressCurve(displacement_m=values[:, 0], force_n=values[:, 1], source=source,
                       columns=(header[columns[0]].strip(), header[columns[1]].strip()))
 
 
-def load_press_csv(path: str | Path) -> PressCurve:
+def load_press_csv(path: str | Path) -> ExportedPressCurve:
     """Read and parse a CSV export (see :func:`parse_press_csv`).
 
     Raises

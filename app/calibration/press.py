@@ -34,7 +34,7 @@ MAP_NODES = 40
 
 
 @dataclass(frozen=True)
-class PressCurve:
+class PressCycle:
     """One press cycle: travel ``displacement_m`` (down positive) and ``force_n`` (compression).
 
     Parameters
@@ -68,7 +68,7 @@ class PressCurve:
         object.__setattr__(self, "force_n", force)
 
     @classmethod
-    def oriented(cls, displacement_m, force_n, source: str = "") -> PressCurve:
+    def oriented(cls, displacement_m, force_n, source: str = "") -> PressCycle:
         """A curve in this module's convention from readings of any sign convention.
 
         The sample of largest ``|force|`` is the turning point: force is made positive
@@ -233,14 +233,14 @@ def _branch(branch: LoadBranch) -> str:
     return branch.value
 
 
-def calibrate_press(curve: PressCurve, cup_inner_diameter_m: float = CUP_INNER_DIAMETER_M,
+def calibrate_press(curve: PressCycle, cup_inner_diameter_m: float = CUP_INNER_DIAMETER_M,
                     sample_height_m: float | None = None,
                     fit_floor_fraction: float = 0.05) -> PressCalibration:
     """Fit the stress-displacement power law and build the load and unload maps.
 
     Parameters
     ----------
-    curve : PressCurve
+    curve : PressCycle
         One load/unload cycle of the sample in its cup.
     cup_inner_diameter_m : float
         Diameter of the area the force acts on, m (paper: 2.54 cm).

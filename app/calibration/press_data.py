@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from effmass.app.calibration.press import PressCurve
+from effmass.app.calibration.press import PressCycle
 from effmass.app.errors import CalibrationError
 from effmass.drivers.errors import CsvFormatError
 from effmass.drivers.press_csv import load_press_csv
@@ -56,7 +56,7 @@ class PressProcedure:
                                    f"must be below force_limit_n {self.force_limit_n} N")
 
 
-def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure()) -> PressCurve:
+def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure()) -> PressCycle:
     """Run one load/unload cycle on the stand and return its curve.
 
     Parameters
@@ -69,7 +69,7 @@ def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure(
 
     Returns
     -------
-    PressCurve
+    PressCycle
         Oriented (travel towards the sample positive, compression positive).
 
     Raises
@@ -101,7 +101,7 @@ def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure(
             _step(clock, procedure, deadline, "unloading")
     finally:
         press.stop()
-    return PressCurve.oriented(travel, force, source=f"press {getattr(press, 'identity', '')}")
+    return PressCycle.oriented(travel, force, source=f"press {getattr(press, 'identity', '')}")
 
 
 def _step(clock, procedure: PressProcedure, deadline: float, branch: str) -> None:
@@ -111,10 +111,10 @@ def _step(clock, procedure: PressProcedure, deadline: float, branch: str) -> Non
                                "speed, or lower the force limit")
 
 
-def press_curve_from_csv(path) -> PressCurve:
+def press_curve_from_csv(path) -> PressCycle:
     """A press cycle from a CSV export of another frame (``drivers.press_csv`` format)."""
     try:
         exported = load_press_csv(path)
     except CsvFormatError as exc:
         raise CalibrationError(f"cannot use the press export {path}: {exc}") from None
-    return PressCurve.oriented(exported.displacement_m, exported.force_n, source=exported.source)
+    return PressCycle.oriented(exported.displacement_m, exported.force_n, source=exported.source)

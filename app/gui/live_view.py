@@ -21,7 +21,7 @@ import numpy as np
 from PySide6.QtCore import QEventLoop, Qt, QTimer, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QMainWindow, QPushButton, QVBoxLayout, QWidget
 
-from effmass.app.channels import CHANNELS
+from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import RunStateError
 from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.gui.app import qt_application
@@ -55,7 +55,7 @@ class _LiveTrace:
         self.f_hz = np.full(n, np.nan)
         self.mass = np.full(n, complex(np.nan, np.nan))
         self.mass_std = np.full(n, np.nan)
-        self.snr_db = {c: np.full(n, np.nan) for c in CHANNELS}
+        self.snr_db = {c: np.full(n, np.nan) for c in SIGNAL_ROLES}
         self.accel_ratio = np.full(n, np.nan)
         self.to_measure = n - (event.resume_index if event is not None else 0)
         self.measured = 0

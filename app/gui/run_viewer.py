@@ -13,7 +13,7 @@ from pathlib import Path
 from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import QLabel, QMainWindow, QMessageBox
 
-from effmass.app.channels import CHANNELS
+from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import StorageError
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.options import checked_positive
@@ -26,7 +26,7 @@ _UNIT_SOURCES = {
     "f": layout.FREQUENCY.path,
     "M1": layout.M1.path,
     "M2": layout.M2.path,
-    "snr_db": f"{layout.QUALITY}/snr_db_{CHANNELS[0]}",
+    "snr_db": f"{layout.QUALITY}/snr_db_{SIGNAL_ROLES[0]}",
     "accel_ratio": f"{layout.QUALITY}/accel_ratio",
 }
 
@@ -123,7 +123,7 @@ class RunViewerWindow(QMainWindow):
 
     def _show(self, data: RunData) -> None:
         self.data = data
-        snr = {c: data.quality[f"snr_db_{c}"] for c in CHANNELS if f"snr_db_{c}" in data.quality}
+        snr = {c: data.quality[f"snr_db_{c}"] for c in SIGNAL_ROLES if f"snr_db_{c}" in data.quality}
         self.plots.set_data(data.f_hz, data.mass, data.mass_std, snr,
                             data.quality["accel_ratio"])
         self.info_label.setText(_describe(data))

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 import numpy as np
 import pyqtgraph as pg
 
-from effmass.app.channels import CHANNELS
+from effmass.app.channels import SIGNAL_ROLES
 
 _CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#e8574c", "accel2": "#5cc15c", "drive": "#b0b0b0"}
 
@@ -30,7 +30,7 @@ class SweepPlots(pg.GraphicsLayoutWidget):
     plots : dict of str -> PlotItem
         "M1", "M2", "snr_db", "accel_ratio".
     curves : dict of str -> PlotDataItem
-        "M1", "M2", "accel_ratio" and "snr_db_<channel>" for each of ``app.events.CHANNELS``.
+        "M1", "M2", "accel_ratio" and "snr_db_<channel>" for each of ``app.channels.SIGNAL_ROLES``.
     """
 
     def __init__(self, units: Mapping[str, str], parent=None):
@@ -55,7 +55,7 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             self.plots[name].addItem(self.bands[name])
             self.curves[name] = self.plots[name].plot(pen="#f0c040")
         self.plots["snr_db"].addLegend(offset=(-10, 10))
-        for channel in CHANNELS:
+        for channel in SIGNAL_ROLES:
             self.curves[f"snr_db_{channel}"] = self.plots["snr_db"].plot(
                 pen=_CHANNEL_PENS[channel], name=channel)
         self.curves["accel_ratio"] = self.plots["accel_ratio"].plot(pen="#f0c040")
@@ -77,7 +77,7 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         """
         f_hz = np.asarray(f_hz, dtype=float)
         series = {"M1": np.real(mass), "M2": np.imag(mass), "accel_ratio": accel_ratio}
-        series.update({f"snr_db_{c}": snr_db[c] for c in CHANNELS if c in snr_db})
+        series.update({f"snr_db_{c}": snr_db[c] for c in SIGNAL_ROLES if c in snr_db})
         for name, curve in self.curves.items():
             y = np.asarray(series.get(name, np.full(f_hz.shape, np.nan)), dtype=float)
             shown = np.isfinite(f_hz) & np.isfinite(y)

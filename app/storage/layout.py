@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from effmass.app.channels import CHANNELS
+from effmass.app.channels import SIGNAL_ROLES
 
 LAYOUT_VERSION = "1.0"
 
@@ -94,7 +94,7 @@ def quality_fields() -> tuple[PointField, ...]:
     per_channel = tuple(
         _field(QUALITY, f"{name}_{channel}", dtype, units, f"quality: {name} of {channel}")
         for name, (dtype, units) in QUALITY_PER_CHANNEL.items()
-        for channel in CHANNELS
+        for channel in SIGNAL_ROLES
     )
     scalars = tuple(_field(QUALITY, name, dtype, units, f"quality: {name}")
                     for name, (dtype, units) in QUALITY_SCALARS.items())

@@ -100,7 +100,7 @@ def _resonance_pole(w0: float, q: float) -> complex:
 
 
 @dataclass(frozen=True)
-class Shaker:
+class ShakerPlant:
     """Electrodynamic shaker with its power amplifier: generator volts -> cup acceleration.
 
     ``G(w) = k g * [-w^2 / D_s(w)] * [w_a^2 / D_a(w)] * [1 / (1 - i w / w_c)]``: suspension

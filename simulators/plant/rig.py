@@ -6,7 +6,7 @@ This is the one place that turns phasors into samples (docs/ARCHITECTURE.md): a 
 Signal chain per drive segment (a segment starts at every generator change and every
 change of stress):
 
-    generator v(t) + amplifier 2nd/3rd harmonics --Shaker.transfer--> cup acceleration a(t)
+    generator v(t) + amplifier 2nd/3rd harmonics --ShakerPlant.transfer--> cup acceleration a(t)
     a(t) --sample poles (paper Eq. pd)--> F_M(t);  F = M_c a + F_M
     a(t) --rocking e--> r(t);  a1 = a + r, a2 = a - r  (a1 = a (1 + e) per frequency)
     volts = physical x sensitivity x conditioner gain + white noise
@@ -27,13 +27,14 @@ import numpy as np
 
 from effmass.analysis.model import pole_expansion
 from effmass.simulators.plant.checks import finite, non_negative, positive
-from effmass.simulators.plant.cup import CupGeometry, Rocking, Shaker
+from effmass.simulators.plant.cup import CupGeometry, Rocking, ShakerPlant
 from effmass.simulators.plant.errors import PlantParameterError
 from effmass.simulators.plant.press import CapThread, PressPlant
 from effmass.simulators.plant.sensors import SensorSuite
 from effmass.simulators.plant.transient import ModalSegment, ModalSystem, synthesize
 
-CHANNELS = ("force", "accel1", "accel2", "drive")
+#: The keys of :meth:`Plant.acquire`: the conditioner outputs (and the generator monitor).
+CONDITIONER_OUTPUTS = ("force", "accel1", "accel2", "drive")
 MAX_SEGMENTS = 256     # drive history kept for records that start before the latest change
 
 
@@ -97,13 +98,13 @@ class Plant:
     """
 
     def __init__(self, sample, clock, seed: int = 0, cup: CupGeometry | None = None,
-                 shaker: Shaker | None = None, sensors: SensorSuite | None = None,
+                 shaker: ShakerPlant | None = None, sensors: SensorSuite | None = None,
                  press: PressPlant | None = None, cap: CapThread | None = None,
                  rocking: Rocking | None = None, min_stress_pa: float = 2.0e3):
         self.sample = sample
         self.clock = clock
         self.cup = cup or CupGeometry()
-        self.shaker = shaker or Shaker()
+        self.shaker = shaker or ShakerPlant()
         self.sensors = sensors or SensorSuite()
         self.rocking = rocking or Rocking()
         self.press = press or PressPlant.for_sample(sample, self.cup)
@@ -321,4 +322,4 @@ class Plant:
                     self._rng.standard_normal(out=noise)
                 noise *= sigma
                 row += noise
-        return dict(zip(CHANNELS, physical))
+        return dict(zip(CONDITIONER_OUTPUTS, physical))

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from effmass.app.calibration.press import CUP_INNER_DIAMETER_M, PressCurve
+from effmass.app.calibration.press import CUP_INNER_DIAMETER_M, PressCycle
 
 AREA_M2 = math.pi * CUP_INNER_DIAMETER_M**2 / 4
 ALPHA = 1.15
@@ -31,4 +31,4 @@ def press_cycle(noise_n=0.2, n=300, seed=0):
     stress = np.concatenate([load_stress(x_load), unload_stress(x_unload)])
     force = stress * AREA_M2 + np.random.default_rng(seed).normal(0, noise_n, stress.size)
     x = np.concatenate([x_load, x_unload]) + CONTACT_M
-    return PressCurve(x, force, source="synthetic")
+    return PressCycle(x, force, source="synthetic")

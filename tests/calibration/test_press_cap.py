@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from effmass.app.calibration.cap import CapCalibration
-from effmass.app.calibration.press import PressCalibration, PressCurve, calibrate_press
+from effmass.app.calibration.press import PressCalibration, PressCycle, calibrate_press
 from effmass.app.errors import CalibrationError
 from effmass.common.stress_path import LoadBranch
 from tests.calibration.synthetic_press import ALPHA, CONTACT_M, SET_M, TRAVEL_M, load_stress, press_cycle, unload_stress
@@ -80,11 +80,11 @@ def test_record_round_trip_through_json(calibration, tmp_path):
 def test_curves_that_cannot_be_calibrated():
     x = np.linspace(0, 1e-3, 40)
     with pytest.raises(CalibrationError, match="record both a load and an unload"):
-        calibrate_press(PressCurve(x, 100 * x / 1e-3))
+        calibrate_press(PressCycle(x, 100 * x / 1e-3))
     with pytest.raises(CalibrationError, match="non-finite"):
-        PressCurve(np.r_[x, np.nan], np.r_[x, 1.0])
+        PressCycle(np.r_[x, np.nan], np.r_[x, 1.0])
     with pytest.raises(CalibrationError, match="at least"):
-        PressCurve(x[:5], x[:5])
+        PressCycle(x[:5], x[:5])
 
 
 @settings(deadline=None, max_examples=15)
@@ -97,7 +97,7 @@ def test_any_exponent_is_recovered(alpha, noise, seed):
                              3e5 * (np.clip(x_unload - 1e-4, 0, None) / 0.9e-3) ** alpha])
     area = np.pi * 0.0254**2 / 4
     force = stress * area + np.random.default_rng(seed).normal(0, noise + 1e-9, x.size)
-    fit = calibrate_press(PressCurve(x + 2e-4, force))
+    fit = calibrate_press(PressCycle(x + 2e-4, force))
     # Within the fit's own (honest) uncertainty, and within the paper's precision class.
     assert abs(fit.alpha - alpha) < 5 * fit.alpha_std + 2e-3
     assert fit.alpha_std < 0.01

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from effmass.simulators.plant.cup import CupGeometry, Shaker
+from effmass.simulators.plant.cup import CupGeometry, ShakerPlant
 from effmass.simulators.plant.errors import PlantParameterError
 from effmass.simulators.plant.sample import EmptyCup, SolidMass
 from effmass.simulators.plant.transient import ModalSegment, ModalSystem, synthesize
@@ -201,7 +201,7 @@ def test_distortion_grows_with_drive_level():
 
 
 def test_shaker_transfer_needs_level_control():
-    shaker = Shaker()
+    shaker = ShakerPlant()
     w = 2 * np.pi * np.geomspace(100, 15000, 200)
     db = 20 * np.log10(np.abs(shaker.transfer(w)) / (shaker.sensitivity_ms2_per_v * shaker.amplifier_gain))
     assert db.max() - db.min() > 10 and db.max() < 10 and db.min() > -10

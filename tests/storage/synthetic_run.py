@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from effmass.app.channels import CHANNELS
+from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.events import PointMeasured, PointQuality, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import RunRecorder
@@ -49,9 +49,9 @@ def point(i: int) -> PointMeasured:
     a1, a2 = complex(10.0, 0.1 * i), complex(10.2, -0.1)
     mass = mass_at(f)
     quality = PointQuality(
-        snr_db={c: 60.0 + k for k, c in enumerate(CHANNELS)},
-        thd={c: 1e-3 * (k + 1) for k, c in enumerate(CHANNELS)},
-        overload={c: (c == "accel2" and i % 3 == 0) for c in CHANNELS},
+        snr_db={c: 60.0 + k for k, c in enumerate(SIGNAL_ROLES)},
+        thd={c: 1e-3 * (k + 1) for k, c in enumerate(SIGNAL_ROLES)},
+        overload={c: (c == "accel2" and i % 3 == 0) for c in SIGNAL_ROLES},
         accel_ratio=abs(a2 / a1), accel_phase_rad=float(np.angle(a2 / a1)), drive_vpp=0.2,
         level_error_db=0.1, retries=i % 2, settle_s=0.01)
     return PointMeasured(index=i, frequency_hz=f, time_s=0.5 * i, force=(mass + 0.05) * (a1 + a2) / 2,
