@@ -50,6 +50,8 @@ SECOND_MODE_RATIO_TOLERANCE = 0.15
 TEXT_SUFFIXES = (".csv", ".txt")
 RUN_SUFFIXES = (".h5", ".hdf5")
 OVERRIDABLE = ("stress_pa", "static_mass_kg", "metadata")
+TEXT_REQUIRED = ("stress_pa", "static_mass_kg")
+"""What a text spectrum must give (or an override supply): the README's required inputs."""
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,8 @@ def load_inputs(paths, reader_for_h5=None, overrides=None):
     Raises
     ------
     InputFormatError
-        Missing path, empty folder, unknown extension, run file without a reader.
+        Missing path, empty folder, unknown extension, run file without a reader, a text
+        spectrum without ``stress_pa`` or ``static_mass_kg`` (and no override for it).
     AnalysisError
         Unknown override.
     """
@@ -188,7 +191,14 @@ def load_inputs(paths, reader_for_h5=None, overrides=None):
             raise InputFormatError(f"{given}: no such file or folder; check the path")
     if not files:
         raise InputFormatError("no input given; name run files, text spectra or campaign folders")
-    return [_apply(_read_one(p, reader_for_h5), overrides) for p in files]
+    spectra = [_apply(_read_one(p, reader_for_h5), overrides) for p in files]
+    for path, spectrum in zip(files, spectra):
+        missing = [key for key in TEXT_REQUIRED if getattr(spectrum, key) is None]
+        if missing and Path(path).suffix.lower() in TEXT_SUFFIXES:
+            raise InputFormatError(
+                f"{path}: no {' and no '.join(missing)}; add '# {missing[0]}: VALUE' before the header "
+                f"or give --{missing[0].replace('_', '-')} on the command line")
+    return spectra
 
 
 def _read_one(path, reader_for_h5):

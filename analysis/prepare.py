@@ -20,6 +20,10 @@ from effmass.analysis.spectrum import Spectrum
 MIN_POINTS = 10
 """Fewest valid points a spectrum must keep after dropping NaN."""
 
+MAX_ABS_MASS_KG = 1e4
+"""Largest ``|M|`` accepted (kg): ten tonnes in a cup on a shaker is a unit or import error,
+and far larger values overflow the squares of the least-squares fits."""
+
 
 @dataclass(frozen=True)
 class Prepared:
@@ -118,6 +122,17 @@ def prepare(spectrum):
             f"only {np.count_nonzero(valid)} of {valid.size} points of {spectrum.source or 'the spectrum'} "
             f"have a finite mass; at least {MIN_POINTS} are needed: re-measure or check the import"
         )
+    name = spectrum.source or "the spectrum"
+    magnitude = np.abs(spectrum.mass[valid])
+    if np.max(magnitude) > MAX_ABS_MASS_KG:
+        k = int(np.flatnonzero(valid)[np.argmax(magnitude)])
+        raise InvalidSpectrumError(
+            f"{name}: |M| = {np.max(magnitude):.3g} kg at {spectrum.f_hz[k]:g} Hz is beyond "
+            f"{MAX_ABS_MASS_KG:g} kg; the masses must be in kg (check the units or the import)"
+        )
+    if not np.any(magnitude):
+        raise InvalidSpectrumError(f"{name}: every mass is 0 kg, there is nothing to fit; check that "
+                                   "the force channel was recorded")
     if n_bad:
         notes.append(f"dropped {n_bad} of {valid.size} points with NaN mass or mass_std")
     idx = np.flatnonzero(valid)

@@ -23,8 +23,16 @@ EXIT_INTERRUPTED = 130
 _MODULES = {"import": "import_text"}
 
 
+class _Parser(argparse.ArgumentParser):
+    """An option the parser cannot read is one line and exit 2, like every operator error
+    (argparse's default prints the whole usage first, burying the line that matters)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_OPERATOR_ERROR, f"{self.prog}: error: {message}; see '{self.prog} --help'\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="effmass",
         description="Effective mass of granular matter: rig control, acquisition, analysis.")
     parser.add_argument("--version", action="version", version=f"effmass {_version()}")

@@ -96,7 +96,8 @@ class RigConfig:
                               "TOML file (see docs/CONFIG_FORMATS.md)") from None
         except OSError as exc:
             raise ConfigError(f"rig config {path} cannot be read ({exc}); check its permissions") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, ValueError) as exc:
+            # ValueError: an integer of more than 4300 digits, which tomllib refuses to read.
             raise ConfigError(f"rig config {path} is not valid UTF-8 TOML ({exc}); "
                               "fix the syntax or the encoding") from None
         unknown = set(data) - {"generator", "shaker", "digitizer", "press", "sensors", "clock"}

@@ -15,6 +15,10 @@ class PlanError(EffmassError, ValueError):
     """A frequency plan or sweep settings are invalid or exceed an instrument's limits."""
 
 
+class UsageError(EffmassError, ValueError):
+    """Command-line options that conflict, or that the chosen mode would ignore."""
+
+
 class ConfigError(EffmassError, ValueError):
     """A rig configuration file is missing, unreadable or has a wrong or missing key."""
 

@@ -18,6 +18,11 @@ from effmass.drivers.shaker import ShakerLimits
 # Harmonics 2..5 are fitted next to the fundamental: the record must resolve the 5th.
 HIGHEST_HARMONIC = 5
 MIN_SAMPLES_PER_CYCLE = 2 * HIGHEST_HARMONIC + 2
+MAX_SWEEP_SIGNAL_S = 24 * 3600.0
+"""Longest settle + measure time one sweep may ask for (a day): longer is a typo, not a plan."""
+MAX_PLAN_POINTS = 100_000
+"""Most frequencies one plan may hold (the standard plan has 1490; a 1 Hz step over the whole
+shaker band 20000): checked from the parameters before any array is built."""
 
 
 def _finite(name: str, value) -> float:
@@ -78,15 +83,26 @@ class FrequencyPlan:
                 raise PlanError(f"points_per_decade = {ppd} must be positive")
         else:
             raise PlanError(f"spacing = {self.spacing!r}; use 'lin' or 'log'")
+        steps = self._steps()
+        if not steps < MAX_PLAN_POINTS:
+            spacing = ("raise step_hz" if self.spacing == "lin" else "lower points_per_decade")
+            raise PlanError(f"the plan {start:g}..{stop:g} Hz would hold {steps + 1:.3g} "
+                            f"frequencies, more than {MAX_PLAN_POINTS}; {spacing} or narrow "
+                            "the band")
+
+    def _steps(self) -> float:
+        """Steps between the first and last frequency (a float: it may be huge or inf)."""
+        # The small relative slack keeps a stop that lies on the grid despite rounding.
+        if self.spacing == "lin":
+            steps = (self.stop_hz - self.start_hz) / self.step_hz
+        else:
+            steps = math.log10(self.stop_hz / self.start_hz) * self.points_per_decade
+        return math.floor(steps * (1 + 1e-12)) if math.isfinite(steps) else math.inf
 
     @property
     def n_points(self) -> int:
         """Exact number of frequencies in the plan."""
-        # The small relative slack keeps a stop that lies on the grid despite rounding.
-        if self.spacing == "lin":
-            return int(math.floor((self.stop_hz - self.start_hz) / self.step_hz * (1 + 1e-12))) + 1
-        decades = math.log10(self.stop_hz / self.start_hz)
-        return int(math.floor(decades * self.points_per_decade * (1 + 1e-12))) + 1
+        return int(self._steps()) + 1
 
     def describe(self) -> str:
         """One line for the operator, e.g. ``1490 points, 100-14990 Hz in 10 Hz steps, up``."""
@@ -273,6 +289,29 @@ class DeviceLimits:
     moving_mass_kg: float | None = None
 
 
+def workload_problems(plan: FrequencyPlan, settings: SweepSettings) -> list[str]:
+    """What makes a sweep unreasonably long, whatever the rig (empty list if nothing)."""
+    f = plan.frequencies()
+    signal_s = float(np.sum(settings.settle_s(f) + settings.measure_s(f)))
+    if signal_s > MAX_SWEEP_SIGNAL_S:
+        return [f"settling and measuring take {signal_s / 3600:.3g} h, more than "
+                f"{MAX_SWEEP_SIGNAL_S / 3600:g} h per sweep; lower the settle and measure "
+                "cycles or times"]
+    return []
+
+
+def check_workload(plan: FrequencyPlan, settings: SweepSettings) -> None:
+    """Refuse a sweep that would run for more than a day (before any rig is opened).
+
+    Raises
+    ------
+    PlanError
+    """
+    problems = workload_problems(plan, settings)
+    if problems:
+        raise PlanError("; ".join(problems))
+
+
 def check_plan(plan: FrequencyPlan, settings: SweepSettings, limits: DeviceLimits) -> None:
     """Dry-check a plan against every device limit before any hardware is touched.
 
@@ -321,6 +360,7 @@ def check_plan(plan: FrequencyPlan, settings: SweepSettings, limits: DeviceLimit
         problems.append(f"max_points {settings.max_points} gives under {MIN_SAMPLES_PER_CYCLE} samples "
                         f"per cycle for {int(cycles[thin].max())}-cycle records; raise max_points "
                         "or lower measure_min_s")
+    problems.extend(workload_problems(plan, settings))
     if problems:
         raise PlanError("the plan exceeds the rig's limits:\n  - " + "\n  - ".join(problems))
 

@@ -25,6 +25,14 @@ from effmass.drivers.errors import SensorFileError
 from effmass.drivers.units import STANDARD_GRAVITY
 
 ROLES = ("force", "accel1", "accel2")
+# Plausible ranges: ICP force gauges and accelerometers span about 0.01 mV/N .. 10 V/N and
+# 0.01 mV/g .. 10 V/g, conditioners 0.01 .. 1000 V/V; the bounds leave a wide margin. A value
+# outside is a typo or a unit slip that would turn every reading into nonsense (a force of
+# 1e-300 N, M = -M_c everywhere) without any error.
+SENSITIVITY_RANGE_V = (1e-8, 1e3)
+"""Accepted sensitivity, V per SI unit (V/N, V/(m/s^2))."""
+GAIN_RANGE = (1e-4, 1e5)
+"""Accepted conditioner gain, V/V."""
 DEFAULT_CHANNELS = {"force": 1, "accel1": 2, "accel2": 3}
 
 
@@ -115,11 +123,16 @@ def _fail(path: Path, sensor: str, message: str) -> SensorFileError:
                            "(format in docs/CONFIG_FORMATS.md).")
 
 
-def _positive(path: Path, role: str, key: str, value) -> float:
+def _positive(path: Path, role: str, key: str, value, bounds, scale: float = 1.0) -> float:
+    """``value * scale`` if ``value`` is a number and ``value * scale`` lies within ``bounds``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or value <= 0:
         raise _fail(path, role, f"{key} must be a positive number, got {value!r}")
-    return float(value)
+    low, high = (b / scale for b in bounds)
+    if not low <= value <= high:
+        raise _fail(path, role, f"{key} = {value!r} is implausible (outside {low:.3g}..{high:.3g}); "
+                    "copy it from the calibration certificate in the unit of the key")
+    return float(value) * scale
 
 
 def _sensitivity_v(path: Path, role: str, table: Mapping) -> float:
@@ -132,7 +145,7 @@ def _sensitivity_v(path: Path, role: str, table: Mapping) -> float:
         what = "gives both " if given else "lacks "
         raise _fail(path, role, what + " or ".join(scales))
     key = given[0]
-    return _positive(path, role, key, table[key]) * scales[key]
+    return _positive(path, role, key, table[key], SENSITIVITY_RANGE_V, scales[key])
 
 
 def _text(path: Path, role: str, table: Mapping, key: str) -> str:
@@ -155,7 +168,7 @@ def _sensor(path: Path, role: str, document: Mapping):
                 serial=_text(path, role, table, "serial"),
                 sensitivity_v_per_unit=_sensitivity_v(path, role, table),
                 conditioner_gain=_positive(path, role, "conditioner_gain",
-                                           table.get("conditioner_gain", 1.0)),
+                                           table.get("conditioner_gain", 1.0), GAIN_RANGE),
                 channel=channel)
 
 
@@ -184,7 +197,8 @@ def load_sensor_file(path: str | Path) -> SensorSet:
         raise SensorFileError("sensor file", f"cannot read sensor file {path}: "
                               f"{exc.strerror or exc}; check the [sensors] file entry of "
                               "the rig config.") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, ValueError) as exc:
+        # ValueError: an integer of more than 4300 digits, which tomllib refuses to read.
         raise SensorFileError("sensor file", f"sensor file {path} is not valid TOML: {exc}; "
                               "fix the file (format in docs/CONFIG_FORMATS.md).") from exc
     return SensorSet(*(_sensor(path, role, document) for role in ROLES))

@@ -141,7 +141,6 @@ class SimulatedRig:
             mode ``[clock]`` is ``simulated`` with this rig's control port.
         """
         directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
         res = self.resources
         channels = {f"{name}_channel": ch for ch, name in DEFAULT_CHANNEL_MAP.items()}
         mode = "fast" if self.fast else "real-time"
@@ -159,9 +158,15 @@ class SimulatedRig:
             "clock": {"kind": "simulated" if self.fast else "real", "control": res["control"]},
         }, f"Rig config of the simulated rig ({self.preset}, seed {self.seed}, {mode} mode), "
            "written by simulators/launcher.py; valid while that simulator runs.")
-        (directory / "sensors.toml").write_text(sensors)
         path = directory / "rig.toml"
-        path.write_text(rig)
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            (directory / "sensors.toml").write_text(sensors)
+            path.write_text(rig)
+        except OSError as exc:
+            raise SimulatorConfigError(f"cannot write rig.toml and sensors.toml into {directory} "
+                                       f"({exc.strerror or exc}); choose a writable "
+                                       "--config-dir") from None
         return path
 
 

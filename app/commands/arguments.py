@@ -8,16 +8,29 @@ from __future__ import annotations
 
 import argparse
 
-from effmass.app.errors import PlanError
-from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.errors import PlanError, UsageError
+from effmass.app.plan import FrequencyPlan, SweepSettings, check_workload
+
+#: Defaults of the plan and settings options (to tell which ones an operator gave).
+_PLAN_DEFAULTS = {
+    "start_hz": FrequencyPlan.start_hz, "stop_hz": FrequencyPlan.stop_hz, "step_hz": None,
+    "points_per_decade": None, "down": False,
+    "settle_cycles": SweepSettings.settle_cycles, "settle_min_s": SweepSettings.settle_min_s,
+    "measure_cycles": SweepSettings.measure_cycles, "measure_min_s": SweepSettings.measure_min_s,
+    "adaptive_settle": SweepSettings.adaptive_settle, "monitor_drive": SweepSettings.monitor_drive,
+    "accel_ms2": None, "displacement_m": None, "max_drive_vpp": SweepSettings.max_drive_vpp,
+}
+#: Defaults of the other options that some modes ignore.
+_DEFAULTS = {**_PLAN_DEFAULTS, "stress_pa": None, "static_mass_kg": None, "material": "unknown",
+             "max_force_n": None, "speed_mm_min": None}
 
 
 def plan_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("frequency plan (Hz)")
     group.add_argument("--start-hz", type=float, default=FrequencyPlan.start_hz)
     group.add_argument("--stop-hz", type=float, default=FrequencyPlan.stop_hz)
-    group.add_argument("--step-hz", type=float, default=FrequencyPlan.step_hz,
-                       help="linear step (default %(default)s Hz)")
+    group.add_argument("--step-hz", type=float, default=None,
+                       help=f"linear step (default {FrequencyPlan.step_hz:g} Hz)")
     group.add_argument("--points-per-decade", type=float, default=None,
                        help="log spacing with this many points per decade instead of --step-hz")
     group.add_argument("--down", action="store_true", help="sweep from stop to start")
@@ -49,11 +62,51 @@ def gui_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def plan_from_args(args) -> FrequencyPlan:
-    """The frequency plan the operator asked for on the command line."""
-    spacing = "log" if args.points_per_decade else "lin"
-    return FrequencyPlan(start_hz=args.start_hz, stop_hz=args.stop_hz, step_hz=args.step_hz,
-                         spacing=spacing, points_per_decade=args.points_per_decade,
+    """The frequency plan the operator asked for on the command line.
+
+    Raises
+    ------
+    PlanError
+        Both a linear step and a log density given (one of them would be ignored).
+    """
+    log = args.points_per_decade is not None
+    if log and args.step_hz is not None:
+        raise PlanError("give either --step-hz (linear plan) or --points-per-decade (log plan), "
+                        "not both")
+    step = FrequencyPlan.step_hz if args.step_hz is None else args.step_hz
+    return FrequencyPlan(start_hz=args.start_hz, stop_hz=args.stop_hz, step_hz=step,
+                         spacing="log" if log else "lin",
+                         points_per_decade=args.points_per_decade,
                          direction="down" if args.down else "up")
+
+
+def sweep_from_args(args) -> tuple[FrequencyPlan, SweepSettings]:
+    """The plan and settings of the command line, checked for a bounded workload (before
+    any instrument is opened)."""
+    plan, settings = plan_from_args(args), settings_from_args(args)
+    check_workload(plan, settings)
+    return plan, settings
+
+
+def refuse_given(args, names, why: str) -> None:
+    """Refuse options in ``names`` (argparse dests) that were given with a value other than
+    their default: ``why`` says why they would be ignored (e.g. "--resume uses the plan
+    stored in the run file").
+
+    Raises
+    ------
+    UsageError
+        Listing the options given.
+    """
+    given = [name for name in names if getattr(args, name, None) != _DEFAULTS.get(name)]
+    if given:
+        options = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise UsageError(f"{options}: not used here ({why}); leave them out")
+
+
+def plan_option_names() -> tuple[str, ...]:
+    """The dests of every plan and per-step settings option."""
+    return tuple(_PLAN_DEFAULTS)
 
 
 def settings_from_args(args) -> SweepSettings:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.arguments import sweep_from_args
 from effmass.app.commands.common import calibrate_cup, writable_new_file
 from effmass.app.commands.wiring import open_rig, simulated_operator
 
@@ -16,7 +16,7 @@ from effmass.app.commands.wiring import open_rig, simulated_operator
 def run(args) -> int:
     out = writable_new_file(args.out)
     sweep_path = writable_new_file(out.with_suffix(".h5"))
-    plan, settings = plan_from_args(args), settings_from_args(args)
+    plan, settings = sweep_from_args(args)
     print(f"empty-cup sweep: {plan.n_points} points; make sure the cup is empty and capped",
           file=sys.stderr)
     with open_rig(args.rig) as rig:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, press_curve_from_csv, record_press_cycle
+from effmass.app.commands.arguments import refuse_given
 from effmass.app.commands.common import writable_new_file
 from effmass.app.commands.wiring import open_rig
 from effmass.common.stress_path import LoadBranch
@@ -15,6 +16,9 @@ def _procedure(args) -> PressProcedure:
 
 
 def run(args) -> int:
+    if args.csv:
+        refuse_given(args, ("max_force_n", "speed_mm_min"),
+                     "they drive the press stand; a --csv export is already measured")
     out = writable_new_file(args.out)
     if args.csv:
         curve = press_curve_from_csv(args.csv)

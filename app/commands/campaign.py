@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from effmass.app.campaign import Campaign
-from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.arguments import sweep_from_args
 from effmass.app.commands.common import cup_mass_record, press_record, sweep_executor
 from effmass.app.commands.wiring import open_rig, simulated_operator
 from effmass.app.progress import ProgressBar
@@ -11,13 +11,14 @@ from effmass.app.storage.sample import Sample
 
 
 def _new(args) -> None:
+    plan, settings = sweep_from_args(args)
     sample = Sample(material=args.material, static_mass_kg=args.static_mass_kg,
                     shape=args.shape, coating=args.coating,
                     size_m=_size_m(args.size) if args.size else None)
     options = {"pitch_m": args.pitch_m} if args.pitch_m is not None else {}
     campaign = Campaign.create(args.folder, sample,
                                (cup_mass_record(args.cup_mass), press_record(args.press)),
-                               plan_from_args(args), settings_from_args(args), **options)
+                               plan, settings, **options)
     print(f"campaign {campaign.folder}: {sample.material}, M0 = {sample.static_mass_kg * 1e3:g} g;"
           f" cap map 0 to {campaign.cap.max_turns:.3f} turns; next: "
           f"'effmass campaign turn {args.folder} --rig RIG --turns N'")

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,16 +33,17 @@ from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
 from effmass.app.calibration.sensor_check import check_known_mass
 from effmass.app.campaign import Campaign
-from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.arguments import sweep_from_args
 from effmass.app.commands.common import calibrate_cup, calibration_sweep
 from effmass.app.commands.wiring import simulated_session
-from effmass.app.errors import CalibrationError, StorageError
-from effmass.app.plan import FrequencyPlan
+from effmass.app.errors import CalibrationError, StorageError, UsageError
+from effmass.app.plan import FrequencyPlan, check_plan
 from effmass.app.progress import ProgressBar
 from effmass.app.storage.sample import Sample
 
 PAPER_STRESSES_PA = (44.8e3, 6.39e6)
 KNOWN_MASS_KG = 0.100
+MAX_STRESSES = 100
 # The lowest stress sits 34 um past first contact: read the stand every ~2 um so the map
 # resolves it (the default 60 mm/min at 20 readings/s steps 50 um).
 PRESS_RESOLUTION = {"speed_mm_per_min": 10.0, "sample_interval_s": 0.01}
@@ -80,9 +82,12 @@ def _prepare_folder(out: Path) -> None:
 
 
 def run(args) -> int:
+    if not 1 <= args.stresses <= MAX_STRESSES:
+        raise UsageError(f"--stresses {args.stresses}: give 1 to {MAX_STRESSES} stresses "
+                         "(the paper's series has 13)")
+    plan, settings = sweep_from_args(args)
     out = Path(args.out)
     _prepare_folder(out)
-    plan, settings = plan_from_args(args), settings_from_args(args)
     calibration_plan = FrequencyPlan(start_hz=plan.start_hz, stop_hz=plan.stop_hz,
                                      step_hz=CALIBRATION_STEP_HZ)
     cal = out / "calibrations"
@@ -90,6 +95,8 @@ def run(args) -> int:
     with simulated_session(out / "rig", preset=args.preset, fast=not args.realtime,
                            seed=args.seed) as (sim, hands, rig):
         truth = sim.plant.sample
+        # The campaign's plan is dry-checked now, not after the calibrations have run.
+        check_plan(plan, settings, replace(rig.limits(), moving_mass_kg=truth.static_mass_kg))
         _say(f"simulated rig ({args.preset}) up; config {rig.config.path}")
 
         _say("1/4 cup mass: sweep of the empty cup")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from effmass.app.commands.arguments import plan_from_args, settings_from_args
+from effmass.app.commands.arguments import plan_option_names, refuse_given, sweep_from_args
 from effmass.app.commands.common import cup_mass_record, plan_and_settings_of, sweep_executor, writable_new_file
 from effmass.app.commands.wiring import open_rig
 from effmass.app.progress import ProgressBar
@@ -15,9 +15,11 @@ from effmass.app.storage.sample import LoadState, Sample
 def run(args) -> int:
     cup = cup_mass_record(args.cup_mass)
     if args.resume:
+        refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
+                     "--resume continues with the plan, settings and sample stored in the run file")
         plan, settings = plan_and_settings_of(read_run(args.out))
     else:
-        plan, settings = plan_from_args(args), settings_from_args(args)
+        plan, settings = sweep_from_args(args)
         out = writable_new_file(args.out)
     # The instruments answer first, so a wrong address leaves no empty run file behind.
     with open_rig(args.rig) as rig:

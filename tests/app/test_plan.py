@@ -135,7 +135,7 @@ def test_dry_check_refuses_records_too_long_for_max_points():
 
 
 @settings(deadline=None, max_examples=60)
-@given(start=st.floats(1.0, 1e4), span=st.floats(1e-3, 2e4), step=st.floats(0.1, 5e3),
+@given(start=st.floats(1.0, 1e4), span=st.floats(1e-3, 2e4), step=st.floats(0.25, 5e3),
        down=st.booleans())
 def test_linear_plans_are_exact_grids_within_their_bounds(start, span, step, down):
     plan = FrequencyPlan(start, start + span, step, direction="down" if down else "up")
