@@ -362,6 +362,8 @@ def check_plan(plan: FrequencyPlan, settings: SweepSettings, limits: DeviceLimit
                         "or lower measure_min_s")
     problems.extend(workload_problems(plan, settings))
     if problems:
+        if len(problems) == 1:
+            raise PlanError(f"the plan exceeds the rig's limits: {problems[0]}")
         raise PlanError("the plan exceeds the rig's limits:\n  - " + "\n  - ".join(problems))
 
 

@@ -280,3 +280,16 @@ def test_binary_and_foreign_files_are_refused(capsys, files, tmp_path):
 def test_simulate_into_an_unwritable_folder_is_refused(capsys, files, tmp_path):
     (tmp_path / "a-file").write_text("")
     refused(capsys, ["simulate", "--config-dir", "{tmp}/a-file/rig"], files, ["--config-dir"])
+
+
+def test_check_mass_dry_checks_the_force_the_known_mass_needs(capsys, simulated_rig,
+                                                             simulated_rig_config, files):
+    """A 1 t "known mass" needs 1e4 N at 10 m/s^2: refused before the mass goes in or anything
+    is driven (it drove 224.7 N against a 100 N limit before)."""
+    preset = simulated_rig.plant.sample
+    files["rig"] = simulated_rig_config
+    refused(capsys, ["check-mass", "--rig", "{rig}", "--cup-mass", "{cup}", "--mass-kg", "1e3",
+                     "--out", "{tmp}/k.h5"], files, ["N", "1000.5 kg"])
+    assert simulated_rig.plant.sample is preset
+    assert not simulated_rig.generator.output_on
+    assert not (files["tmp"] / "k.h5").exists()
