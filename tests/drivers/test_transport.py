@@ -1,9 +1,7 @@
 """Transports over real localhost sockets: wrong resources, silent and vanishing peers."""
 
 import socket
-import threading
 import time
-from contextlib import contextmanager
 
 import pytest
 
@@ -11,60 +9,15 @@ from effmass.drivers.errors import ConnectionFailed, InstrumentTimeout
 from effmass.drivers.press import Press
 from effmass.drivers.transport import SerialTransport, VisaTransport
 from effmass.drivers.waveform_generator import WaveformGenerator
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@contextmanager
-def serving(handle):
-    """Run ``handle(conn)`` on one accepted connection in a thread; yield the port."""
-    server = socket.socket()
-    server.bind(("127.0.0.1", 0))
-    server.listen()
-
-    def accept_one():
-        conn = server.accept()[0]
-        with conn:
-            handle(conn)
-
-    thread = threading.Thread(target=accept_one, daemon=True)
-    thread.start()
-    try:
-        yield server.getsockname()[1]
-    finally:
-        thread.join(timeout=5)
-        server.close()
+from tests.drivers import peers
+from tests.drivers.peers import free_port, serving
 
 
 @pytest.fixture
 def silent_listener():
-    """A TCP server that accepts connections and never answers."""
-    server = socket.socket()
-    server.bind(("127.0.0.1", 0))
-    server.listen()
-    accepted = []
-    stop = threading.Event()
-
-    def accept():
-        server.settimeout(0.05)
-        while not stop.is_set():
-            try:
-                accepted.append(server.accept()[0])
-            except TimeoutError:
-                continue
-
-    thread = threading.Thread(target=accept, daemon=True)
-    thread.start()
-    yield server.getsockname()[1], accepted
-    stop.set()
-    thread.join()
-    for conn in accepted:
-        conn.close()
-    server.close()
+    """A TCP server that accepts connections and never answers: (port, accepted sockets)."""
+    with peers.silent_listener() as listener:
+        yield listener
 
 
 # A refused connection is reported as such, not waited out: the instrument timeout is far longer
