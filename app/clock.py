@@ -53,10 +53,11 @@ class RealClock:
 class SimulatedClock:
     """The simulator's virtual time, advanced over its control port.
 
-    In fast mode the virtual time moves only through records (the digitizer emulator) and
-    this clock; instrument I/O takes none. So the drive has been steady for no virtual time
-    at all when the runner asks to settle, and :meth:`settle` advances the full duration in
-    one round trip without asking the time first; :meth:`mark` costs nothing.
+    In fast mode the virtual time moves through records and instrument exchanges (the
+    emulators charge their timing profile there, simulators/timing.py) and through this
+    clock. :meth:`mark` reads the time at a drive change; :meth:`settle` waits until the
+    duration has passed since then, so instrument I/O after the change (the previous
+    record's transfer) counts as settling, as it does in real time.
 
     ``virtual`` is True: a write to an emulator (a generator ``FREQ``) takes effect at the
     virtual time at which the emulator's thread handles it, so before advancing the time
@@ -67,8 +68,9 @@ class SimulatedClock:
     ----------
     control : time source
         The simulator's control-port client (``simulators.control.ControlClient``): ``now()``,
-        ``advance(dt) -> s`` and ``close()``. The composition root (``app.commands.wiring``)
-        makes it, so acquisition never imports the simulators; this clock closes it.
+        ``advance(dt) -> s``, ``until(t) -> s`` and ``close()``. The composition root
+        (``app.commands.wiring``) makes it, so acquisition never imports the simulators;
+        this clock closes it.
     """
 
     virtual = True
@@ -82,11 +84,11 @@ class SimulatedClock:
     def sleep(self, dt: float) -> float:
         return self._client.advance(_duration(dt))
 
-    def mark(self) -> None:
-        return None
+    def mark(self) -> float:
+        return self._client.now()
 
-    def settle(self, mark: None, duration_s: float) -> float:
-        return self.sleep(duration_s)
+    def settle(self, mark: float, duration_s: float) -> float:
+        return self._client.until(mark + _duration(duration_s))
 
     def close(self) -> None:
         self._client.close()

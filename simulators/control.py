@@ -5,6 +5,7 @@ Not an instrument: a line protocol (SCPI syntax, ``\\n`` terminated) on its own 
 ==================  ============================================================
 ``TIME?``           seconds of simulated time
 ``TIME:ADVance s``  fast mode: advance the virtual clock by s; real mode: sleep s
+``TIME:UNTil t``    wait until simulated time t (never moves the time back)
 ``CAP:TURNs n``     set the cap turns from first contact (the operator's hand)
 ``CAP:TURNs?``      the cap turns
 ``SAMPle:STRess?``  the true axial stress in Pa (truth for tests only)
@@ -56,6 +57,9 @@ class ControlDevice(ScpiDevice):
             raise ScpiError(-222, f"TIME:ADVance {dt:g}: time only moves forward")
         self.clock.advance(dt)
 
+    def _until(self, call: Call) -> None:
+        self.clock.sleep_until(parse_number(call.arg()))
+
     def _cap(self, call: Call) -> None:
         turns = parse_number(call.arg())
         try:
@@ -87,6 +91,7 @@ class ControlDevice(ScpiDevice):
         return [
             Command("TIME?", lambda c: repr(self.clock.now())),
             Command("TIME:ADVance", self._advance, 1),
+            Command("TIME:UNTil", self._until, 1),
             Command("CAP:TURNs", self._cap, 1),
             Command("CAP:TURNs?", lambda c: repr(float(self.plant.cap_turns))),
             Command("SAMPle:STRess?", lambda c: repr(float(self.plant.stress_pa))),
@@ -182,6 +187,16 @@ class ControlClient:
                                    extra_wait_s=dt).rpartition(";")
         if not error.startswith("+0,"):
             raise SimulatorError(f"simulator refused TIME:ADVance {dt!r}: {error}")
+        return float(now)
+
+    def until(self, t: float) -> float:
+        """Wait until simulated time ``t`` (s); return the time then (never earlier than now)."""
+        t = float(t)
+        if not math.isfinite(t):
+            raise SimulatorError(f"cannot wait until t = {t!r} s: give a finite time in seconds")
+        error, _, now = self.query(f"TIME:UNTil {t!r};:SYSTem:ERRor?;:TIME?").rpartition(";")
+        if not error.startswith("+0,"):
+            raise SimulatorError(f"simulator refused TIME:UNTil {t!r}: {error}")
         return float(now)
 
     @property

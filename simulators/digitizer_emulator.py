@@ -20,8 +20,9 @@ trigger on ``EXTernal`` the trigger is the next rising edge of the generator's s
 source, the scope auto-triggers at once (``:TRIGger:SWEep`` is stored but not modelled).
 The record window in simulated time is [t_trig + x_origin, + n dt] with
 x_origin = ``POSition`` - r * range (r = 0, 1/2, 1 for LEFT, CENTer, RIGHt); the emulator
-waits until the window has passed (``SimClock.sleep_until``: real time in real mode, a jump
-of the virtual time in fast mode) and then asks the plant for the samples.
+is busy until the window has passed (`DeviceTiming.busy_until`: real time in real mode; in
+fast mode the virtual time jumps there when the client waits for ``*OPC?``) and then asks the
+plant for the samples.
 The record stays until the next acquisition, so it can be read while the generator moves on.
 AC coupling removes the record's mean (the real 3.5 Hz high-pass is not modelled: the ICP
 signals have no DC of their own).
@@ -65,6 +66,7 @@ from effmass.simulators.scpi_parser import (
     parse_choice,
     parse_number,
 )
+from effmass.simulators.timing import DeviceTiming
 
 N_CHANNELS = 4
 MAX_SAMPLE_RATE = 5e9
@@ -153,18 +155,21 @@ class DigitizerEmulator(ScpiDevice):
     channel_map : dict, optional
         Scope channel -> plant signal name (default CH1 force, CH2 accel1, CH3 accel2,
         CH4 drive).
+    timing : DeviceTiming, optional
+        Processing, arm/complete and transfer times (default: none).
     """
 
     idn = "KEYSIGHT TECHNOLOGIES,DSOX3024T,MY00000002,07.50.2021102830"
 
     def __init__(self, plant, clock: SimClock,
                  trigger: Callable[[float], float | None] | None = None,
-                 channel_map: dict[int, str] | None = None) -> None:
+                 channel_map: dict[int, str] | None = None,
+                 timing: DeviceTiming | None = None) -> None:
         self.plant = plant
         self.clock = clock
         self.trigger = trigger
         self.channel_map = dict(channel_map or DEFAULT_CHANNEL_MAP)
-        super().__init__()
+        super().__init__(timing or DeviceTiming("ideal", clock))
 
     def reset(self) -> None:
         self.channels = {n: _Channel(display=(n == 1)) for n in range(1, N_CHANNELS + 1)}
@@ -191,15 +196,19 @@ class DigitizerEmulator(ScpiDevice):
         return n, self.timebase_range_s / n
 
     def acquire(self, channels: list[int]) -> _Record:
-        """Wait for the trigger and the record window, then take the plant's samples."""
+        """Arm, wait for the trigger and the record window, take the plant's samples and
+        complete (the profile's arm and complete times before and after the window)."""
         n, dt = self.record_timing()
         x_origin = self.position_s - REFERENCE_FRACTION[self.reference] * self.timebase_range_s
-        armed = self.clock.now() + max(0.0, -x_origin)   # the pre-trigger part must fill first
+        timing = self.timing
+        armed = timing.spend(timing.draw(timing.profile.digitize_arm))
+        armed += max(0.0, -x_origin)   # the pre-trigger part must fill first
         edge = self.trigger(armed) if (self.trigger and self.trigger_source == "EXT") else None
         t_trigger = armed if edge is None else edge
         t0 = t_trigger + x_origin
-        self.clock.sleep_until(t0 + n * dt)
+        timing.busy_until(t0 + n * dt)
         signals = self.plant.acquire(t0, n, dt)
+        timing.spend(timing.draw(timing.profile.digitize_complete))
         traces = {}
         for ch in channels:
             settings = self.channels[ch]
@@ -262,6 +271,7 @@ class DigitizerEmulator(ScpiDevice):
                 f"{y_increment:+.10E},{offset_v:+.10E},{y_reference:+d}")
 
     def _data(self, call: Call) -> bytes:
+        self.timing.spend(self.timing.draw(self.timing.profile.transfer_fixed))
         trace = self._trace()
         if trace is None:
             self.errors.push(-230, f"Data corrupt or stale; CHANnel{self.source} holds no "

@@ -44,6 +44,7 @@ from effmass.simulators.scpi_parser import (
     parse_choice,
     parse_number,
 )
+from effmass.simulators.timing import DeviceTiming, relay_range
 
 SOURCE_OHM = 50.0
 INFINITE_LOAD = 9.9e37          # what the 33500B reports for OUTP:LOAD? at INFinity
@@ -81,14 +82,17 @@ class GeneratorEmulator(ScpiDevice):
         phase_continuous)`` with the EMF at every change of the output.
     clock : SimClock
         Time base of the sync output.
+    timing : DeviceTiming, optional
+        Processing, frequency-change and relay-range times (default: none); a change
+        takes effect at ``timing.now``, after the instrument has processed it.
     """
 
     idn = "Agilent Technologies,33522B,MY00000001,4.00-1.19-2.00-52-00"
 
-    def __init__(self, plant, clock: SimClock) -> None:
+    def __init__(self, plant, clock: SimClock, timing: DeviceTiming | None = None) -> None:
         self.plant = plant
         self.clock = clock
-        super().__init__()
+        super().__init__(timing or DeviceTiming("ideal", clock))
         self._publish()
 
     # ------------------------------------------------------------ state
@@ -103,7 +107,7 @@ class GeneratorEmulator(ScpiDevice):
         self.output_on = False
         self.sync_on = True
         self.sync_mode = "NORM"
-        self._phase_t = self.clock.now()  # carrier phase (cycles) at time _phase_t
+        self._phase_t = self.timing.now   # carrier phase (cycles) at time _phase_t
         self._phase_cycles = 0.0
         self._phase_jump = True
         self._published = None
@@ -129,13 +133,14 @@ class GeneratorEmulator(ScpiDevice):
         state = (self.frequency_hz, self.emf_vpp, self.emf_offset_v, self.output_on)
         if state == self._published and not self._phase_jump:
             return
-        self.plant.set_generator(*state, phase_continuous=not self._phase_jump)
+        self.plant.set_generator(*state, phase_continuous=not self._phase_jump,
+                                 at=self.timing.now)
         self._published = state
         self._phase_jump = False
 
     def _rephase(self) -> None:
         """Carry the carrier phase to now before the frequency changes."""
-        now = self.clock.now()
+        now = self.timing.now
         self._phase_cycles += self.frequency_hz * (now - self._phase_t)
         self._phase_t = now
 
@@ -151,6 +156,7 @@ class GeneratorEmulator(ScpiDevice):
 
     def set_frequency(self, value: float) -> None:
         value = self.clamp(value, *FREQUENCY_RANGE_HZ, "frequency")
+        self.timing.spend(self.timing.draw(self.timing.profile.frequency_change))
         self._rephase()
         self.frequency_hz = value
 
@@ -159,8 +165,24 @@ class GeneratorEmulator(ScpiDevice):
             raise ScpiError(-221, "amplitude in DBM needs a finite OUTPut:LOAD")
         emf = vpp_from_unit(displayed, self.unit, self.load_ohm) / self.load_factor
         headroom = 2.0 * (EMF_PEAK_MAX_V - abs(self.emf_offset_v))
-        self.emf_vpp = self.clamp(emf, EMF_VPP_RANGE[0], min(EMF_VPP_RANGE[1], headroom),
-                                  "EMF amplitude (Vpp)")
+        emf = self.clamp(emf, EMF_VPP_RANGE[0], min(EMF_VPP_RANGE[1], headroom),
+                         "EMF amplitude (Vpp)")
+        if relay_range(emf) != relay_range(self.emf_vpp):
+            self._switch_relays()
+        self.emf_vpp = emf
+
+    def _switch_relays(self) -> None:
+        """An amplitude across an output relay range: the output is blanked while the
+        relays switch (the glitch), then comes back at the new amplitude."""
+        relay_s = self.timing.draw(self.timing.profile.relay_change)
+        if relay_s <= 0:
+            return
+        self._rephase()
+        if self.output_on:
+            self.plant.set_generator(self.frequency_hz, 0.0, self.emf_offset_v, True,
+                                     phase_continuous=True, at=self.timing.now)
+            self._published = None
+        self.timing.spend(relay_s)
 
     def set_offset(self, displayed: float) -> None:
         limit = EMF_PEAK_MAX_V - self.emf_vpp / 2.0

@@ -26,6 +26,7 @@ from effmass.simulators.plant.press import PressPlant
 from effmass.simulators.plant.rig import Plant
 from effmass.simulators.plant.sample import SampleModel
 from effmass.simulators.press_emulator import PressEmulator
+from effmass.simulators.timing import DEFAULT_PROFILE, DeviceTiming, profile
 
 SERVERS = ("generator", "digitizer", "press", "control")
 GENERATOR_TIMEOUT_S = 2.0
@@ -63,6 +64,9 @@ class SimulatedRig:
     ports : dict, optional
         Fixed ports by server name (``generator``, ``digitizer``, ``press``, ``control``);
         missing names get free ports.
+    timing : str or TimingProfile
+        How long the generator and the digitizer take (`simulators.timing`):
+        ``"realistic"`` (default) or ``"ideal"`` (answers at once, for unit tests).
 
     Attributes
     ----------
@@ -72,8 +76,8 @@ class SimulatedRig:
     """
 
     def __init__(self, preset: str = "tungsten", fast: bool = True, seed: int = 0,
-                 replay=None, host: str = "127.0.0.1", ports: dict[str, int] | None = None
-                 ) -> None:
+                 replay=None, host: str = "127.0.0.1", ports: dict[str, int] | None = None,
+                 timing=DEFAULT_PROFILE) -> None:
         ports = dict(ports or {})
         unknown = set(ports) - set(SERVERS)
         if unknown:
@@ -83,11 +87,15 @@ class SimulatedRig:
         self.fast = bool(fast)
         self.seed = seed
         self.host = host
+        self.timing = profile(timing)
         self.clock = SimClock(fast=self.fast)
         self.plant = Plant(sample=_sample(preset, seed, replay), clock=self.clock, seed=seed)
-        self.generator = GeneratorEmulator(self.plant, self.clock)
-        self.digitizer = DigitizerEmulator(self.plant, self.clock,
-                                           trigger=self.generator.next_sync_edge)
+        # Each instrument draws its own jitter stream, fixed by the seed.
+        self.generator = GeneratorEmulator(
+            self.plant, self.clock, DeviceTiming(self.timing, self.clock, (seed, 1)))
+        self.digitizer = DigitizerEmulator(
+            self.plant, self.clock, trigger=self.generator.next_sync_edge,
+            timing=DeviceTiming(self.timing, self.clock, (seed, 2)))
         self.press = PressEmulator(PressPlant.for_sample(self.plant.sample, self.plant.cup),
                                    self.clock)
         self.control = ControlDevice(self.plant, self.clock, preset if replay is None

@@ -10,6 +10,7 @@ down and joins every thread. What a line means is the session's business (the SC
 from __future__ import annotations
 
 import logging
+import select
 import socket
 import threading
 from collections.abc import Callable
@@ -22,6 +23,14 @@ Session = Callable[[bytes], bytes | None]
 _QUICKACK = getattr(socket, "TCP_QUICKACK", None)   # Linux only
 
 
+def _more_coming(conn: socket.socket, later_lines: list[bytes], partial: bytes) -> bool:
+    """Has the client sent anything after the request just answered (before reading it)?"""
+    if any(line.strip() for line in later_lines) or partial.strip():
+        return True
+    readable, _, _ = select.select([conn], [], [], 0.0)
+    return bool(readable)
+
+
 class LineServer:
     """A threaded TCP server for terminated request lines.
 
@@ -30,6 +39,8 @@ class LineServer:
     session_factory : callable
         Called once per connection; returns the callable that maps a request line
         (terminator and surrounding white space removed) to the reply bytes or None.
+        A session with an ``interrupted()`` method is asked, when the client sent more
+        before the reply went out, whether to drop that reply (SCPI "Query INTERRUPTED").
     host : str
         Interface to bind (localhost by default).
     port : int
@@ -155,10 +166,15 @@ class LineServer:
                     log.warning("%s: dropping a %d-byte unterminated request",
                                 self.name, len(buffer))
                     buffer = b""
-                for line in lines:
+                interrupted = getattr(session, "interrupted", None)
+                for index, line in enumerate(lines):
                     reply = self._answer(session, line.strip())
-                    if reply:
-                        conn.sendall(reply)
+                    if not reply:
+                        continue
+                    if interrupted is not None and _more_coming(conn, lines[index + 1:], buffer) \
+                            and interrupted():
+                        continue
+                    conn.sendall(reply)
         except OSError:
             pass  # peer went away or stop() shut the socket: nothing to answer
         finally:

@@ -28,8 +28,9 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from effmass.simulators.clock import SimClock
 from effmass.simulators.errors import SimulatorError
-from effmass.simulators.line_server import Session
+from effmass.simulators.timing import DeviceTiming
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +50,7 @@ ERROR_TEXT = {
     -230: "Data corrupt or stale",
     -300: "Device-specific error",
     -350: "Queue overflow",
+    -410: "Query INTERRUPTED",
 }
 
 
@@ -248,11 +250,17 @@ class ScpiDevice:
     Subclasses set `idn`, implement `commands()` (their own headers) and `reset()`
     (the ``*RST`` state). Commands from all connections are serialised by one lock, as
     an instrument executes one command at a time.
+
+    Parameters
+    ----------
+    timing : DeviceTiming, optional
+        How long commands and replies take (`simulators.timing`); none by default.
     """
 
     idn = "effmass,scpi-device,0,0"
 
-    def __init__(self) -> None:
+    def __init__(self, timing: DeviceTiming | None = None) -> None:
+        self.timing = timing or DeviceTiming("ideal", SimClock(fast=True))
         self.errors = ErrorQueue()
         self.lock = threading.RLock()
         common = [
@@ -287,23 +295,41 @@ class ScpiDevice:
             return high
         return value
 
-    def session(self) -> Session:
+    def session(self) -> ScpiSession:
         """A per-connection request handler for `LineServer`."""
-        return self.execute
+        return ScpiSession(self)
 
     def execute(self, line: bytes) -> bytes | None:
-        """Run one program line; return the reply (with terminator) or None if no query."""
+        """Run one program line; return the reply (with terminator) or None if no query.
+
+        Each command costs the profile's processing time; a reply leaves after the round
+        trip and its bytes at the transfer rate (`DeviceTiming.reply`).
+        """
         text = line.decode("ascii", errors="replace")
         replies: list[bytes] = []
         path = ""
         with self.lock:
             for unit in split_commands(text):
                 header, _, rest = unit.replace("\t", " ").partition(" ")
+                self.timing.begin_command()
                 call_reply, path = self._dispatch(header, split_arguments(rest), path)
                 if call_reply is not None:
                     replies.append(call_reply.encode() if isinstance(call_reply, str)
                                    else call_reply)
-        return b";".join(replies) + b"\n" if replies else None
+            if not replies:
+                return None
+            reply = b";".join(replies) + b"\n"
+            self.timing.reply(len(reply))
+        return reply
+
+    def interrupt_query(self) -> bool:
+        """A new command arrived before the last reply was read: True if that reply is
+        dropped (-410 queued), as the profile's instrument does; False to send it anyway."""
+        if not self.timing.profile.interrupt_queries:
+            return False
+        with self.lock:
+            self.errors.push(-410, ERROR_TEXT[-410])
+        return True
 
     def _dispatch(self, header: str, args: tuple[str, ...], path: str
                   ) -> tuple[str | bytes | None, str]:
@@ -335,3 +361,23 @@ class ScpiDevice:
             log.exception("emulator failed on %s", call.header)
             self.errors.push(-300, f"Device-specific error; {type(exc).__name__}: {exc}")
         return None
+
+
+class ScpiSession:
+    """One client connection to a `ScpiDevice`: its first reply waits for the profile's
+    connect time; `interrupted` is the line server's hook for a query whose reply was not
+    read before the next command arrived."""
+
+    def __init__(self, device: ScpiDevice) -> None:
+        self.device = device
+        self._connecting = True
+
+    def __call__(self, line: bytes) -> bytes | None:
+        if self._connecting:
+            self._connecting = False
+            timing = self.device.timing
+            timing.wait(timing.connect_delay())
+        return self.device.execute(line)
+
+    def interrupted(self) -> bool:
+        return self.device.interrupt_query()

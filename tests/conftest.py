@@ -6,7 +6,8 @@ opened. The threads (``threading.enumerate()``) and open socket descriptors (Lin
 after a short grace for threads that are finishing; anything new fails the test, named.
 
 ``start_simulated_rig(**kwargs)``: start a `simulators.launcher.SimulatedRig` (keyword
-arguments as its constructor's: preset, fast, seed, replay, ...) with its generator,
+arguments as its constructor's: preset, fast, seed, replay, ...; ``timing="ideal"`` unless
+given) with its generator,
 digitizer, press and control servers on free localhost ports; every rig started is stopped
 (threads joined, sockets closed) after the test, whatever happened in it.
 
@@ -66,7 +67,9 @@ def start_simulated_rig():
     from effmass.simulators.launcher import SimulatedRig
 
     with contextlib.ExitStack() as started:
-        yield lambda **kwargs: started.enter_context(SimulatedRig(**kwargs))
+        # Unit tests run on the ideal timing profile (answers at once) unless they ask.
+        yield lambda **kwargs: started.enter_context(
+            SimulatedRig(**{"timing": "ideal", **kwargs}))
 
 
 @pytest.fixture

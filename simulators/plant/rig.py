@@ -139,7 +139,8 @@ class Plant:
             force = self.press.move_to(self.cap.displacement_m(turns))
             self._cap_turns = turns
             self._stress_pa = force / self.press.area_m2
-            self._change(self._segments[-1].generator, phase_continuous=True)
+            last = self._segments[-1]
+            self._change(last.generator, True, max(self.clock.now(), last.t_start))
 
     @property
     def stress_pa(self) -> float:
@@ -159,7 +160,8 @@ class Plant:
         with self._lock:
             self.sample = sample
             self._sample_cache = (None, None)
-            self._change(self._segments[-1].generator, phase_continuous=True)
+            last = self._segments[-1]
+            self._change(last.generator, True, max(self.clock.now(), last.t_start))
 
     def true_mass(self, f_hz) -> np.ndarray:
         """``M(f)`` (kg, complex) of the sample at the current stress: the truth for tests."""
@@ -175,8 +177,9 @@ class Plant:
 
     # -- the generator -------------------------------------------------------------------
     def set_generator(self, frequency_hz: float, amplitude_vpp: float, offset_v: float,
-                      output_on: bool, phase_continuous: bool = True) -> None:
-        """Record a change of the generator output at ``clock.now()``.
+                      output_on: bool, phase_continuous: bool = True,
+                      at: float | None = None) -> None:
+        """Record a change of the generator output at ``at`` (default ``clock.now()``).
 
         Parameters
         ----------
@@ -190,16 +193,19 @@ class Plant:
             Output relay closed.
         phase_continuous : bool
             Keep the generator phase across the change (else it restarts at 0).
+        at : float, optional
+            Simulated time of the change, s: an instrument that takes effect after its
+            processing time (simulators/timing.py) passes when that is; never before the
+            previous change.
         """
         f = positive(frequency_hz, "frequency_hz", "Hz")
         vpp = non_negative(amplitude_vpp, "amplitude_vpp", "Vpp")
         offset = finite(offset_v, "offset_v", "V")
         with self._lock:
             state = GeneratorState(f, vpp, offset, bool(output_on), 0.0)
-            self._change(state, phase_continuous)
+            self._change(state, phase_continuous, self.clock.now() if at is None else float(at))
 
-    def _change(self, state: GeneratorState, phase_continuous: bool) -> None:
-        t = self.clock.now()
+    def _change(self, state: GeneratorState, phase_continuous: bool, t: float) -> None:
         last = self._segments[-1]
         if t < last.t_start:
             raise PlantParameterError(

@@ -43,9 +43,10 @@ class SignalSource:
         self.acquired = []
 
     def set_generator(self, frequency_hz, amplitude_vpp, offset_v, output_on,
-                      phase_continuous=True):
+                      phase_continuous=True, at=None):
         self.drive_changes.append((frequency_hz, amplitude_vpp, offset_v, output_on,
                                    phase_continuous))
+        self.changed_at = at
 
     def acquire(self, t0, n, dt):
         self.acquired.append((t0, n, dt))
