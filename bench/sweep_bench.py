@@ -3,6 +3,8 @@
     python -m bench.sweep_bench efficiency   # real-time emulators: efficiency, overhead/step
     python -m bench.sweep_bench pareto       # fast mode: settle/measure cycles vs error of M
     python -m bench.sweep_bench full         # fast mode: one standard 1490-point sweep
+    python -m bench.sweep_bench modes --label NAME   # fast mode, both timing profiles:
+                                             # the standard sweep's virtual time vs physics
     python -m bench.sweep_bench report       # rewrite sweep.md from the stored results
 
 Each command stores its numbers in docs/bench/sweep_results.json and rewrites sweep.md,
@@ -78,6 +80,20 @@ NOTES = """- The efficiency target 0.9 is not met against these emulators: 0.70-
   messages in drivers/digitizer.py would save four sends per record."""
 
 
+MODES_NOTES = """- `before`: the per-step runner and drivers as they were when the timing profiles landed
+  (commit 589cd2d); `per-step`: `:DIGitize ...;*OPC?` and `:WAVeform:SOURce CHANnel<n>;DATA?`
+  as single messages (4 messages fewer per record). Against `realistic` both take about
+  116 s for 10.1 s of physics (efficiency 0.087): combining messages saves only the
+  instrument's processing of the extra writes, since a write is not waited for. What a
+  per-step record costs there is the scope's 20-60 ms :DIGitize arm/complete [E] plus three
+  transfers of 2-5 ms each [E] plus round trips: about 70 ms per step on steps whose physics
+  is 1.3-20 ms. No per-step pattern reaches 0.6 with these figures; the instrument-timed
+  block mode (generator list + segmented capture, one :DIGitize and one transfer per channel
+  per block) is what can, and is not built yet.
+- Against `realistic` the error is lower than against `ideal` (0.070 g against 0.110 g):
+  the instrument overheads lengthen every settle, which the sharp low-frequency modes need."""
+
+
 class _Points:
     def __init__(self):
         self.points = []
@@ -99,8 +115,8 @@ def _sweep(sim, rig, plan, settings):
     return got.points, summary, trips, sim.clock.now() - t_virtual
 
 
-def _open(fast: bool, directory: str, seed: int = 0):
-    sim = SimulatedRig(preset="tungsten", fast=fast, seed=seed).start()
+def _open(fast: bool, directory: str, seed: int = 0, timing: str = "realistic"):
+    sim = SimulatedRig(preset="tungsten", fast=fast, seed=seed, timing=timing).start()
     rig = open_rig(sim.write_config(directory))
     return sim, rig
 
@@ -224,6 +240,41 @@ def full(settings: SweepSettings) -> dict:
             "round_trips": trips, "rms_error_g": float(np.sqrt(np.mean(err**2)) * 1e3)}
 
 
+def modes(settings: SweepSettings) -> dict:
+    """Fast mode, each timing profile: the standard sweep's total (virtual) time against its
+    physics-bound time (whole settle + measure cycles per point), round trips, error.
+
+    The emulators charge their profile in virtual time, so the total is what the sweep would
+    take on instruments with those figures, less the runner's own software time (given
+    separately as wall time per step).
+    """
+    out = {}
+    fs = STANDARD.frequencies()
+    exact = replace(settings, record_quantum=0.0)
+    physics = float(np.sum(exact.settle_s(fs) + exact.measure_s(fs)))
+    for timing in ("realistic", "ideal"):
+        with tempfile.TemporaryDirectory() as d:
+            sim, rig = _open(True, d, timing=timing)
+            try:
+                t = time.perf_counter()
+                points, summary, trips, virtual = _sweep(sim, rig, STANDARD, settings)
+                wall = time.perf_counter() - t
+                f = np.array([p.frequency_hz for p in points])
+                err = np.abs(np.array([p.mass for p in points]) - sim.plant.true_mass(f))
+                std = np.array([p.mass_std for p in points])
+            finally:
+                rig.close()
+                sim.stop()
+        tm = summary.timing
+        out[timing] = {"points": len(points), "virtual_s": virtual, "physics_s": physics,
+                       "efficiency": physics / virtual, "round_trips": trips,
+                       "records": tm.records, "wall_s": wall,
+                       "software_ms": tm.software_s / tm.records * 1e3,
+                       "rms_error_g": float(np.sqrt(np.mean(err**2)) * 1e3),
+                       "rms_std_g": float(np.sqrt(np.mean(std**2)) * 1e3)}
+    return out
+
+
 def _front(runs):
     ordered = sorted(runs, key=lambda r: (r["standard_plan_s"], r["rms_error_g"]))
     front, best = [], float("inf")
@@ -235,7 +286,11 @@ def _front(runs):
 
 
 def _plot(runs) -> str:
-    import matplotlib
+    name = "sweep_pareto.png"
+    try:
+        import matplotlib
+    except ImportError:  # report-only rewrites keep the figure already drawn
+        return name
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -259,7 +314,6 @@ def _plot(runs) -> str:
     ax.set_title("Settle/measure cycles vs error of M (fast mode, standard plan)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    name = "sweep_pareto.png"
     fig.savefig(OUT / name, dpi=110)
     plt.close(fig)
     return name
@@ -341,13 +395,38 @@ def _report(results: dict) -> str:
                   f"({r['per_step_ms']:.2f} ms/step, {r['round_trips']:.2f} round trips per "
                   f"record, rms error {r['rms_error_g']:.3f} g); 13 sweeps about "
                   f"{13 * r['wall_s']:.0f} s.", ""]
+    if "modes" in results:
+        lines += ["## 4. Acquisition variants against the timing profiles (fast mode)", "",
+                  "`python -m bench.sweep_bench modes --label NAME` runs the standard 1490-point "
+                  "sweep on the tungsten preset once per timing profile of the emulators "
+                  "(simulators/timing.py). Total = the sweep's simulated time, in which the "
+                  "emulators charge every round trip, processing, :DIGitize arm/complete and "
+                  "transfer; physics-bound = whole settle + measure cycles per point "
+                  "(no record rounding, no retries); efficiency = physics-bound / total. "
+                  "Round trips per record, rms |M - M_true| over the plan and the rms of the "
+                  "points' own standard errors; software = the runner's wall time per record "
+                  "(not in the simulated total). Each label is one run; labels measured at "
+                  "different commits are named so.", "",
+                  "| variant | profile | total (s) | physics-bound (s) | efficiency | "
+                  "round trips/record | records | rms error (g) | rms std (g) | "
+                  "software (ms/record) | wall (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for label, by_profile in results["modes"].items():
+            for timing, r in by_profile.items():
+                lines.append(f"| {label} | {timing} | {r['virtual_s']:.1f} | {r['physics_s']:.2f} | "
+                             f"{r['efficiency']:.3f} | {r['round_trips']:.2f} | {r['records']} | "
+                             f"{r['rms_error_g']:.3f} | {r['rms_std_g']:.3f} | "
+                             f"{r['software_ms']:.2f} | {r['wall_s']:.1f} |")
+        lines += ["", MODES_NOTES, ""]
     lines += ["## Notes", "", NOTES, ""]
     return "\n".join(lines)
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=("efficiency", "pareto", "full", "report"))
+    parser.add_argument("what", choices=("efficiency", "pareto", "full", "modes", "report"))
+    parser.add_argument("--label", default="per-step",
+                        help="name of the acquisition variant measured by 'modes'")
     args = parser.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
@@ -359,6 +438,8 @@ def main(argv=None) -> None:
         results["efficiency_lean"] = efficiency(replace(settings, monitor_drive=False))
     elif args.what == "pareto":
         results["pareto"] = pareto(settings)
+    elif args.what == "modes":
+        results.setdefault("modes", {})[args.label] = modes(settings)
     elif args.what == "full":
         results["full"] = full(settings)
         results["full_lean"] = full(replace(settings, monitor_drive=False))

@@ -15,9 +15,10 @@ Identity: ``*IDN?`` must match ``KEYSIGHT TECHNOLOGIES,DSO..``/``MSO..`` (or AGI
 
 Per acquisition: :meth:`Digitizer.set_record` (``:TIMebase:RANGe <s>``,
 ``:WAVeform:POINts <n>``, ``SYST:ERR?``, ``:ACQuire:SRATe?``), :meth:`Digitizer.digitize`
-(``:DIGitize CHANnel1,CHANnel2,...`` then ``*OPC?``), :meth:`Digitizer.fetch` (per channel
-``:WAVeform:SOURce CHANnel<n>``, ``:WAVeform:PREamble?`` only when the channel or the record
-changed since the last fetch, and ``:WAVeform:DATA?`` read as a binary block). Special
+(``:DIGitize CHANnel1,CHANnel2,...;*OPC?``, one message), :meth:`Digitizer.fetch` (per
+channel ``:WAVeform:SOURce CHANnel<n>;DATA?`` read as a binary block, one message; when the
+channel or the record changed since the last fetch, ``:WAVeform:SOURce CHANnel<n>;PREamble?``
+first, then ``:WAVeform:DATA?``). Special
 codes (holes, clipping) are documented in :mod:`drivers.ieee_block`.
 """
 
@@ -282,11 +283,13 @@ class Digitizer(ScpiInstrument):
         sources = ",".join(f"CHANnel{n}" for n in chans)
         record_s = type(self).timebase_range.last(self)
         link_timeout = self.transport.timeout_s
-        self.write(f":DIGitize {sources}")
         wait_s = link_timeout + 2.0 * record_s
         self.transport.timeout_s = wait_s
+        command = f":DIGitize {sources};*OPC?"
         try:
-            self.wait_complete()
+            reply = self.query(command)
+            if reply.lstrip("+") != "1":
+                raise self.malformed(command, reply, "is not 1")
         except InstrumentTimeout as exc:
             raise InstrumentTimeout(
                 self.NAME, f"the digitizer did not complete the record of {sources} within "
@@ -297,12 +300,16 @@ class Digitizer(ScpiInstrument):
             self.transport.timeout_s = link_timeout
 
     def _read_codes(self, n: int) -> tuple[Preamble, np.ndarray]:
-        self.write(f":WAVeform:SOURce CHANnel{n}")
+        # One message per query: the source goes with the preamble or, once the preamble
+        # is known, with the data (one round trip per channel).
+        source = f":WAVeform:SOURce CHANnel{n}"
         preamble = self._preambles.get(n)
         if preamble is None:
-            preamble = Preamble.parse(self.query(":WAVeform:PREamble?"))
-        codes = self.transport.query_binary(
-            ":WAVeform:DATA?", "H" if self.format == FORMAT_WORD else "B", True)
+            preamble = Preamble.parse(self.query(f"{source};PREamble?"))
+            data = ":WAVeform:DATA?"
+        else:
+            data = f"{source};DATA?"
+        codes = self.transport.query_binary(data, "H" if self.format == FORMAT_WORD else "B", True)
         if len(codes) != preamble.points and n in self._preambles:
             # The record changed behind the cached preamble: ask again, once.
             preamble = Preamble.parse(self.query(":WAVeform:PREamble?"))

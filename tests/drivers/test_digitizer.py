@@ -111,7 +111,7 @@ def test_set_record_with_too_low_sample_rate_gives_fewer_points():
 def test_digitize_scales_the_timeout_with_the_record():
     exchanges = [(":TIMebase:RANGe 2", None), (":WAVeform:POINts 1000", None), OK,
                  (":ACQuire:SRATe?", "+1.0E+03"),
-                 (":DIGitize CHANnel1,CHANnel2,CHANnel3", None), ("*OPC?", "1")]
+                 (":DIGitize CHANnel1,CHANnel2,CHANnel3;*OPC?", "1")]
     with expected_protocol(Digitizer, exchanges) as scope:
         scope.set_record(2.0, 1000)
         scope.digitize([1, 2, 3])
@@ -120,8 +120,7 @@ def test_digitize_scales_the_timeout_with_the_record():
 
 
 def test_digitize_timeout_names_the_command():
-    exchanges = [(":TIMebase:RANGe?", "+1.0E-02"), (":DIGitize CHANnel1", None),
-                 ("*OPC?", SILENT)]
+    exchanges = [(":TIMebase:RANGe?", "+1.0E-02"), (":DIGitize CHANnel1;*OPC?", SILENT)]
     with expected_protocol(Digitizer, exchanges) as scope:
         with pytest.raises(InstrumentTimeout, match="record of CHANnel1 within 2.02 s.*sync"):
             scope.digitize([1])
@@ -131,11 +130,11 @@ def test_digitize_timeout_names_the_command():
 def test_fetch_scales_codes_and_reuses_preamble():
     codes1 = [32768, 32778, 32758, 32768]
     codes2 = [0x0200, 0xFEFF, 0x8000, 0xFF00]   # last one clipped high
-    exchanges = [(":WAVeform:SOURce CHANnel1", None), (":WAVeform:PREamble?", PRE.to_text()),
+    exchanges = [(":WAVeform:SOURce CHANnel1;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", word_block(codes1)),
-                 (":WAVeform:SOURce CHANnel2", None), (":WAVeform:PREamble?", PRE.to_text()),
+                 (":WAVeform:SOURce CHANnel2;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", word_block(codes2)),
-                 (":WAVeform:SOURce CHANnel1", None), (":WAVeform:DATA?", word_block(codes1))]
+                 (":WAVeform:SOURce CHANnel1;DATA?", word_block(codes1))]
     with expected_protocol(Digitizer, exchanges) as scope:
         cap = scope.fetch([1, 2])
         assert cap.dt == 1e-5 and cap.t0 == 0.0 and cap.n == 4
@@ -151,10 +150,9 @@ def test_fetch_scales_codes_and_reuses_preamble():
 def test_fetch_byte_format_clip_low_and_hole():
     pre = Preamble(format=0, type=0, points=3, count=1, x_increment=1e-6, x_origin=-1e-6,
                    x_reference=0, y_increment=0.01, y_origin=0.0, y_reference=128)
-    exchanges = [(":WAVeform:SOURce CHANnel3", None), (":WAVeform:PREamble?", pre.to_text()),
+    exchanges = [(":WAVeform:SOURce CHANnel3;PREamble?", pre.to_text()),
                  (":WAVeform:DATA?", encode_block(bytes([1, 128, 200])) + b"\n"),
-                 (":WAVeform:SOURce CHANnel3", None),
-                 (":WAVeform:DATA?", encode_block(bytes([0, 128, 200])) + b"\n")]
+                 (":WAVeform:SOURce CHANnel3;DATA?", encode_block(bytes([0, 128, 200])) + b"\n")]
     with expected_protocol(Digitizer, exchanges, fmt="BYTE") as scope:
         cap = scope.fetch([3])
         assert cap.overload[3] and cap.t0 == -1e-6
@@ -165,13 +163,11 @@ def test_fetch_byte_format_clip_low_and_hole():
 
 def test_fetch_refreshes_a_stale_preamble_once_then_fails():
     longer = Preamble(**{**PRE.__dict__, "points": 5})
-    exchanges = [(":WAVeform:SOURce CHANnel1", None), (":WAVeform:PREamble?", PRE.to_text()),
+    exchanges = [(":WAVeform:SOURce CHANnel1;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", word_block([32768] * 4)),
-                 (":WAVeform:SOURce CHANnel1", None),
-                 (":WAVeform:DATA?", word_block([32768] * 5)),
+                 (":WAVeform:SOURce CHANnel1;DATA?", word_block([32768] * 5)),
                  (":WAVeform:PREamble?", longer.to_text()),
-                 (":WAVeform:SOURce CHANnel1", None),
-                 (":WAVeform:DATA?", word_block([32768] * 3)),
+                 (":WAVeform:SOURce CHANnel1;DATA?", word_block([32768] * 3)),
                  (":WAVeform:PREamble?", longer.to_text())]
     with expected_protocol(Digitizer, exchanges) as scope:
         scope.fetch([1])
@@ -181,7 +177,7 @@ def test_fetch_refreshes_a_stale_preamble_once_then_fails():
 
 
 def test_corrupt_block_is_malformed():
-    exchanges = [(":WAVeform:SOURce CHANnel1", None), (":WAVeform:PREamble?", PRE.to_text()),
+    exchanges = [(":WAVeform:SOURce CHANnel1;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", b"#9000\n")]
     with expected_protocol(Digitizer, exchanges) as scope:
         with pytest.raises(MalformedReply, match="DATA"):
@@ -195,12 +191,12 @@ def test_unsupported_format_refused():
 
 
 def test_refused_channel_setup_drops_the_cached_preamble():
-    exchanges = [(":WAVeform:SOURce CHANnel1", None), (":WAVeform:PREamble?", PRE.to_text()),
+    exchanges = [(":WAVeform:SOURce CHANnel1;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", word_block([32768] * 4)),
                  (":CHANnel1:RANGe 40", None), (":CHANnel1:OFFSet 0", None),
                  (":CHANnel1:COUPling AC", None),
                  ("SYST:ERR?", '-221,"Settings conflict"'), OK,
-                 (":WAVeform:SOURce CHANnel1", None), (":WAVeform:PREamble?", PRE.to_text()),
+                 (":WAVeform:SOURce CHANnel1;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", word_block([32768] * 4))]
     with expected_protocol(Digitizer, exchanges) as scope:
         scope.fetch([1])
@@ -210,10 +206,10 @@ def test_refused_channel_setup_drops_the_cached_preamble():
 
 
 def test_any_timebase_write_voids_the_cached_preamble():
-    exchanges = [(":WAVeform:SOURce CHANnel1", None), (":WAVeform:PREamble?", PRE.to_text()),
+    exchanges = [(":WAVeform:SOURce CHANnel1;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", word_block([32768] * 4)),
                  (":TIMebase:RANGe 0.02", None), OK,
-                 (":WAVeform:SOURce CHANnel1", None), (":WAVeform:PREamble?", PRE.to_text()),
+                 (":WAVeform:SOURce CHANnel1;PREamble?", PRE.to_text()),
                  (":WAVeform:DATA?", word_block([32768] * 4))]
     with expected_protocol(Digitizer, exchanges) as scope:
         scope.fetch([1])
