@@ -1,0 +1,135 @@
+"""A packing as the plant's sample: M(omega; sigma) and its exact poles at any cap stress.
+
+The sample interface of ``simulators/plant/sample.py`` (``poles_residues``, ``effective_mass``,
+``flat_mass_kg``, ``omega_star``) over one packing: it is prepared once at ``base_stress_pa``
+(FIRE + L-BFGS) and every stress is reached from that packing by ``compress.restress``
+(deterministic: the same stress gives the same packing whatever was asked before). Packings go
+to the disk cache. ``M(omega)`` and the plant's poles are the Krylov model (Gauss quadrature,
+``krylov.py``); ``exact_poles_residues`` are the packing's own modes in the band, the truth an
+analysis is compared with.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from effmass.simulators.plant.checks import finite_frequencies, positive
+from effmass.simulators.plant.packing.cache import PackingCache
+from effmass.simulators.plant.packing.compress import prepare, restress
+from effmass.simulators.plant.packing.dynamics import LinearSystem, packing_system
+from effmass.simulators.plant.packing.geometry import Packing, PackingSpec
+from effmass.simulators.plant.packing.krylov import KrylovModel, krylov_model
+from effmass.simulators.plant.packing.modes import Modes, band_modes
+
+BASE_STRESS_PA = 40e3         # preparation stress: the bottom of the paper's series
+BAND_TOP_HZ = 20e3            # the Krylov model converges up to here; exact modes kept up to here
+DEFAULT_GRAINS = 1000
+
+
+@dataclass(frozen=True, eq=False)
+class StressState:
+    """Everything the sample knows at one stress."""
+
+    packing: Packing
+    system: LinearSystem
+    model: KrylovModel
+    modes: Modes
+
+    @property
+    def omega_star(self) -> complex:
+        """The band pole with the largest residue (the paper's characteristic frequency), rad/s."""
+        poles, residues = self.modes.poles_residues()
+        return complex(poles[np.argmax(np.abs(residues))])
+
+
+class PackingSample:
+    """The plant's sample made of one packing (see the module docstring).
+
+    Parameters
+    ----------
+    spec : PackingSpec
+    base_stress_pa : float
+        Stress of the first compression (40 kPa); also the least stress the grains feel with
+        the cap loose (``min_stress_pa``), the compaction's residue.
+    cache : PackingCache, optional
+        Where packings are kept (default folder: ``cache.default_folder()``).
+    band_top_hz : float
+        Top of the band of ``exact_poles_residues`` and of the Krylov check.
+    """
+
+    flat_mass_kg = 0.0
+    alpha = 1.5        # Hertz contacts: the press law's exponent (paper Eq. hertzNL)
+
+    def __init__(self, spec: PackingSpec, base_stress_pa: float = BASE_STRESS_PA,
+                 cache: PackingCache | None = None, band_top_hz: float = BAND_TOP_HZ):
+        self.spec = spec
+        self.base_stress_pa = positive(base_stress_pa, "base stress", "Pa")
+        self.cache = cache or PackingCache()
+        self.band_top_hz = positive(band_top_hz, "band top", "Hz")
+        self._states: dict[float, StressState] = {}
+        self._lock = threading.Lock()
+
+    @classmethod
+    def preset(cls, name: str, n_grains: int = DEFAULT_GRAINS, seed: int = 0, **options) -> PackingSample:
+        """A packing of ``n_grains`` spheres of the preset material ``name`` (tungsten, glass, steel)."""
+        return cls(PackingSpec(n_grains, name, seed=seed), **options)
+
+    @property
+    def material(self) -> str:
+        """Name of the grain material."""
+        return self.spec.mat.name
+
+    @property
+    def min_stress_pa(self) -> float:
+        """The least stress of the packing (its preparation stress), Pa."""
+        return self.base_stress_pa
+
+    def packing(self, stress_pa: float) -> Packing:
+        """The packing in equilibrium at ``stress_pa`` (from the cache when it is there)."""
+        stress = positive(stress_pa, "stress", "Pa")
+        base = self.cache.load(self.spec, self.base_stress_pa, self.base_stress_pa)
+        if base is None:
+            base = prepare(self.spec, self.base_stress_pa)
+            self.cache.store(base, self.base_stress_pa)
+        if stress == self.base_stress_pa:
+            return base
+        found = self.cache.load(self.spec, self.base_stress_pa, stress)
+        if found is None:
+            found = restress(base, stress)
+            self.cache.store(found, self.base_stress_pa)
+        return found
+
+    def state(self, stress_pa: float) -> StressState:
+        """Packing, linear system, Krylov model and band modes at ``stress_pa`` (kept in memory)."""
+        stress = positive(stress_pa, "stress", "Pa")
+        with self._lock:
+            if stress not in self._states:
+                packing = self.packing(stress)
+                system = packing_system(packing)
+                self._states[stress] = StressState(packing, system, krylov_model(system, self.band_top_hz),
+                                                   band_modes(system, self.band_top_hz))
+            return self._states[stress]
+
+    def static_mass_kg(self, stress_pa: float) -> float:
+        """``M0``: the load-carrying grains' mass at ``stress_pa``, kg (rattlers excluded)."""
+        return self.state(stress_pa).system.static_mass_kg
+
+    def poles_residues(self, stress_pa: float):
+        """The Krylov model's poles (rad/s) and residues (kg rad/s): all of M(omega)."""
+        return self.state(stress_pa).model.poles_residues()
+
+    def exact_poles_residues(self, stress_pa: float):
+        """The packing's own modes up to ``band_top_hz``: poles (rad/s) and residues (kg rad/s)."""
+        return self.state(stress_pa).modes.poles_residues()
+
+    def effective_mass(self, f_hz, stress_pa: float) -> np.ndarray:
+        """``M(f)`` in kg at frequencies ``f_hz`` (Hz) and the cap stress ``stress_pa``."""
+        f = finite_frequencies(f_hz)
+        return self.state(stress_pa).model.effective_mass(2.0 * np.pi * f)
+
+    def omega_star(self, stress_pa: float) -> complex:
+        """The characteristic pole at ``stress_pa``, rad/s (truth for tests)."""
+        return self.state(stress_pa).omega_star
