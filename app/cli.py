@@ -4,20 +4,24 @@ The parser lives here; each subcommand's work lives in ``app/commands/<name>.py`
 in ``import_text.py``), which never imports this module, and is imported only when that
 subcommand runs, so ``effmass analyze`` never loads Qt or pyvisa.
 An operator's mistake (any ``EffmassError``, ``InstrumentError`` or ``AnalysisError``) is
-printed as one line naming what is wrong and what to do, with exit code 2; Ctrl-C exits
-with 130 after the instruments have been made safe by the code that owned them.
+printed as one line naming what is wrong and what to do, whether the generator output was
+read back off, and the log file holding the details, with exit code 2. Ctrl-C, SIGTERM and
+SIGHUP take the same safe path and exit with 128 + the signal number (130, 143, 129); an
+unexpected error exits with 3 after its traceback went to the log.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 from effmass.app.commands.arguments import gui_argument, plan_arguments
 
 EXIT_OPERATOR_ERROR = 2
 EXIT_INTERRUPTED = 130
+EXIT_INTERNAL_ERROR = 3
 
 #: Subcommands whose module is not their name (``import`` is a Python keyword).
 _MODULES = {"import": "import_text"}
@@ -49,6 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replay a recorded M(f) (run file or f_hz,M1_kg,M2_kg text file)")
     p.add_argument("--turns", type=float, default=None,
                    help="cap turns of the simulated cup at start")
+
+    p = sub.add_parser("safe", help="switch every output of the rig off and read it back")
+    p.add_argument("--rig", required=True, help="rig config (TOML)")
+    p.add_argument("--force", action="store_true",
+                   help="also while another effmass process holds the rig (emergency)")
 
     p = sub.add_parser("calibrate-cup", help="sweep the empty cup and store its mass M_c")
     p.add_argument("--rig", required=True, help="rig config (TOML)")
@@ -171,16 +180,39 @@ def _operator_errors() -> tuple[type[BaseException], ...]:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     name = _MODULES.get(args.command, args.command.replace("-", "_"))
-    try:
-        module = importlib.import_module(f"effmass.app.commands.{name}")
-        return int(module.run(args) or 0)
-    except _operator_errors() as error:
-        print(f"effmass {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_OPERATOR_ERROR
-    except KeyboardInterrupt:
-        print(f"effmass {args.command}: interrupted; instruments left safe, "
-              "measured points kept", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    from effmass.app.fault_report import CommandLog
+    from effmass.app.stop_signals import stopping_on_signals
+
+    if "effmass.app.rig" in sys.modules:  # a rig of an earlier call in this process
+        sys.modules["effmass.app.rig"].Rig.last_output_off_verified = None
+    prefix = f"effmass {args.command}:"
+    journal = CommandLog(args.command)
+    with journal.capturing(), stopping_on_signals():
+        try:
+            module = importlib.import_module(f"effmass.app.commands.{name}")
+            return int(module.run(args) or 0)
+        except _operator_errors() as error:
+            print(f"{prefix} error: {error}{_output()}{journal.where()}", file=sys.stderr)
+            return EXIT_OPERATOR_ERROR
+        except KeyboardInterrupt as interrupt:
+            by = getattr(interrupt, "name", "SIGINT")
+            print(f"{prefix} interrupted ({'Ctrl-C' if by == 'SIGINT' else by}); measured points "
+                  f"kept.{_output()}{journal.where()}", file=sys.stderr)
+            return getattr(interrupt, "exit_code", EXIT_INTERRUPTED)
+        except Exception as error:
+            logging.getLogger("effmass").exception("unexpected error in effmass %s", args.command)
+            print(f"{prefix} internal error ({type(error).__name__}: {error}); please report it."
+                  f"{_output()}{journal.where()}", file=sys.stderr)
+            return EXIT_INTERNAL_ERROR
+
+
+def _output() -> str:
+    """The generator output state left by the last rig this process opened."""
+    rig = sys.modules.get("effmass.app.rig")
+    if rig is None:
+        return ""
+    from effmass.app.fault_report import output_state
+    return output_state(rig.Rig.last_output_off_verified)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ measured rather than guessed.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 from dataclasses import dataclass
@@ -16,12 +17,18 @@ from effmass.app.clock import RealClock
 from effmass.app.config import RigConfig
 from effmass.app.errors import ConfigError
 from effmass.app.plan import DeviceLimits
+from effmass.app.rig_lock import RigLock
+from effmass.app.stop_signals import shielded
+from effmass.app.watchdog import Watchdog
 from effmass.drivers.digitizer import POINTS, Digitizer
 from effmass.drivers.sensors import load_sensor_file
 from effmass.drivers.shaker import Shaker
 from effmass.drivers.waveform_generator import WaveformGenerator
 
 log = logging.getLogger(__name__)
+
+#: Reply timeout of the generator while the rig is made safe, s (also the watchdog's).
+SAFE_TIMEOUT_S = 0.5
 
 #: Highest sample rate of the InfiniiVision 3000T/4000X scopes, Sa/s (the driver does not
 #: read it back; the dry check only needs an upper bound).
@@ -62,6 +69,14 @@ class _CountedLink:
         setattr(self._link, name, value)
 
 
+def config_resources(config: RigConfig) -> list[str]:
+    """The instrument resources of a rig config (what the rig lock covers)."""
+    resources = [config.generator.resource, config.digitizer.resource]
+    if config.press is not None:
+        resources.append(config.press.resource)
+    return resources
+
+
 class Rig:
     """Generator + shaker, digitizer, sensors (and the press on demand) of one rig config.
 
@@ -70,6 +85,9 @@ class Rig:
     ``volts_per_unit`` (role -> V per SI unit at the digitizer), ``limits()``,
     ``identities()``.
     """
+
+    #: The outcome of the last safe() of any rig in this process (for the CLI's final line).
+    last_output_off_verified: bool | None = None
 
     def __init__(self, config: RigConfig, generator: WaveformGenerator, digitizer: Digitizer,
                  sensors, clock):
@@ -93,9 +111,16 @@ class Rig:
             self.volts_per_unit["drive"] = 1.0
         self._press = None
         self._own_clock = False
+        self._lock: RigLock | None = None
+        self._closed = False
+        self._watchdog: Watchdog | None = None
+        #: After safe(): True when the generator read back its output as off, False when
+        #: that could not be verified, None before safe() ran.
+        self.output_off_verified: bool | None = None
 
     @classmethod
-    def open(cls, config: RigConfig, clock=None, *, owns_clock: bool = False) -> Rig:
+    def open(cls, config: RigConfig, clock=None, *, owns_clock: bool = False,
+             watchdog: bool = False) -> Rig:
         """Open every instrument of ``config`` (the press only when first used).
 
         Parameters
@@ -107,9 +132,14 @@ class Rig:
             (``app.commands.wiring.open_rig``), which alone wires the simulators in.
         owns_clock : bool
             Close the given ``clock`` with the rig (and if opening fails).
+        watchdog : bool
+            Start a watchdog process (:mod:`app.watchdog`) that switches the generator
+            output off if this process dies without closing the rig.
 
         Raises
         ------
+        RigBusy
+            Another process (or rig) holds one of the resources: nothing was opened.
         InstrumentError
             A resource cannot be opened or answers with the wrong identity; whatever
             was already open is made safe and closed again.
@@ -123,9 +153,19 @@ class Rig:
                               "open it through the effmass commands (they connect the simulator) "
                               "or set [clock] kind = 'real'")
         own_clock = clock is None or owns_clock
+        lock = RigLock(config_resources(config))
+        try:
+            lock.acquire()  # before any instrument is opened: a refused process sends nothing
+        except BaseException:
+            if clock is not None and owns_clock:
+                clock.close()
+            raise
         clock = RealClock() if clock is None else clock
         opened = []
+        guard = None
         try:
+            if watchdog:
+                guard = Watchdog(config.generator.resource, SAFE_TIMEOUT_S)
             sensors = load_sensor_file(config.sensor_file)
             gen = WaveformGenerator.open(config.generator.resource, config.generator.timeout_s)
             opened.append(gen)
@@ -134,12 +174,19 @@ class Rig:
             opened.append(scope)
             rig = cls(config, gen, scope, sensors, clock)
         except BaseException:
-            for instrument in reversed(opened):
-                instrument.__exit__(None, None, None)
-            if own_clock:
-                clock.close()
+            try:
+                for instrument in reversed(opened):
+                    instrument.__exit__(None, None, None)
+                if own_clock:
+                    clock.close()
+                if guard is not None:
+                    guard.release()
+            finally:
+                lock.release()
             raise
         rig._own_clock = own_clock
+        rig._lock = lock
+        rig._watchdog = guard
         return rig
 
     @property
@@ -176,27 +223,77 @@ class Rig:
         """Queries (request + reply) sent to the generator and digitizer so far."""
         return sum(t.queries for t in self.traffic.values())
 
-    def safe(self) -> None:
-        """Ramp the shaker down and switch the output off (never raises)."""
+    def safe(self) -> bool:
+        """Ramp the shaker down, switch the output off and read it back (never raises).
+
+        Bounded: the generator link's timeout is cut to ``SAFE_TIMEOUT_S`` meanwhile, and a
+        link that failed is not ramped but reconnected and switched off at once.
+
+        Returns
+        -------
+        bool
+            True when the generator read back its output as off (also in
+            :attr:`output_off_verified`).
+        """
+        with shielded():
+            return self._safe()
+
+    def _safe(self) -> bool:
+        link = self.generator.transport
+        timeout_s = None
         try:
-            self.shaker.ramp_down(steps=5, duration_s=0.05)
+            timeout_s = link.timeout_s
+            link.timeout_s = min(timeout_s, SAFE_TIMEOUT_S)
         except Exception:
-            log.exception("shaker ramp-down failed; switching the output off")
-        self.shaker.safe()
+            log.warning("could not shorten the generator timeout for the safe path", exc_info=True)
+        try:
+            if not getattr(link, "stale", False):
+                try:
+                    self.shaker.ramp_down(steps=5, duration_s=0.05)
+                except Exception:
+                    log.warning("shaker ramp-down failed; switching the output off", exc_info=True)
+            self.output_off_verified = self.shaker.switch_off()
+            Rig.last_output_off_verified = self.output_off_verified
+        finally:
+            if timeout_s is not None:
+                with contextlib.suppress(Exception):
+                    link.timeout_s = timeout_s
+        if not self.output_off_verified:
+            log.error("the generator output could not be verified off; switch it off by hand")
+        return self.output_off_verified
 
     def close(self) -> None:
-        """Make everything safe and close every link (and the rig's own clock)."""
+        """Make everything safe and close every link (and the rig's own clock); once."""
+        if self._closed:
+            return
+        self._closed = True
+        with shielded():
+            self._close()
+
+    def _close(self) -> None:
         try:
             self.safe()
         finally:
-            for instrument in (self._press, self.digitizer, self.generator):
+            # safe() above already switched the generator off (twice if it had to):
+            # the generator is only closed, so a dead one costs no further timeout.
+            with contextlib.suppress(Exception):
+                self.generator.close()
+            for instrument in (self._press, self.digitizer):
                 if instrument is not None:
                     try:
                         instrument.__exit__(None, None, None)  # its own safe(), then close
                     except Exception:
                         log.exception("closing the %s failed", instrument.NAME)
-            if self._own_clock:
-                self.clock.close()
+            try:
+                if self._own_clock:
+                    self.clock.close()
+            finally:
+                if self._watchdog is not None:
+                    self._watchdog.release()
+                    self._watchdog = None
+                if self._lock is not None:
+                    self._lock.release()
+                    self._lock = None
 
     def __enter__(self) -> Rig:
         return self

@@ -65,6 +65,7 @@ from effmass.app.step_policy import (
     settle,
     steady_after,
 )
+from effmass.app.stop_signals import shielded
 
 _perf = time.perf_counter
 
@@ -241,21 +242,28 @@ class SweepRunner:
                 stop = RunStop("completed", "all points measured", count.n)
             except SweepAborted as exc:
                 stop = RunStop("aborted", exc.reason, count.n)
-            except KeyboardInterrupt:
-                stop = RunStop("aborted", "interrupted by the operator (Ctrl-C)", count.n)
+            except KeyboardInterrupt as exc:
+                by = getattr(exc, "name", "SIGINT")
+                stop = RunStop("aborted", f"interrupted ({'Ctrl-C' if by == 'SIGINT' else by})",
+                               count.n)
                 raise
             except Exception as exc:
                 stop = RunStop("failed", f"{type(exc).__name__}: {exc}", count.n)
+                # The operator hears of the fault now, not after the safe path.
+                bus.publish(LogMessage("error", f"{exc}; switching the output off"))
                 raise
             finally:
-                wall = _perf() - t_wall
-                tm = self.timing
-                tm.software_s = wall - tm.waiting_s - tm.record_s - tm.io_s
-                try:
-                    self.rig.safe()
-                finally:
-                    self._control.request(END_REQUESTS[stop.status])
-                bus.publish(stop)
+                # No stop signal may cut the safe path or the run file's last write short.
+                with shielded():
+                    wall = _perf() - t_wall
+                    tm = self.timing
+                    tm.software_s = wall - tm.waiting_s - tm.record_s - tm.io_s
+                    try:
+                        self.rig.safe()
+                    finally:
+                        self._control.request(END_REQUESTS[stop.status])
+                        bus.publish(stop)
+                        bus.close()
         return RunSummary(run_id, stop.status, stop.reason, stop.n_points, wall, self.timing)
 
     # -- internals ----------------------------------------------------------------------------

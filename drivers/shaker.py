@@ -215,7 +215,9 @@ class Shaker:
             if self.output_on and self.amplitude_vpp is not None and steps > 0:
                 low = amplitude_range_vpp(math.inf)[0]
                 for vpp in np.geomspace(self.amplitude_vpp, low, steps + 1)[1:]:
-                    self.generator.amplitude = float(vpp)
+                    # No error-queue round trip per step: the ramp must end quickly, and
+                    # output_off() below reads the queue once.
+                    WaveformGenerator.amplitude.send(self.generator, float(vpp), check_errors=False)
                     self.amplitude_vpp = float(vpp)
                     self._sleep(duration_s / steps)
         finally:
@@ -232,6 +234,24 @@ class Shaker:
         except Exception:
             log.exception("could not switch the shaker drive off; switch the "
                           "generator output off by hand")
+
+    def switch_off(self, attempts: int = 2) -> bool:
+        """Output off and read back: True only when the generator reports the output off.
+
+        Never raises. Each attempt is one write and one query, so it is bounded by the link
+        timeout; a failed attempt leaves the link stale and the next one reconnects.
+        """
+        for attempt in range(attempts):
+            try:
+                WaveformGenerator.output.send(self.generator, False, check_errors=False)
+                if WaveformGenerator.output.__get__(self.generator) is False:
+                    self.output_on = False
+                    return True
+            # The safety path must survive anything, also a closed or broken link.
+            except Exception:
+                log.warning("switching the shaker drive off failed (attempt %d of %d)",
+                            attempt + 1, attempts, exc_info=True)
+        return False
 
     def __enter__(self) -> Shaker:
         return self

@@ -20,7 +20,7 @@ import pyvisa.errors
 import pyvisa.rname
 import serial
 
-from effmass.drivers.errors import ConnectionFailed, InstrumentTimeout, MalformedReply
+from effmass.drivers.errors import ConnectionFailed, InstrumentError, InstrumentTimeout, MalformedReply
 
 _resource_manager: pyvisa.ResourceManager | None = None
 
@@ -46,10 +46,32 @@ def _send_immediately(resource) -> None:
     pyvisa-py 0.8 refuses VI_ATTR_TCPIP_NODELAY for SOCKET resources, so the option
     is set on the session's socket; resources without one are left alone.
     """
+    sock = _socket_of(resource)
+    if sock is not None:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+
+def _socket_of(resource) -> socket.socket | None:
     sessions = getattr(getattr(resource, "visalib", None), "sessions", {})
     sock = getattr(sessions.get(getattr(resource, "session", None)), "interface", None)
-    if isinstance(sock, socket.socket):
-        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    return sock if isinstance(sock, socket.socket) else None
+
+
+def _peer_closed(resource) -> bool:
+    """Has the instrument closed the connection (end of stream or reset)?
+
+    pyvisa-py reports a closed peer as a timeout after the full timeout; this tells an
+    instrument that is gone from one that is slow.
+    """
+    sock = _socket_of(resource)
+    if sock is None:
+        return False
+    try:
+        return sock.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT) == b""
+    except BlockingIOError:
+        return False
+    except OSError:
+        return True
 
 
 class _Link:
@@ -73,6 +95,12 @@ class _Link:
             f"lost the connection to the {self.instrument} at {self.resource_name} "
             f"during {command!r}: {reason}. Check the cable or network and that the "
             "instrument is on, then restart the run.")
+
+    def _unreachable(self, command: str, reason: object) -> ConnectionFailed:
+        return ConnectionFailed(
+            self.instrument,
+            f"the {self.instrument} at {self.resource_name} is unreachable (reconnecting for "
+            f"{command!r} failed: {reason}). Check that it is switched on and on the network.")
 
     def _timed_out(self, command: str, timeout_s: float) -> InstrumentTimeout:
         return InstrumentTimeout(
@@ -108,8 +136,12 @@ class VisaTransport(_Link):
     def __init__(self, resource, *, instrument: str, resource_name: str):
         super().__init__(instrument=instrument, resource_name=resource_name)
         self._resource = resource
-        # After a timeout the late reply may still arrive; it must not answer the next query.
+        # True while an exchange is in flight and after one failed (timed out, interrupted,
+        # peer gone): a late reply may still arrive on that connection, so the next exchange
+        # opens a new one instead of draining the old (pyvisa-py's clear() never ends on a
+        # connection the peer has closed). A late reply then cannot answer another query.
         self._stale = False
+        self._reopen_with: dict | None = None
 
     @classmethod
     def open(cls, resource_name: str, *, instrument: str, timeout_s: float,
@@ -130,15 +162,34 @@ class VisaTransport(_Link):
         # pyvisa-py leaks its socket when the port is not a number: refuse it here.
         if isinstance(parsed, pyvisa.rname.TCPIPSocket) and not str(parsed.port).isdigit():
             raise link._connection_failed(f"port {parsed.port!r} is not a number")
+        link._reopen_with = {"read_termination": termination, "write_termination": termination}
+        link._resource = link._connect(timeout_ms)
+        return link
+
+    def _connect(self, timeout_ms: int):
         try:
-            link._resource = _visa().open_resource(
-                resource_name, read_termination=termination, write_termination=termination,
-                timeout=timeout_ms, open_timeout=timeout_ms)
+            resource = _visa().open_resource(self.resource_name, timeout=timeout_ms,
+                                             open_timeout=timeout_ms, **self._reopen_with)
         # pyvisa-py raises a bare Exception for unparsable ports, so nothing narrower works.
         except Exception as exc:
-            raise link._connection_failed(exc) from exc
-        _send_immediately(link._resource)
-        return link
+            raise self._connection_failed(exc) from exc
+        _send_immediately(resource)
+        return resource
+
+    def _reconnect(self, command: str) -> None:
+        """Close the stale connection and open a new one (bounded by the open timeout)."""
+        timeout_ms = self._resource.timeout
+        try:
+            self._resource.close()
+        except Exception:  # a broken session may fail to close: the new one matters
+            pass
+        self._resource = None
+        try:
+            self._resource = self._connect(timeout_ms)
+        except InstrumentError as exc:
+            raise self._unreachable(command, exc.__cause__ or exc) from exc
+        # The stale link is gone; a failure on the new one is judged afresh.
+        self._stale = False
 
     @property
     def timeout_s(self) -> float:
@@ -154,7 +205,9 @@ class VisaTransport(_Link):
             yield
         except pyvisa.errors.VisaIOError as exc:
             if exc.error_code == pyvisa.constants.StatusCode.error_timeout:
-                self._stale = True
+                if _peer_closed(self._resource):
+                    raise self._connection_failed("the instrument closed the connection",
+                                                  command) from exc
                 raise self._timed_out(command, self.timeout_s) from exc
             raise self._connection_failed(exc, command) from exc
         except OSError as exc:
@@ -162,40 +215,51 @@ class VisaTransport(_Link):
         except UnicodeDecodeError as exc:
             raise self._malformed(command, exc.object, "is not ASCII text") from exc
 
-    def write(self, command: str) -> None:
-        with self._mapped(command):
-            self._resource.write(command)
+    @property
+    def stale(self) -> bool:
+        """The last exchange did not complete: the next one opens a new connection."""
+        return self._stale
 
-    def _discard_late_replies(self, command: str) -> None:
+    def _exchange(self, command: str, call):
+        if self._resource is None:
+            raise self._connection_failed("the link was closed", command)
         if self._stale:
-            with self._mapped(command):
-                self._resource.clear()
-            self._stale = False
+            if self._reopen_with is not None:
+                self._reconnect(command)
+            else:  # a resource handed in (a recorded exchange) cannot be reopened: clear it
+                with self._mapped(command):
+                    self._resource.clear()
+                self._stale = False
+        self._stale = True
+        with self._mapped(command):
+            result = call()
+        self._stale = False
+        return result
+
+    def write(self, command: str) -> None:
+        self._exchange(command, lambda: self._resource.write(command))
 
     def query(self, command: str) -> str:
-        self._discard_late_replies(command)
-        with self._mapped(command):
-            reply = self._resource.query(command)
+        reply = self._exchange(command, lambda: self._resource.query(command))
         self._answered = True
         return reply.strip()
 
     def query_binary(self, command: str, datatype: str, big_endian: bool) -> np.ndarray:
         """Send ``command`` and read an IEEE 488.2 definite-length block of integers."""
-        self._discard_late_replies(command)
-        with self._mapped(command):
+        def read():
             try:
-                values = self._resource.query_binary_values(
-                    command, datatype=datatype, is_big_endian=big_endian,
-                    container=np.array)
+                return self._resource.query_binary_values(
+                    command, datatype=datatype, is_big_endian=big_endian, container=np.array)
             except (ValueError, pyvisa.errors.InvalidBinaryFormat) as exc:
                 raise self._malformed(command, exc, "is not a definite-length block") from exc
+        values = self._exchange(command, read)
         self._answered = True
         return values
 
     def close(self) -> None:
         if self._resource is not None:
-            self._resource.close()
-            self._resource = None
+            resource, self._resource = self._resource, None
+            resource.close()
 
 
 class SerialTransport(_Link):

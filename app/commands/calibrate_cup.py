@@ -19,7 +19,7 @@ def run(args) -> int:
     plan, settings = sweep_from_args(args)
     print(f"empty-cup sweep: {plan.n_points} points; make sure the cup is empty and capped",
           file=sys.stderr)
-    with open_rig(args.rig) as rig:
+    with open_rig(args.rig, watchdog=True) as rig:
         with simulated_operator(rig) as hands:
             if hands is not None:
                 hands.load_empty_cup()

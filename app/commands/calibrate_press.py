@@ -24,7 +24,7 @@ def run(args) -> int:
         curve = press_curve_from_csv(args.csv)
     else:
         procedure = _procedure(args)
-        with open_rig(args.rig) as rig:
+        with open_rig(args.rig, watchdog=True) as rig:
             curve = record_press_cycle(rig.press, rig.clock, procedure)
     calibration = calibrate_press(curve)
     calibration.record.save(out)

@@ -40,7 +40,7 @@ def _turn(args) -> None:
     load = campaign.load_for_turns(args.turns)
     print(f"cap at {args.turns:g} turns -> {load.stress_pa / 1e3:.1f} kPa on the "
           f"{load.branch.value} branch")
-    with open_rig(args.rig) as rig:
+    with open_rig(args.rig, watchdog=True) as rig:
         with simulated_operator(rig) as hands:
             if hands is not None:
                 hands.cap_turns = args.turns
@@ -66,7 +66,7 @@ def _resume(args) -> None:
     if campaign.incomplete_run() is None:
         print(f"campaign {campaign.folder}: nothing to resume, every run is complete")
         return
-    with open_rig(args.rig) as rig:
+    with open_rig(args.rig, watchdog=True) as rig:
         entry = campaign.resume_incomplete(rig, progress=ProgressBar(),
                                            execute=sweep_executor(args))
     print(f"run {entry.index}: {entry.file} {entry.status} ({entry.completed_points} points)")

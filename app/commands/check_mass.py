@@ -19,7 +19,7 @@ def run(args) -> int:
     cup = cup_mass_record(args.cup_mass)
     plan, settings = sweep_from_args(args)
     out = writable_new_file(args.out)
-    with open_rig(args.rig) as rig:
+    with open_rig(args.rig, watchdog=True) as rig:
         # The cup carries the known mass: the force it needs is checked before it goes in.
         check_plan(plan, settings, replace(rig.limits(), moving_mass_kg=cup.mass_kg + args.mass_kg))
         with simulated_operator(rig) as hands:

@@ -22,7 +22,7 @@ def run(args) -> int:
         plan, settings = sweep_from_args(args)
         out = writable_new_file(args.out)
     # The instruments answer first, so a wrong address leaves no empty run file behind.
-    with open_rig(args.rig) as rig:
+    with open_rig(args.rig, watchdog=True) as rig:
         if args.resume:
             writer = RunFileWriter.resume(args.out, plan.frequencies())
         else:

@@ -25,12 +25,13 @@ def clock_for(config: RigConfig) -> RealClock | SimulatedClock:
     return RealClock()
 
 
-def open_rig(config) -> Rig:
+def open_rig(config, watchdog: bool = False) -> Rig:
     """Open every instrument of ``config`` (a RigConfig or the path of one) on the clock it
-    asks for; a context manager that closes the clock with the rig."""
+    asks for; a context manager that closes the clock with the rig. The commands that drive
+    the shaker ask for the ``watchdog`` (see :mod:`app.watchdog`)."""
     if not isinstance(config, RigConfig):
         config = RigConfig.load(Path(config))
-    return Rig.open(config, clock_for(config), owns_clock=True)
+    return Rig.open(config, clock_for(config), owns_clock=True, watchdog=watchdog)
 
 
 def simulated_operator(rig):

@@ -129,13 +129,14 @@ def sweep_in_subprocess(folder: str, rig_config: str, turns: float) -> None:
         campaign.run_turn(rig, turns, progress=Progress())
 
 
-def test_sigkill_mid_sweep_then_the_campaign_resumes(tmp_path, rig_and_calibrations):
+def test_sigkill_mid_sweep_then_the_campaign_resumes(tmp_path, rig_and_calibrations, request):
     simulator, rig, rig_config, calibrations = rig_and_calibrations
     plan = FrequencyPlan(start_hz=500.0, stop_hz=1990.0, step_hz=10.0)
     folder = tmp_path / "c"
     Campaign.create(folder, _sample(simulator), calibrations, plan, SETTINGS)
     with ControlClient.from_address(simulator.resources["control"]) as control:
         control.cap_turns = 1.0
+    rig.close()  # one controller per rig: the sweeping process must hold it alone
     code = ("from tests.app.test_campaign import sweep_in_subprocess as s; "
             f"s({str(folder)!r}, {str(rig_config)!r}, 1.0)")
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE,
@@ -163,6 +164,8 @@ def test_sigkill_mid_sweep_then_the_campaign_resumes(tmp_path, rig_and_calibrati
     campaign = Campaign.open(folder)
     entry = campaign.incomplete_run()
     assert entry is not None and entry.status == "running"
+    rig = open_rig(rig_config)
+    request.addfinalizer(rig.close)
     partial = read_run(folder / entry.file)
     assert 0 < partial.completed_points <= stored < plan.n_points
     assert np.all(np.isfinite(partial.mass))

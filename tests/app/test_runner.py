@@ -384,6 +384,7 @@ def test_rig_opens_from_the_config_and_names_what_is_wrong(sim, simulated_rig_co
     dead = tmp_path / "dead.toml"
     dead.write_text(text.replace(f"::{port}::", "::1::"))
     (tmp_path / "sensors.toml").write_text((simulated_rig_config.parent / "sensors.toml").read_text())
+    rig.close()  # the dead config shares the digitizer: one rig holds a resource at a time
     with pytest.raises(InstrumentError) as err:
         open_rig(dead)
     assert err.value.instrument == "waveform generator" and "::1::SOCKET" in str(err.value)

@@ -14,23 +14,42 @@ def free_port() -> int:
 
 @contextlib.contextmanager
 def serving(handle):
-    """Run ``handle(conn)`` on one accepted connection in a thread; yield the port."""
+    """Run ``handle(conn)`` on each accepted connection in a thread; yield the port.
+
+    More than one connection: a link reconnects after a timeout.
+    """
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen()
+    threads = []
 
-    def accept_one():
-        conn = server.accept()[0]
+    def serve(conn):
         with conn:
-            handle(conn)
+            try:
+                handle(conn)
+            except OSError:
+                pass  # the client went away first
 
-    thread = threading.Thread(target=accept_one, daemon=True)
-    thread.start()
+    def accept_all():
+        while True:
+            try:
+                conn = server.accept()[0]
+            except OSError:
+                return  # the listener was shut down
+            thread = threading.Thread(target=serve, args=(conn,), daemon=True)
+            threads.append(thread)
+            thread.start()
+
+    acceptor = threading.Thread(target=accept_all, daemon=True)
+    acceptor.start()
     try:
         yield server.getsockname()[1]
     finally:
-        thread.join(timeout=5)
+        server.shutdown(socket.SHUT_RDWR)
         server.close()
+        acceptor.join(timeout=5)
+        for thread in threads:
+            thread.join(timeout=5)
 
 
 @contextlib.contextmanager

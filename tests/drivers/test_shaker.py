@@ -80,8 +80,8 @@ def test_check_response_limits():
 def test_ramp_down_lowers_amplitude_geometrically_then_output_off():
     sleeps = []
     exchanges = PREPARE + [("FREQ 1000", None), ("VOLT 2", None), OK, ("OUTP ON", None), OK,
-                           ("VOLT 0.2", None), OK, ("VOLT 0.02", None), OK,
-                           ("VOLT 0.002", None), OK, ("OUTP OFF", None), OK]
+                           ("VOLT 0.2", None), ("VOLT 0.02", None), ("VOLT 0.002", None),
+                           ("OUTP OFF", None), OK]
     with expected_protocol(WaveformGenerator, exchanges) as gen:
         shaker = make(gen, sleeps)
         shaker.set_drive(1000.0, 2.0)
@@ -97,6 +97,26 @@ def test_safe_logs_and_continues_when_the_generator_is_gone(caplog):
         with caplog.at_level(logging.ERROR, logger="effmass.drivers.shaker"):
             shaker.safe()
     assert "switch the generator output off by hand" in caplog.text
+
+
+def test_switch_off_reads_the_output_back():
+    with expected_protocol(WaveformGenerator, [("OUTP OFF", None), ("OUTP?", "0")]) as gen:
+        assert make(gen).switch_off() is True
+
+
+def test_switch_off_is_not_verified_when_the_generator_still_reports_on(caplog):
+    exchanges = [("OUTP OFF", None), ("OUTP?", "1"), ("OUTP OFF", None), ("OUTP?", "1")]
+    with expected_protocol(WaveformGenerator, exchanges) as gen:
+        assert make(gen).switch_off() is False
+
+
+def test_switch_off_never_raises_on_a_dead_link(caplog):
+    exchanges = [("OUTP OFF", ConnectionResetError(104, "reset")), ("OUTP OFF", None),
+                 ("OUTP?", "0")]
+    with expected_protocol(WaveformGenerator, exchanges) as gen:
+        with caplog.at_level(logging.WARNING, logger="effmass.drivers.shaker"):
+            assert make(gen).switch_off() is True
+    assert "attempt 1 of 2" in caplog.text
 
 
 def test_bad_ramp_duration_still_switches_the_output_off():

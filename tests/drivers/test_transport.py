@@ -98,8 +98,7 @@ def test_visa_socket_sends_small_writes_immediately(silent_listener):
         link.close()
 
 
-def echo_lines_first_one_late(conn):
-    late = True
+def echo_lines_first_one_late(conn, late=True):
     buffer = b""
     while data := conn.recv(4096):
         buffer += data
@@ -121,5 +120,43 @@ def test_late_reply_after_a_timeout_does_not_answer_the_next_query():
             time.sleep(0.3)                     # the late reply arrives meanwhile
             link.timeout_s = 1.0
             assert link.query("SECOND?") == "reply to SECOND?"
+        finally:
+            link.close()
+
+
+def first_connection_silent_then_closed(conn):
+    """The first connection swallows one query and closes; later ones answer."""
+    first = not getattr(first_connection_silent_then_closed, "used", False)
+    first_connection_silent_then_closed.used = True
+    if first:
+        conn.recv(4096)
+        time.sleep(0.3)
+        return  # closes the connection after the client's timeout
+    echo_lines_first_one_late(conn, late=False)
+
+
+def test_a_timeout_then_a_closed_peer_reconnects_instead_of_draining_forever():
+    # Issue 12 finding 2: pyvisa-py's clear() spun forever on a connection the peer closed.
+    with serving(first_connection_silent_then_closed) as port:
+        link = VisaTransport.open(f"TCPIP0::127.0.0.1::{port}::SOCKET", instrument="generator",
+                                  timeout_s=0.15)
+        try:
+            with pytest.raises(InstrumentTimeout):
+                link.query("FIRST?")
+            time.sleep(0.4)                     # the peer has closed the first connection
+            assert link.stale
+            assert link.query("SECOND?") == "reply to SECOND?"
+            assert not link.stale
+        finally:
+            link.close()
+
+
+def test_a_peer_that_closes_is_reported_as_a_lost_connection_not_a_timeout():
+    with serving(lambda conn: conn.recv(4096)) as port:
+        link = VisaTransport.open(f"TCPIP0::127.0.0.1::{port}::SOCKET", instrument="digitizer",
+                                  timeout_s=0.3)
+        try:
+            with pytest.raises(ConnectionFailed, match="closed the connection"):
+                link.query("*OPC?")
         finally:
             link.close()
