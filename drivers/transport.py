@@ -223,16 +223,23 @@ class VisaTransport(_Link):
     def _exchange(self, command: str, call):
         if self._resource is None:
             raise self._connection_failed("the link was closed", command)
+        reconnected = False
         if self._stale:
             if self._reopen_with is not None:
                 self._reconnect(command)
+                reconnected = True
             else:  # a resource handed in (a recorded exchange) cannot be reopened: clear it
                 with self._mapped(command):
                     self._resource.clear()
                 self._stale = False
         self._stale = True
-        with self._mapped(command):
-            result = call()
+        try:
+            with self._mapped(command):
+                result = call()
+        except ConnectionFailed as exc:
+            if reconnected:  # a new connection that fails at once: nobody is there
+                raise self._unreachable(command, exc.__cause__ or exc) from exc
+            raise
         self._stale = False
         return result
 

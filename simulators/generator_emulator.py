@@ -112,6 +112,13 @@ class GeneratorEmulator(ScpiDevice):
         self._phase_jump = True
         self._published = None
 
+    def inject_reset(self) -> None:
+        """Back to the defaults (output off) as if reset behind the controller's back (a
+        power glitch, someone at the front panel); the plant sees the output go off."""
+        with self.lock:
+            self.reset()
+            self._publish()
+
     @property
     def load_factor(self) -> float:
         """Displayed / EMF voltage for the load setting."""

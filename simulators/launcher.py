@@ -20,6 +20,7 @@ from effmass.simulators.clock import SimClock
 from effmass.simulators.control import ControlDevice
 from effmass.simulators.digitizer_emulator import DEFAULT_CHANNEL_MAP, DigitizerEmulator
 from effmass.simulators.errors import SimulatorConfigError
+from effmass.simulators.faults import FaultPlan
 from effmass.simulators.generator_emulator import GeneratorEmulator
 from effmass.simulators.line_server import LineServer
 from effmass.simulators.plant.press import PressPlant
@@ -73,6 +74,7 @@ class SimulatedRig:
     plant, clock : Plant, SimClock
     generator, digitizer, press, control : the emulated devices (their state, for tests)
     servers : dict of LineServer by name (stop one to simulate a dead instrument)
+    faults : dict of FaultPlan by server name (`simulators.faults`: schedule faults there)
     """
 
     def __init__(self, preset: str = "tungsten", fast: bool = True, seed: int = 0,
@@ -100,12 +102,15 @@ class SimulatedRig:
                                    self.clock)
         self.control = ControlDevice(self.plant, self.clock, preset if replay is None
                                      else "replay")
+        devices = (("generator", self.generator), ("digitizer", self.digitizer),
+                   ("press", self.press), ("control", self.control))
+        self.faults = {name: FaultPlan(device, seed=seed * len(devices) + index)
+                       for index, (name, device) in enumerate(devices)}
         self.servers = {
             name: LineServer(device.session, host, ports.get(name, 0),
                              terminator=b"\r" if name == "press" else b"\n",
-                             name=f"simulated {name}")
-            for name, device in (("generator", self.generator), ("digitizer", self.digitizer),
-                                 ("press", self.press), ("control", self.control))}
+                             name=f"simulated {name}", faults=self.faults[name])
+            for name, device in devices}
 
     def start(self) -> SimulatedRig:
         """Start all servers (all or none: a failure stops those already started)."""

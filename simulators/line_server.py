@@ -12,10 +12,12 @@ from __future__ import annotations
 import logging
 import select
 import socket
+import struct
 import threading
 from collections.abc import Callable
 
 from effmass.simulators.errors import SimulatorError
+from effmass.simulators.faults import FaultPlan
 
 log = logging.getLogger(__name__)
 
@@ -49,13 +51,17 @@ class LineServer:
         End of a request line (``b"\\n"`` for SCPI, ``b"\\r"`` for the Mark-10 stand).
     name : str
         Used in thread names and messages.
+    faults : FaultPlan, optional
+        Injected faults (`simulators.faults`): asked at each accept, request and reply.
     """
 
     max_line = 1 << 16
 
     def __init__(self, session_factory: Callable[[], Session], host: str = "127.0.0.1",
-                 port: int = 0, terminator: bytes = b"\n", name: str = "line server") -> None:
+                 port: int = 0, terminator: bytes = b"\n", name: str = "line server",
+                 faults: FaultPlan | None = None) -> None:
         self._factory = session_factory
+        self.faults = faults
         self._requested = (host, int(port))
         self.terminator = terminator
         self.name = name
@@ -132,6 +138,11 @@ class LineServer:
                 conn, peer = self._listener.accept()
             except OSError:
                 break  # listener shut down by stop()
+            if self.faults is not None and not self.faults.on_accept():
+                # Refused: reset at once (SO_LINGER 0), as a port with no listener would.
+                conn.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                conn.close()
+                continue
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             with self._guard:
                 if self._stopping.is_set():
@@ -167,8 +178,14 @@ class LineServer:
                                 self.name, len(buffer))
                     buffer = b""
                 interrupted = getattr(session, "interrupted", None)
+                faults = self.faults
                 for index, line in enumerate(lines):
+                    fault = faults.on_request(line.strip()) if faults is not None else None
+                    if faults is not None and faults.drops(fault):
+                        return  # the finally closes the connection, unanswered
                     reply = self._answer(session, line.strip())
+                    if faults is not None:
+                        reply = None if faults.stalled() else faults.on_reply(fault, reply)
                     if not reply:
                         continue
                     if interrupted is not None and _more_coming(conn, lines[index + 1:], buffer) \
