@@ -1,9 +1,10 @@
 """Fixtures shared by every test layer, and the guard every test runs under.
 
-``no_leaks`` (autouse): a test must end every thread it started and close every socket it
-opened. The threads (``threading.enumerate()``) and open socket descriptors (Linux:
-``/proc/self/fd`` links ``socket:[inode]``) after the test are compared with those before it,
-after a short grace for threads that are finishing; anything new fails the test, named.
+``no_leaks`` (autouse): a test must end every thread it started, close every socket it
+opened and reap every process it started. The threads (``threading.enumerate()``), open socket
+descriptors (Linux: ``/proc/self/fd`` links ``socket:[inode]``) and child processes after the
+test are compared with those before it, after a short grace for threads that are finishing;
+anything new fails the test, named (`tests.leaks`).
 
 ``start_simulated_rig(**kwargs)``: start a `simulators.launcher.SimulatedRig` (keyword
 arguments as its constructor's: preset, fast, seed, replay, ...; ``timing="ideal"`` unless
@@ -45,7 +46,7 @@ LEAK_GRACE_S = 2.0
 
 @pytest.fixture(autouse=True)
 def no_leaks():
-    """Fail the test if it leaves a thread running or a socket open (named in the failure)."""
+    """Fail the test if it leaves a thread running, a socket open or a child process (named)."""
     before = snapshot()
     yield
     deadline = time.monotonic() + LEAK_GRACE_S

@@ -1,9 +1,11 @@
-"""What a test leaves behind: threads still running and sockets still open.
+"""What a test leaves behind: threads still running, sockets still open, child processes.
 
-`snapshot()` records the live threads and the open socket descriptors; `leaks_since(before)`
-names what is new since then. Sockets are read from ``/proc/self/fd`` (Linux); where that does
-not exist only threads are checked. A socket is described by its ``/proc/net`` entry (protocol,
-addresses, TCP state) so that a failure says which server or client it was.
+`snapshot()` records the live threads, the open socket descriptors and the child processes;
+`leaks_since(before)` names what is new since then. Sockets are read from ``/proc/self/fd`` and
+children from ``/proc/self/task/*/children`` (Linux); where those do not exist only threads are
+checked. A socket is described by its ``/proc/net`` entry (protocol, addresses, TCP state) so
+that a failure says which server or client it was; a child by its command line (a child that
+has exited but was never waited for is still one).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 _FD_DIR = Path("/proc/self/fd")
+_TASK_DIR = Path("/proc/self/task")
 _REPOSITORY = str(Path(__file__).resolve().parents[1])
 
 _TCP_STATES = {"01": "ESTABLISHED", "02": "SYN_SENT", "03": "SYN_RECV", "04": "FIN_WAIT1",
@@ -27,10 +30,12 @@ _TCP_STATES = {"01": "ESTABLISHED", "02": "SYN_SENT", "03": "SYN_RECV", "04": "F
 class Snapshot:
     threads: frozenset[threading.Thread]
     sockets: frozenset[tuple[int, str]]     # (fd, "socket:[inode]")
+    children: frozenset[int]                # pids
 
 
 def snapshot() -> Snapshot:
-    return Snapshot(frozenset(t for t in threading.enumerate() if t.is_alive()), _open_sockets())
+    return Snapshot(frozenset(t for t in threading.enumerate() if t.is_alive()), _open_sockets(),
+                    _children())
 
 
 def leaks_since(before: Snapshot) -> list[str]:
@@ -38,7 +43,8 @@ def leaks_since(before: Snapshot) -> list[str]:
     now = snapshot()
     threads = sorted(now.threads - before.threads, key=lambda t: t.name)
     sockets = sorted(now.sockets - before.sockets)
-    if not threads and not sockets:
+    children = sorted(now.children - before.children)
+    if not threads and not sockets and not children:
         return []
     frames = sys._current_frames()
     described = _describe_sockets() if sockets else {}
@@ -46,6 +52,7 @@ def leaks_since(before: Snapshot) -> list[str]:
              f"{_where(frames.get(t.ident))}" for t in threads]
     lines += [f"socket fd {fd} {inode} {described.get(inode, '(not in /proc/net)')}"
               for fd, inode in sockets]
+    lines += [f"child process {pid} {_command(pid)}" for pid in children]
     return lines
 
 
@@ -66,6 +73,27 @@ def _open_sockets() -> frozenset[tuple[int, str]]:
 def _target(thread: threading.Thread) -> str:
     target = getattr(thread, "_target", None)      # the callable given to Thread(target=...)
     return f", target {getattr(target, '__qualname__', repr(target))}" if target is not None else ""
+
+
+def _children() -> frozenset[int]:
+    pids = set()
+    for listing in _TASK_DIR.glob("*/children") if _TASK_DIR.is_dir() else ():
+        try:
+            pids.update(int(pid) for pid in listing.read_text().split())
+        except OSError:                      # the task ended meanwhile
+            continue
+    return frozenset(pids)
+
+
+def _command(pid: int) -> str:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        raw = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return "(gone)"
+    if stat.rpartition(")")[2].split()[0] == "Z":
+        return "(exited, never waited for)"
+    return repr(raw.replace(b"\0", b" ").decode(errors="replace").strip())   # empty while it execs
 
 
 def _where(frame) -> str:

@@ -1,6 +1,9 @@
 """The leak guard's own check: it names a thread still running and a socket still open."""
 
+import os
 import socket
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -48,3 +51,27 @@ def test_a_thread_or_socket_that_was_there_before_is_not_a_leak():
     finally:
         release.set()
         worker.join(timeout=10)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="children are found through Linux' /proc")
+def test_a_child_process_is_named_until_it_is_waited_for():
+    before = snapshot()
+    child = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    try:
+        leaked = leaks_since(before)
+        assert len(leaked) == 1 and leaked[0].startswith(f"child process {child.pid} ")
+    finally:
+        child.communicate(timeout=30)
+    assert leaks_since(before) == []
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="children are found through Linux' /proc")
+def test_a_child_that_exited_but_was_never_waited_for_is_named_so():
+    before = snapshot()
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    try:
+        os.waitid(os.P_PID, child.pid, os.WEXITED | os.WNOWAIT)     # ended, left unreaped
+        assert leaks_since(before) == [f"child process {child.pid} (exited, never waited for)"]
+    finally:
+        child.wait(timeout=30)
+    assert leaks_since(before) == []

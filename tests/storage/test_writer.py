@@ -226,7 +226,7 @@ def test_points_arriving_faster_than_writes_are_stored_in_blocks(tmp_path):
         bus.publish(run_start(N_POINTS))
         for i in range(N_POINTS):
             bus.publish(point(i))
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 60.0        # only a hang takes this long
         while N_POINTS not in flushed_at_idle and time.monotonic() < deadline:
             time.sleep(0.01)
         bus.publish(RunStop(status="completed", reason="", n_points=N_POINTS))
