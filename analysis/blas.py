@@ -38,8 +38,9 @@ def single_threaded_blas():
     """Run this thread's BLAS calls on one core.
 
     The matrices here are a few thousand by a few tens: BLAS threads cannot speed them up,
-    and on a loaded machine they wait for each other (measured 3-10x slower fits). Without
-    an OpenBLAS that offers the thread-local setting, nothing changes.
+    and on a loaded machine they wait for each other, which slows the fits down
+    (docs/bench/notes.md). Without an OpenBLAS that offers the thread-local setting,
+    nothing changes.
     """
     setters = _blas_thread_setters()
     previous = [setter(1) for setter in setters]

@@ -3,8 +3,8 @@ derivatives, one pass over the grid each.
 
 The fits spend their time building these matrices (a few thousand grid points by a few
 tens of poles) dozens of times per spectrum; in numpy each of the ~25 elementwise steps is
-a pass over memory, and the whole costs ten times what one fused loop does (measured
-270 us against 27 us for six poles on the standard grid). The matrices are returned
+a pass over memory, and the whole costs several times what one fused loop does
+(docs/bench/notes.md). The matrices are returned
 transposed, one row per parameter, in the stacked layout of ``analysis.refine._stack``:
 the weighted real parts of the model at every grid point, then the weighted imaginary
 parts at the first ``rows - m`` points (``M(0)`` is real and comes last in the grid).

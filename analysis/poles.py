@@ -177,8 +177,8 @@ def _star_resolved(prepared, refined, min_z, previous):
     A pole added right under the main peak can split it into a near-degenerate pair that
     lowers the BIC a little but leaves neither residue determined; such a model cannot vouch
     for ``omega*`` (``_vouch``). A broad pole that absorbs background under the main peak can
-    take over as the pole of largest residue there (measured: a Q 1.6 pole 2.5 kHz from the
-    main mode of a glass packing). The search takes neither: an addition may move ``omega*``
+    take over as the pole of largest residue there (a glass packing's case: docs/bench/notes.md).
+    The search takes neither: an addition may move ``omega*``
     by less than its half-width, not replace it.
     """
     star = _star(prepared, refined)

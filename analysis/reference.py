@@ -48,12 +48,9 @@ Where it breaks down, and the guards:
   continuation a distance ``h`` off the axis amplifies the node noise; the more nodes and the
   closer they are (the all-points option), the larger the amplification and the more
   spurious doublets near the axis.  A wide, strided window of a few tens of nodes keeps it
-  moderate; the Monte-Carlo error measures it.  Measured on the synthetic tungsten preset
-  (``analysis.synthetic.tungsten_case``): exact to 2e-13 on clean data; with noise 1e-4 to
-  1e-3 of ``max |M|`` the Monte-Carlo std of ``omega*`` is 25 to 70 times the Cramér–Rao
-  bound (a least-squares fit of the same data reaches the bound), and the error is
-  ``~0.25 x noise_rel`` relative.  Through all 2981 points the error of ``omega*`` at 1e-3
-  noise was 3.6 times that of the 12-node window, at 100 times the cost (64 s).
+  moderate; the Monte-Carlo error measures it.  How far above the Cramér–Rao bound that
+  leaves ``omega*`` (a least-squares fit of the same data reaches it): ``docs/bench/analysis.md``
+  and ``docs/bench/notes.md``.
 """
 
 from __future__ import annotations
