@@ -2,8 +2,8 @@
 
     python -m bench.presets_bench        # writes docs/bench/presets.md
 
-``effmass demo --preset P --stresses 5 --step-hz 20`` (the run `tests/e2e/test_presets.py`
-checks): simulated instruments, sweeps, run files and the analysis. Reported: the stress
+``effmass demo --preset P --stresses 5 --step-hz 20`` (`tests/e2e/test_presets.py` checks the
+same campaign with 40 Hz steps): simulated instruments, sweeps, run files and the analysis. Reported: the stress
 exponent Omega' and the press exponent alpha with their standard errors, next to the
 preset's values, and the wall time of each demo.
 """
@@ -17,16 +17,17 @@ import time
 from pathlib import Path
 
 from effmass.simulators.plant.sample import SampleModel
-from tests.e2e.preset_demo import DEMO_OPTIONS, demo_scaling
+from tests.e2e.preset_demo import demo_options, demo_scaling
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "bench" / "presets.md"
 PRESETS = ("tungsten", "glass", "steel")
+STEP_HZ = 20.0
 
 
 def main() -> None:
     lines = ["# Material presets end to end", "",
              f"Written by `python -m bench.presets_bench` (bench/presets_bench.py): `effmass demo --preset P "
-             f"{' '.join(DEMO_OPTIONS)}`, fast simulated rig. Wall times on the shared machine.", "",
+             f"{' '.join(demo_options(STEP_HZ))}`, fast simulated rig. Wall times on the shared machine.", "",
              "| preset | Omega' recovered | preset Omega' | alpha recovered | preset alpha | wall (s) |",
              "|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as scratch:
@@ -34,7 +35,7 @@ def main() -> None:
             truth = SampleModel.preset(preset)
             start = time.perf_counter()
             with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-                s = demo_scaling(preset, Path(scratch) / preset)
+                s = demo_scaling(preset, Path(scratch) / preset, STEP_HZ)
             wall = time.perf_counter() - start
             lines.append(f"| {preset} | {s['omega_prime']:.4f} ± {s['omega_prime_std']:.4f} | {truth.omega_prime} "
                          f"| {s['alpha']:.6f} ± {s['alpha_std']:.6f} | {truth.alpha} | {wall:.0f} |")

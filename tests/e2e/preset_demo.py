@@ -4,13 +4,17 @@ import json
 
 from effmass.app.cli import main
 
-# 5 stresses and 20 Hz steps: enough runs for the exponents' fits, short enough for CI.
-DEMO_OPTIONS = ("--stresses", "5", "--step-hz", "20")
+STRESSES = 5
 
 
-def demo_scaling(preset: str, out) -> dict:
-    """Run ``effmass demo --preset PRESET`` into ``out``; the analysis' ``scaling`` entry."""
-    code = main(["demo", "--out", str(out), "--preset", preset, *DEMO_OPTIONS])
+def demo_options(step_hz: float) -> list[str]:
+    return ["--stresses", str(STRESSES), "--step-hz", f"{step_hz:g}"]
+
+
+def demo_scaling(preset: str, out, step_hz: float) -> dict:
+    """Run ``effmass demo --preset PRESET`` (5 stresses, ``step_hz`` steps) into ``out``; the
+    analysis' ``scaling`` entry."""
+    code = main(["demo", "--out", str(out), "--preset", preset, *demo_options(step_hz)])
     if code != 0:
         raise RuntimeError(f"effmass demo --preset {preset} exited with {code}")
     return json.loads((out / "analysis.json").read_text())["scaling"]

@@ -12,7 +12,8 @@ from tests.e2e.preset_demo import demo_scaling
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["tungsten", "glass", "steel"])
 def test_demo_recovers_the_preset_exponents(preset, tmp_path):
-    scaling = demo_scaling(preset, tmp_path / preset)
+    # 40 Hz steps: half the benchmark's points per sweep, still enough for the exponents' fits.
+    scaling = demo_scaling(preset, tmp_path / preset, step_hz=40.0)
     truth = SampleModel.preset(preset)
     assert abs(scaling["omega_prime"] - truth.omega_prime) < 3 * scaling["omega_prime_std"]
     assert scaling["omega_prime_std"] < 0.02
