@@ -179,6 +179,24 @@ def test_pause_after_an_abort_is_refused(sim):
     assert "was aborted" in _refused(runner.pause)
 
 
+def test_an_abort_while_paused_ends_the_run_without_resuming(sim):
+    simulated, rig = sim
+
+    def hook(event):
+        if isinstance(event, PointMeasured) and event.index == 2:
+            runner.pause()
+        elif isinstance(event, RunPaused):
+            runner.abort("stopped while paused")
+
+    rec = Recorder(hook)
+    runner = _runner(sim, rec)
+    summary = runner.run()
+    assert summary.status == "aborted" and summary.reason == "stopped while paused"
+    assert len(rec.of(RunPaused)) == 1 and rec.of(RunResumed) == []
+    assert summary.n_points == rec.of(RunPaused)[0].index and runner.state is RunState.ABORTED
+    assert not _output_on(simulated)
+
+
 def test_an_abort_before_the_start_stops_the_run_before_it_drives(sim):
     simulated, rig = sim
     rec = Recorder()
