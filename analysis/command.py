@@ -38,6 +38,7 @@ from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
 from effmass.analysis.spectrum import Spectrum
 from effmass.analysis.textio import read_spectrum_text
+from effmass.common.checks import non_negative, positive
 from effmass.common.stress_path import LoadBranch
 
 SECOND_MODE_MIN_RESIDUE = 0.1
@@ -266,13 +267,10 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
             raise AnalysisError(f"analyze() needs Spectrum objects, got {type(s).__name__}; use load_inputs()")
     if (press_alpha is None) != (press_alpha_std is None):
         raise AnalysisError("give the press exponent alpha together with its standard error (alpha_std)")
-    if press_alpha is not None and not (
-        np.isfinite(press_alpha) and press_alpha > 0 and np.isfinite(press_alpha_std) and press_alpha_std >= 0
-    ):
-        raise AnalysisError(
-            f"press alpha = {press_alpha} +- {press_alpha_std} is out of range: alpha must be > 0 and its "
-            "error >= 0 (from the press calibration, e.g. 1.15 +- 0.01)"
-        )
+    if press_alpha is not None:
+        hint = "take alpha and its error from the press calibration, e.g. 1.15 +- 0.01"
+        positive(press_alpha, "press alpha", AnalysisError, hint=hint)
+        non_negative(press_alpha_std, "press alpha_std", AnalysisError, hint=hint)
     runs, failed, errors = [], [], []
     for spectrum in spectra:
         try:

@@ -66,6 +66,7 @@ from effmass.analysis.model import pole_expansion
 from effmass.analysis.muller import muller
 from effmass.analysis.prepare import noise_level
 from effmass.analysis.result import assemble_fit
+from effmass.common.checks import positive
 
 CONTOUR_POINTS = 32
 WINDOW_WIDTHS = 6.0
@@ -172,8 +173,7 @@ def _check_options(nodes, stride, max_poles, min_snr, draws, uncertainty, max_it
         raise AnalysisError(f"stride = {stride!r}: use a positive integer, or None for automatic")
     if not _count(max_poles, 1):
         raise AnalysisError(f"max_poles = {max_poles!r}: use a positive integer")
-    if not (isinstance(min_snr, (int, float)) and np.isfinite(min_snr) and min_snr > 0):
-        raise AnalysisError(f"min_snr = {min_snr!r}: use a positive number of noise sigmas")
+    positive(min_snr, "min_snr", AnalysisError, hint="use a positive number of noise sigmas")
     if uncertainty not in ("monte-carlo", "linearised"):
         raise AnalysisError(f"uncertainty = {uncertainty!r}: use 'monte-carlo' or 'linearised'")
     if uncertainty == "monte-carlo" and not _count(draws, 5):

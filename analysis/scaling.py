@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from effmass.analysis.errors import FitError
+from effmass.common.checks import positive
 
 KPA = 1.0e3
 TWO_PI = 2.0 * np.pi
@@ -108,9 +109,7 @@ def power_law_fit(stress_pa, omega_abs_rad_s, omega_std_rad_s=None, *, shear_mod
         Fewer than two distinct stresses, non-positive values, or no way to give an error.
     """
     s, w = _checked_series(stress_pa, omega_abs_rad_s, "power-law fit")
-    if shear_modulus_pa is not None and not (np.isfinite(shear_modulus_pa) and shear_modulus_pa > 0):
-        raise FitError(f"shear modulus {shear_modulus_pa!r} Pa must be finite and > 0")
-    ref = KPA if shear_modulus_pa is None else float(shear_modulus_pa)
+    ref = KPA if shear_modulus_pa is None else positive(shear_modulus_pa, "shear modulus", FitError, unit="Pa")
     x = np.log10(s / ref)
     y = np.log10(w / TWO_PI / 1e3)
     n = x.size

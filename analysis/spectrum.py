@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from effmass.analysis.errors import InvalidSpectrumError
+from effmass.common.checks import non_negative, positive
 from effmass.common.stress_path import LoadBranch
 
 
@@ -28,17 +29,11 @@ def _frozen_array(values, dtype, name):
     return arr
 
 
-def _optional_scalar(value, name, allow_zero):
+def _optional_scalar(value, name, allow_zero, unit):
     if value is None:
         return None
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InvalidSpectrumError(f"{name} = {value!r} is not a number; pass a float or None") from None
-    if not np.isfinite(number) or number < 0 or (number == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise InvalidSpectrumError(f"{name} = {number} is out of range; it must be finite and {bound}")
-    return number
+    check = non_negative if allow_zero else positive
+    return check(value, name, InvalidSpectrumError, unit=unit)
 
 
 @dataclass(frozen=True)
@@ -97,9 +92,9 @@ class Spectrum:
         object.__setattr__(self, "f_hz", f_hz)
         object.__setattr__(self, "mass", mass)
         object.__setattr__(self, "mass_std", self._checked_std(f_hz.size))
-        object.__setattr__(self, "stress_pa", _optional_scalar(self.stress_pa, "stress_pa", True))
+        object.__setattr__(self, "stress_pa", _optional_scalar(self.stress_pa, "stress_pa", True, "Pa"))
         object.__setattr__(
-            self, "static_mass_kg", _optional_scalar(self.static_mass_kg, "static_mass_kg", False)
+            self, "static_mass_kg", _optional_scalar(self.static_mass_kg, "static_mass_kg", False, "kg")
         )
         object.__setattr__(self, "source", str(self.source))
         object.__setattr__(self, "metadata", dict(self.metadata))

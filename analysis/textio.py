@@ -36,6 +36,7 @@ import numpy as np
 
 from effmass.analysis.errors import InputFormatError
 from effmass.analysis.spectrum import Spectrum
+from effmass.common.checks import non_negative, positive
 from effmass.common.stress_path import LoadBranch
 
 REQUIRED = ("f_hz", "M1_kg", "M2_kg")
@@ -186,9 +187,8 @@ def _numeric_meta(value, key, source):
         number = float(value)
     except ValueError:
         raise InputFormatError(f"{source}: metadata {key} = {value!r} is not a number (in {unit})") from None
-    if not math.isfinite(number) or number < 0 or (number == 0 and not allow_zero):
-        raise InputFormatError(f"{source}: metadata {key} = {value} {unit} is out of range")
-    return number
+    check = non_negative if allow_zero else positive
+    return check(number, f"{source}: metadata {key}", InputFormatError, unit=unit)
 
 
 def _branch_meta(value, source):

@@ -10,17 +10,14 @@ the simulator's virtual clock over its control port instead of sleeping.
 
 from __future__ import annotations
 
-import math
 import time
 
 from effmass.app.errors import PlanError
+from effmass.common.checks import non_negative
 
 
 def _duration(dt: float) -> float:
-    dt = float(dt)
-    if not math.isfinite(dt) or dt < 0:
-        raise PlanError(f"cannot wait {dt!r} s: a wait must be finite and non-negative")
-    return dt
+    return non_negative(dt, "wait", PlanError, unit="s")
 
 
 class RealClock:

@@ -11,6 +11,7 @@ from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
 from effmass.app.errors import ConfigError
+from effmass.common.checks import positive
 from effmass.drivers.errors import LimitError
 from effmass.drivers.shaker import ShakerLimits
 
@@ -163,12 +164,8 @@ def _values(path: Path, data: dict, name: str, expected, optional: bool = False)
 
 def _check_values(cfg: RigConfig) -> None:
     path = cfg.path
-    for section in ("generator", "digitizer"):
-        if not getattr(cfg, section).timeout_s > 0:
-            raise ConfigError(f"rig config {path}: [{section}] timeout_s must be positive")
-    if not 0 < cfg.shaker.amplifier_gain < float("inf"):
-        raise ConfigError(f"rig config {path}: [shaker] amplifier_gain = {cfg.shaker.amplifier_gain} must be "
-                          "a positive finite number")
+    for section, key in (("generator", "timeout_s"), ("digitizer", "timeout_s"), ("shaker", "amplifier_gain")):
+        positive(getattr(getattr(cfg, section), key), f"rig config {path}: [{section}] {key}", ConfigError)
     channels = {k: getattr(cfg.digitizer, k) for k in
                 ("force_channel", "accel1_channel", "accel2_channel", "drive_channel")}
     for key, ch in channels.items():

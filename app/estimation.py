@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from effmass.app.errors import MeasurementError
+from effmass.common.checks import positive
 
 
 @dataclass(frozen=True)
@@ -132,9 +133,9 @@ def _checked(samples, dt, frequency_hz, harmonics):
     y = y[None, :] if y.ndim == 1 else y
     if y.ndim != 2:
         raise MeasurementError(f"samples have shape {y.shape}; pass (n,) or (channels, n)")
-    if not (np.isfinite(dt) and dt > 0 and np.isfinite(frequency_hz) and frequency_hz > 0):
-        raise MeasurementError(f"dt = {dt} s and frequency = {frequency_hz} Hz must be positive "
-                               "and finite; check the digitizer preamble and the plan")
+    hint = "check the digitizer preamble and the plan"
+    dt = positive(dt, "dt", MeasurementError, unit="s", hint=hint)
+    frequency_hz = positive(frequency_hz, "frequency", MeasurementError, unit="Hz", hint=hint)
     if not np.all(np.isfinite(y)):
         bad = np.flatnonzero(~np.all(np.isfinite(y), axis=1)).tolist()
         raise MeasurementError(f"record channels {bad} contain NaN or inf samples; "

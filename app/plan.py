@@ -13,6 +13,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from effmass.app.errors import PlanError
+from effmass.common.checks import finite, non_negative, positive
 from effmass.drivers.shaker import ShakerLimits
 
 # Harmonics 2..5 are fitted next to the fundamental: the record must resolve the 5th.
@@ -23,16 +24,6 @@ MAX_SWEEP_SIGNAL_S = 24 * 3600.0
 MAX_PLAN_POINTS = 100_000
 """Most frequencies one plan may hold (the standard plan has 1490; a 1 Hz step over the whole
 shaker band 20000): checked from the parameters before any array is built."""
-
-
-def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise PlanError(f"{name} = {value!r} is not a number; give it in SI units") from None
-    if not math.isfinite(v):
-        raise PlanError(f"{name} = {value!r} is not finite; give a finite value in SI units")
-    return v
 
 
 @dataclass(frozen=True)
@@ -62,25 +53,19 @@ class FrequencyPlan:
     direction: str = "up"
 
     def __post_init__(self):
-        start = _finite("start_hz", self.start_hz)
-        stop = _finite("stop_hz", self.stop_hz)
-        if start <= 0:
-            raise PlanError(f"start_hz = {start} Hz must be positive; start the sweep above 0 Hz")
+        start = positive(self.start_hz, "start_hz", PlanError, unit="Hz", hint="start the sweep above 0 Hz")
+        stop = finite(self.stop_hz, "stop_hz", PlanError, unit="Hz")
         if stop <= start:
             raise PlanError(f"start_hz = {start} Hz is not below stop_hz = {stop} Hz; "
                             "give start < stop and choose the order with direction='up'|'down'")
         if self.direction not in ("up", "down"):
             raise PlanError(f"direction = {self.direction!r}; use 'up' or 'down'")
         if self.spacing == "lin":
-            step = _finite("step_hz", self.step_hz)
-            if step <= 0:
-                raise PlanError(f"step_hz = {step} Hz must be positive for a linear plan")
+            positive(self.step_hz, "step_hz", PlanError, unit="Hz", hint="a linear plan steps up by it")
         elif self.spacing == "log":
             if self.points_per_decade is None:
                 raise PlanError("a log plan needs points_per_decade (e.g. 100)")
-            ppd = _finite("points_per_decade", self.points_per_decade)
-            if ppd <= 0:
-                raise PlanError(f"points_per_decade = {ppd} must be positive")
+            positive(self.points_per_decade, "points_per_decade", PlanError)
         else:
             raise PlanError(f"spacing = {self.spacing!r}; use 'lin' or 'log'")
         steps = self._steps()
@@ -216,18 +201,14 @@ class SweepSettings:
     monitor_drive: bool = True
 
     def __post_init__(self):
+        above_zero = ("measure_cycles", "level_value", "level_tolerance_db", "max_step_db",
+                      "max_drive_vpp", "initial_drive_vpp", "initial_range_v", "max_points")
         for f in fields(self):
             if f.type in ("float", "int"):
-                v = _finite(f.name, getattr(self, f.name))
-                if v < 0:
-                    raise PlanError(f"{f.name} = {v} must not be negative")
+                check = positive if f.name in above_zero else non_negative
+                check(getattr(self, f.name), f.name, PlanError)
         if self.level_kind not in ("acceleration", "displacement"):
             raise PlanError(f"level_kind = {self.level_kind!r}; use 'acceleration' or 'displacement'")
-        positive = ("measure_cycles", "level_value", "level_tolerance_db", "max_step_db",
-                    "max_drive_vpp", "initial_drive_vpp", "initial_range_v", "max_points")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise PlanError(f"{name} = {getattr(self, name)} must be positive")
         if self.min_points > self.max_points:
             raise PlanError(f"min_points = {self.min_points} exceeds max_points = {self.max_points}")
         if not self.alarm_db < self.abort_db:
@@ -400,9 +381,7 @@ def estimate_duration(plan: FrequencyPlan, settings: SweepSettings,
     DurationEstimate
         ``signal_s = sum_f [settle_s(f) + measure_s(f)]`` and ``overhead_s = n * overhead``.
     """
-    overhead = _finite("overhead_per_step_s", overhead_per_step_s)
-    if overhead < 0:
-        raise PlanError(f"overhead_per_step_s = {overhead} must not be negative")
+    overhead = non_negative(overhead_per_step_s, "overhead_per_step_s", PlanError, unit="s")
     f = plan.frequencies()
     signal = float(np.sum(settings.settle_s(f) + settings.measure_s(f)))
     return DurationEstimate(plan.n_points, signal, plan.n_points * overhead)

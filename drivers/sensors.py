@@ -12,7 +12,6 @@ accelerometers), optional ``conditioner_gain`` (default 1) and optional digitize
 
 from __future__ import annotations
 
-import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -21,6 +20,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from effmass.common.checks import positive
 from effmass.drivers.errors import SensorFileError
 from effmass.drivers.units import STANDARD_GRAVITY
 
@@ -125,14 +125,12 @@ def _fail(path: Path, sensor: str, message: str) -> SensorFileError:
 
 def _positive(path: Path, role: str, key: str, value, bounds, scale: float = 1.0) -> float:
     """``value * scale`` if ``value`` is a number and ``value * scale`` lies within ``bounds``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not math.isfinite(value) or value <= 0:
-        raise _fail(path, role, f"{key} must be a positive number, got {value!r}")
+    number = positive(value, key, lambda message: _fail(path, role, message))
     low, high = (b / scale for b in bounds)
-    if not low <= value <= high:
+    if not low <= number <= high:
         raise _fail(path, role, f"{key} = {value!r} is implausible (outside {low:.3g}..{high:.3g}); "
                     "copy it from the calibration certificate in the unit of the key")
-    return float(value) * scale
+    return number * scale
 
 
 def _sensitivity_v(path: Path, role: str, table: Mapping) -> float:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from effmass.common.checks import positive
 from effmass.drivers.errors import LimitError
 from effmass.drivers.instrument import checked_number
 from effmass.drivers.waveform_generator import WaveformGenerator, amplitude_range_vpp
@@ -54,11 +55,9 @@ class ShakerLimits:
 
     def __post_init__(self) -> None:
         for field in fields(self):
-            value = getattr(self, field.name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise LimitError(NAME, f"shaker limit {field.name} must be a positive finite "
-                                 f"number, got {value!r}; fix the [shaker] section of the "
-                                 "rig config.")
+            object.__setattr__(self, field.name, positive(
+                getattr(self, field.name), f"shaker limit {field.name}", lambda m: LimitError(NAME, m),
+                hint="fix the [shaker] section of the rig config"))
         if self.min_frequency_hz >= self.max_frequency_hz:
             raise LimitError(NAME, f"shaker min_frequency_hz ({self.min_frequency_hz:g}) must "
                              f"be below max_frequency_hz ({self.max_frequency_hz:g}); fix the "

@@ -9,10 +9,10 @@ its signals from these time stamps, so transients decay exactly as in real time 
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 
+from effmass.common.checks import finite, non_negative
 from effmass.simulators.errors import SimulatorError
 
 
@@ -54,8 +54,7 @@ class SimClock:
 
     def sleep_until(self, t: float) -> float:
         """Wait until simulated time ``t`` (s) and return the time then (never earlier than now)."""
-        if not math.isfinite(t):
-            raise SimulatorError(f"cannot wait until t = {t!r} s: give a finite time in seconds")
+        t = finite(t, "wait until t", SimulatorError, unit="s")
         if self.fast:
             with self._lock:
                 self._virtual_s = max(self._virtual_s, float(t))
@@ -67,8 +66,4 @@ class SimClock:
 
 
 def _duration(dt: float) -> float:
-    dt = float(dt)
-    if not math.isfinite(dt) or dt < 0:
-        raise SimulatorError(
-            f"cannot advance simulated time by {dt!r} s: give a finite, non-negative duration")
-    return dt
+    return non_negative(dt, "simulated time step", SimulatorError, unit="s")

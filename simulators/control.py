@@ -21,9 +21,9 @@ plus ``SYSTem:ERRor?`` and the other common commands of `ScpiDevice`.
 
 from __future__ import annotations
 
-import math
 import socket
 
+from effmass.common.checks import finite, non_negative
 from effmass.simulators.clock import SimClock
 from effmass.simulators.errors import SimulatorConnectionError, SimulatorError
 from effmass.simulators.scpi_parser import Call, Command, ScpiDevice, ScpiError, parse_number
@@ -178,10 +178,7 @@ class ControlClient:
 
     def advance(self, dt: float) -> float:
         """Let ``dt`` s of simulated time pass (returns when it has); return the new time."""
-        dt = float(dt)
-        if not math.isfinite(dt) or dt < 0:
-            raise SimulatorError(f"cannot advance simulated time by {dt!r} s: give a finite, "
-                                 "non-negative duration")
+        dt = non_negative(dt, "simulated time step", SimulatorError, unit="s")
         # One round trip: the sweep loop calls this for every settle wait.
         error, _, now = self.query(f"TIME:ADVance {dt!r};:SYSTem:ERRor?;:TIME?",
                                    extra_wait_s=dt).rpartition(";")
@@ -191,9 +188,7 @@ class ControlClient:
 
     def until(self, t: float) -> float:
         """Wait until simulated time ``t`` (s); return the time then (never earlier than now)."""
-        t = float(t)
-        if not math.isfinite(t):
-            raise SimulatorError(f"cannot wait until t = {t!r} s: give a finite time in seconds")
+        t = finite(t, "wait until t", SimulatorError, unit="s")
         error, _, now = self.query(f"TIME:UNTil {t!r};:SYSTem:ERRor?;:TIME?").rpartition(";")
         if not error.startswith("+0,"):
             raise SimulatorError(f"simulator refused TIME:UNTil {t!r}: {error}")

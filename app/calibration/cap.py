@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from effmass.app.calibration.press import PressCalibration
 from effmass.app.errors import CalibrationError
+from effmass.common.checks import positive
 from effmass.common.stress_path import LoadBranch
 
 # The simulated and the reference cup: M33x1 thread, 1 mm of travel per turn.
@@ -37,9 +38,8 @@ class CapCalibration:
     pitch_m: float = DEFAULT_PITCH_M
 
     def __post_init__(self):
-        if not (math.isfinite(self.pitch_m) and self.pitch_m > 0):
-            raise CalibrationError(f"thread pitch {self.pitch_m!r} m must be positive "
-                                   "(e.g. 1e-3 for an M33x1 thread)")
+        positive(self.pitch_m, "thread pitch", CalibrationError, unit="m",
+                 hint="give the cap's travel per turn, e.g. 1e-3 for an M33x1 thread")
 
     @property
     def max_turns(self) -> float:

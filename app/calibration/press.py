@@ -26,6 +26,7 @@ from scipy.optimize import least_squares
 
 from effmass.app.errors import CalibrationError
 from effmass.app.records import CalibrationRecord
+from effmass.common.checks import positive
 from effmass.common.stress_path import LoadBranch
 
 CUP_INNER_DIAMETER_M = 0.0254
@@ -257,10 +258,9 @@ def calibrate_press(curve: PressCycle, cup_inner_diameter_m: float = CUP_INNER_D
         With ``alpha`` (mean of branches) and its standard error
         ``sqrt(s_load^2 + s_unload^2) / 2``.
     """
-    if not (cup_inner_diameter_m > 0 and math.isfinite(cup_inner_diameter_m)):
-        raise CalibrationError(f"cup_inner_diameter_m = {cup_inner_diameter_m!r} must be > 0 m")
-    if sample_height_m is not None and not sample_height_m > 0:
-        raise CalibrationError(f"sample_height_m = {sample_height_m!r} must be > 0 m or None")
+    positive(cup_inner_diameter_m, "cup_inner_diameter_m", CalibrationError, unit="m")
+    if sample_height_m is not None:
+        positive(sample_height_m, "sample_height_m", CalibrationError, unit="m", hint="or None if unknown")
     if not 0 < fit_floor_fraction < 1:
         raise CalibrationError(f"fit_floor_fraction = {fit_floor_fraction!r} must be in (0, 1)")
     area = math.pi * cup_inner_diameter_m**2 / 4.0

@@ -8,11 +8,11 @@ stop. The stand is stopped whatever ends the run.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from effmass.app.calibration.press import PressCycle
 from effmass.app.errors import CalibrationError
+from effmass.common.checks import positive
 from effmass.drivers.errors import CsvFormatError
 from effmass.drivers.press_csv import load_press_csv
 
@@ -47,10 +47,7 @@ class PressProcedure:
     def __post_init__(self):
         for name in ("speed_mm_per_min", "force_limit_n", "travel_limit_m", "sample_interval_s",
                      "release_force_n", "max_duration_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise CalibrationError(f"press procedure: {name} = {value!r} must be a "
-                                       "positive number")
+            positive(getattr(self, name), f"press procedure: {name}", CalibrationError)
         if self.release_force_n >= self.force_limit_n:
             raise CalibrationError(f"press procedure: release_force_n {self.release_force_n} N "
                                    f"must be below force_limit_n {self.force_limit_n} N")

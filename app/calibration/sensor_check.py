@@ -7,13 +7,13 @@ mass or a resonance of the fixture.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from effmass.app.errors import CalibrationError
 from effmass.app.records import CalibrationRecord
+from effmass.common.checks import positive
 
 
 @dataclass(frozen=True)
@@ -59,8 +59,7 @@ def check_known_mass(frequency_hz, mass_kg, known_mass_kg: float, tolerance: flo
     SensorCheck
         ``passed`` is ``max_f |M(f) - m| / m <= tolerance``.
     """
-    if not (math.isfinite(known_mass_kg) and known_mass_kg > 0):
-        raise CalibrationError(f"known mass {known_mass_kg!r} kg must be finite and positive")
+    positive(known_mass_kg, "known mass", CalibrationError, unit="kg")
     if not 0 < tolerance < 1:
         raise CalibrationError(f"tolerance {tolerance!r} must be a fraction in (0, 1)")
     f = np.asarray(frequency_hz, dtype=float)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 from effmass.app.errors import CalibrationError, StorageError
+from effmass.common.checks import non_negative, positive
 from effmass.common.stress_path import LoadBranch
 
 #: How the run file's ``/entry/sample/direction`` spells an unknown branch.
@@ -35,16 +35,8 @@ def read_branch(text, where: str) -> LoadBranch | None:
                            "or '' (unknown) are valid: restore the file from a copy") from None
 
 
-def _positive(name: str, value, optional: bool = False):
-    if value is None and optional:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise CalibrationError(f"{name} = {value!r} is not a number; give it in SI units") from None
-    if not math.isfinite(v) or v <= 0:
-        raise CalibrationError(f"{name} = {value!r} must be finite and positive (SI units)")
-    return v
+def _positive(name: str, value, unit: str):
+    return None if value is None else positive(value, name, CalibrationError, unit=unit)
 
 
 @dataclass(frozen=True)
@@ -75,9 +67,8 @@ class Sample:
     def __post_init__(self):
         if not str(self.material).strip():
             raise CalibrationError("the sample has no material; name it (e.g. 'tungsten')")
-        object.__setattr__(self, "static_mass_kg", _positive("static_mass_kg", self.static_mass_kg,
-                                                                optional=True))
-        object.__setattr__(self, "size_m", _positive("size_m", self.size_m, optional=True))
+        object.__setattr__(self, "static_mass_kg", _positive("static_mass_kg", self.static_mass_kg, "kg"))
+        object.__setattr__(self, "size_m", _positive("size_m", self.size_m, "m"))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -103,10 +94,8 @@ class LoadState:
 
     def __post_init__(self):
         if self.stress_pa is not None:
-            v = float(self.stress_pa)
-            if not math.isfinite(v) or v < 0:
-                raise CalibrationError(f"stress_pa = {self.stress_pa!r} must be finite and >= 0 Pa")
-            object.__setattr__(self, "stress_pa", v)
+            object.__setattr__(self, "stress_pa", non_negative(self.stress_pa, "stress_pa", CalibrationError,
+                                                               unit="Pa"))
         if self.branch is not None and not isinstance(self.branch, LoadBranch):
             raise CalibrationError(f"branch = {self.branch!r}; use LoadBranch.LOAD, LoadBranch.UNLOAD "
                                    "or None (unknown)")

@@ -19,6 +19,7 @@ import numpy as np
 
 from effmass.analysis.errors import AnalysisError
 from effmass.analysis.textio import read_spectrum_text
+from effmass.common.checks import positive
 from effmass.simulators.plant.checks import finite_frequencies
 from effmass.simulators.plant.errors import PlantParameterError, ReplayError
 
@@ -81,9 +82,8 @@ class ReplaySample:
         if np.any(np.diff(f) == 0):
             raise ReplayError(f"{source}: repeated frequency {f[np.flatnonzero(np.diff(f) == 0)[0]]} Hz; "
                               "average the duplicates first")
-        m0 = None if static_mass_kg is None else float(static_mass_kg)
-        if m0 is not None and not (np.isfinite(m0) and m0 > 0):
-            raise ReplayError(f"{source}: static_mass_kg = {static_mass_kg!r} must be finite and > 0")
+        m0 = None if static_mass_kg is None else positive(static_mass_kg, f"{source}: static_mass_kg",
+                                                          ReplayError, unit="kg")
         f.setflags(write=False)
         m.setflags(write=False)
         return cls(f, m, None if stress_pa is None else float(stress_pa), m0, str(source),

@@ -137,7 +137,8 @@ def test_failed_run_is_listed_and_single_stress_gives_no_scaling():
 
 @pytest.mark.parametrize(
     ("kwargs", "word"),
-    [({"press_alpha": 1.15}, "together"), ({"press_alpha": -1.0, "press_alpha_std": 0.1}, "out of range")],
+    [({"press_alpha": 1.15}, "together"),
+     ({"press_alpha": -1.0, "press_alpha_std": 0.1}, "alpha = -1.0 must be a positive")],
 )
 def test_analyze_rejects_bad_alpha(kwargs, word):
     with pytest.raises(AnalysisError, match=word):

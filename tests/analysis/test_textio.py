@@ -66,7 +66,7 @@ def test_reads_a_file_and_keeps_the_path_as_given(tmp_path):
         ("f_hz,M1_kg,M2_kg\n100,0.1,0\n\n100,0.2,0\n", ":4:", "repeats line 2"),
         ("# stress_pa: 1\n# stress_pa: 2\nf_hz,M1_kg,M2_kg\n", ":2:", "twice"),
         ("# stress_pa: high\nf_hz,M1_kg,M2_kg\n100,0.1,0\n", "", "stress_pa = 'high'"),
-        ("# static_mass_kg: 0\nf_hz,M1_kg,M2_kg\n100,0.1,0\n", "", "out of range"),
+        ("# static_mass_kg: 0\nf_hz,M1_kg,M2_kg\n100,0.1,0\n", "", "static_mass_kg = 0.0 kg must be a positive"),
     ],
 )
 def test_errors_name_the_file_and_line(text, where, word):

@@ -70,11 +70,12 @@ def test_missing_file_names_the_path(tmp_path):
     ("drive_channel = 0", "drive_channel = 1.5", r"drive_channel = 1.5 should be a int"),
     ("drive_channel = 0", "drive_channel = 2", "share a channel"),
     ("drive_channel = 0", "drive_chanel = 0", r"unknown key.*drive_chanel"),
-    ("max_acceleration_ms2 = 400.0", "max_acceleration_ms2 = -1.0", "positive finite"),
-    ("max_acceleration_ms2 = 400.0", "max_acceleration_ms2 = nan", "positive finite"),
+    ("max_acceleration_ms2 = 400.0", "max_acceleration_ms2 = -1.0",
+     r"max_acceleration_ms2 = -1.0 must be a positive number; fix the \[shaker\] section"),
+    ("max_acceleration_ms2 = 400.0", "max_acceleration_ms2 = nan", "max_acceleration_ms2 = nan is not finite"),
     ('control = "127.0.0.1:6000"', 'control = ""', "HOST:PORT"),
     ('kind = "simulated"', 'kind = "fast"', "kind = 'fast'"),
-    ("timeout_s = 2.0", "timeout_s = 0.0", r"\[generator\] timeout_s must be positive"),
+    ("timeout_s = 2.0", "timeout_s = 0.0", r"\[generator\] timeout_s = 0.0 must be a positive number"),
     ("min_frequency_hz = 5.0", "min_frequency_hz = 50000.0", "below max_frequency_hz"),
 ])
 def test_bad_configs_name_file_and_key(tmp_path, old, new, words):

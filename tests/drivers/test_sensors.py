@@ -54,15 +54,16 @@ def test_load_good_file(tmp_path):
 
 @pytest.mark.parametrize("edit, match", [
     (lambda t: t.replace("sensitivity_mv_per_n = 112.4", ""), r"\[force\] lacks sensitivity_mv_per_n"),
-    (lambda t: t.replace("112.4", "-1.0"), "sensitivity_mv_per_n must be a positive number, got -1.0"),
-    (lambda t: t.replace("0.51", "0"), r"\[accel1\] sensitivity_mv_per_ms2 must be a positive"),
-    (lambda t: t.replace("0.51", '"0.51"'), "must be a positive number, got '0.51'"),
+    (lambda t: t.replace("112.4", "-1.0"), "sensitivity_mv_per_n = -1.0 must be a positive number"),
+    (lambda t: t.replace("0.51", "0"), r"\[accel1\] sensitivity_mv_per_ms2 = 0 must be a positive"),
+    (lambda t: t.replace("0.51", '"0.51"'), "sensitivity_mv_per_ms2 = '0.51' is not a number"),
     (lambda t: t.replace("sensitivity_mv_per_g = 5.0", "sensitivity_mv_per_g = 5.0\nsensitivity_mv_per_ms2 = 0.5"),
      r"\[accel2\] gives both"),
     (lambda t: t.replace('serial = "LW23456"', ""), r"\[accel1\] lacks serial"),
     (lambda t: t.replace("[accel2]", "[accelerometer2]"), r"\[accel2\] table is missing"),
     (lambda t: t.replace("channel = 4", "channel = 9"), "channel must be 1-4"),
-    (lambda t: t.replace("conditioner_gain = 10.0", "conditioner_gain = nan", 1), "conditioner_gain must be"),
+    (lambda t: t.replace("conditioner_gain = 10.0", "conditioner_gain = nan", 1),
+     "conditioner_gain = nan is not finite"),
     (lambda t: t + "\n[[[", "not valid TOML"),
 ])
 def test_bad_files_name_file_sensor_and_key(tmp_path, edit, match):

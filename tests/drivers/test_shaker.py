@@ -28,7 +28,7 @@ def test_limits_from_config_and_validation():
     assert limits.max_force_n == 100.0
     with pytest.raises(LimitError, match="lacks max_force_n"):
         ShakerLimits.from_config({k: v for k, v in CONFIG.items() if k != "max_force_n"})
-    with pytest.raises(LimitError, match="max_displacement_m must be a positive"):
+    with pytest.raises(LimitError, match="max_displacement_m = -1.0 must be a positive number"):
         ShakerLimits.from_config({**CONFIG, "max_displacement_m": -1.0})
     with pytest.raises(LimitError, match="must be below"):
         ShakerLimits.from_config({**CONFIG, "min_frequency_hz": 30000.0})

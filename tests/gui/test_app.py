@@ -15,7 +15,7 @@ from effmass.app.gui.run_viewer import RunViewerWindow
                                      {"stop_timeout_s": float("nan")}])
 def test_bad_live_view_options_name_the_option(qtbot, options):
     name = next(iter(options))
-    with pytest.raises(ConfigError, match=f"{name} = .* must be a positive number"):
+    with pytest.raises(ConfigError, match=f"window option {name} = .*positive number"):
         LiveSweepWindow(None, **options)
 
 
