@@ -13,7 +13,7 @@ from pathlib import Path
 from effmass.app.errors import ConfigError
 from effmass.common.checks import positive
 from effmass.drivers.errors import LimitError
-from effmass.drivers.shaker import ShakerLimits
+from effmass.drivers.shaker_limits import ShakerLimits
 
 _TYPES = {"float": (float, int), "int": (int,), "str": (str,)}
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from effmass.app.errors import PlanError
 from effmass.common.checks import finite, non_negative, positive
-from effmass.drivers.shaker import ShakerLimits
+from effmass.drivers.shaker_limits import ShakerLimits
 
 # Harmonics 2..5 are fitted next to the fundamental: the record must resolve the 5th.
 HIGHEST_HARMONIC = 5

@@ -42,3 +42,11 @@ def test_the_wheel_lists_every_subpackage():
 def test_every_installed_name_lives_under_effmass():
     names = [*PYPROJECT["tool"]["setuptools"]["packages"], *PYPROJECT["tool"]["setuptools"]["package-dir"]]
     assert all(name.startswith("effmass.") for name in names), names
+
+
+def test_the_command_line_starts_without_the_instrument_layer():
+    """``effmass analyze`` and the dry checks need no VISA layer; only commands that open a rig load it."""
+    code = "import sys, effmass.app.cli; print(sorted(m for m in ('pyvisa', 'serial', 'h5py') if m in sys.modules))"
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "pyvisa" not in done.stdout and "serial" not in done.stdout, done.stdout

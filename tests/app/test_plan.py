@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from effmass.app.errors import PlanError
 from effmass.app.plan import DeviceLimits, FrequencyPlan, SweepSettings, check_plan, estimate_duration
-from effmass.drivers.shaker import ShakerLimits
+from effmass.drivers.shaker_limits import ShakerLimits
 
 SHAKER = ShakerLimits(min_frequency_hz=5.0, max_frequency_hz=20000.0, max_drive_vpp=4.0,
                       max_acceleration_ms2=400.0, max_displacement_m=2e-3, max_force_n=100.0)
