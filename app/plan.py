@@ -170,6 +170,11 @@ class SweepSettings:
     monitor_drive : bool
         Also record the drive monitor channel (when wired); costs one transfer per step
         and is not needed for M.
+    acquisition : {"block", "step"}
+        "block" (default): runs of neighbouring points are stepped by the generator's own
+        clock (a frequency list), one scope segment per point, one transfer per channel per
+        block (app/blocks.py groups them); a point that fails its checks is measured again
+        on its own. "step": every point set, recorded and transferred on its own.
     """
 
     # Defaults at the knee of the run-time/error front (docs/bench/sweep.md): 10 settle
@@ -199,6 +204,7 @@ class SweepSettings:
     max_range_v: float = 40.0
     max_overload_retries: int = 3
     monitor_drive: bool = True
+    acquisition: str = "block"
 
     def __post_init__(self):
         above_zero = ("measure_cycles", "level_value", "level_tolerance_db", "max_step_db",
@@ -209,6 +215,8 @@ class SweepSettings:
                 check(getattr(self, f.name), f.name, PlanError)
         if self.level_kind not in ("acceleration", "displacement"):
             raise PlanError(f"level_kind = {self.level_kind!r}; use 'acceleration' or 'displacement'")
+        if self.acquisition not in ("block", "step"):
+            raise PlanError(f"acquisition = {self.acquisition!r}; use 'block' or 'step'")
         if self.min_points > self.max_points:
             raise PlanError(f"min_points = {self.min_points} exceeds max_points = {self.max_points}")
         if not self.alarm_db < self.abort_db:

@@ -30,6 +30,7 @@ I/O, the timing and the events.
 
 from __future__ import annotations
 
+import bisect
 import time
 import uuid
 from collections.abc import Callable, Iterable, Mapping
@@ -37,6 +38,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from effmass.app.blocks import ARM_ALLOWANCE_S, LIST_START_DELAY_S, Block, plan_blocks
 from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import LevelAlarm, MeasurementError, PlanError, SubscriberFailed, SweepAborted
 from effmass.app.estimation import effective_mass, fit_halves, fit_sines
@@ -163,6 +165,8 @@ class SweepRunner:
         self._changed_at = None
         self._steady_s = 0.0
         self.timing = StepTiming()
+        self._blocks = plan_blocks(self._f, settings) if settings.acquisition == "block" else None
+        self._block_starts = [b.start for b in self._blocks or ()]
 
     # -- operator controls (any thread) ---------------------------------------------------
 
@@ -288,59 +292,146 @@ class SweepRunner:
         s = self.settings
         rig = self.rig
         roles = [r for r in SIGNAL_ROLES if r in rig.channels and (s.monitor_drive or r != "drive")]
-        scope_channels = [rig.channels[r] for r in roles]
+        self._roles = roles
+        self._scope_channels = [rig.channels[r] for r in roles]
         self._scale = np.array([rig.volts_per_unit[r] for r in roles], dtype=float)
         step = first_step(s, roles, start)
+        # Single records until a block is measured, whatever an earlier run left set.
+        self._io(rig.digitizer.set_segments, None)
+        self._io(rig.digitizer.set_trigger_delay, 0.0)
         for role in roles:
             self._io(rig.digitizer.setup_channel, rig.channels[role], step.ranges[role])
         if before_point(self._control.state) is Action.ABORT:
             raise SweepAborted(self._control.reason)
         self._drive(float(self._f[start]), step.drive_vpp)
-        t0_run = self._now()
-        record = None
+        self._t0_run = self._now()
+        self._record = None
         while step.index < len(self._f):
             step = self._between_points(step, bus)
-            k = step.index
-            f = float(self._f[k])
-            if record != s.record(f):
-                record = s.record(f)
-                self._io(rig.digitizer.set_record, record.duration_s, record.points)
-            if self.clock.virtual:
-                self._io(rig.shaker.generator.wait_complete)
-            wait = settle(s, f, self._steady_s)
-            t = _perf()
-            t_record = self.clock.settle(self._changed_at, wait.wait_s)
-            self.timing.waiting_s += _perf() - t
-            t = _perf()
-            rig.digitizer.digitize(scope_channels)
-            self.timing.record_s += _perf() - t
-            self.timing.records += 1
+            block = self._block_at(step)
+            if block is not None:
+                step = self._measure_block(step, block, bus, count)
+            else:
+                step = self._measure_point(step, bus, count)
+
+    def _measure_point(self, step: StepState, bus: EventBus, count: _Counter) -> StepState:
+        """One record at ``step``'s point on its own; the state after its decision."""
+        s, rig = self.settings, self.rig
+        if rig.digitizer.segments > 1 or rig.digitizer.trigger_delay_s:
+            self._io(rig.digitizer.set_segments, None)
+            self._io(rig.digitizer.set_trigger_delay, 0.0)
+            self._record = None
+        k = step.index
+        f = float(self._f[k])
+        if self._record != s.record(f):
+            self._record = s.record(f)
+            self._io(rig.digitizer.set_record, self._record.duration_s, self._record.points)
+        if self.clock.virtual:
+            self._io(rig.shaker.generator.wait_complete)
+        wait = settle(s, f, self._steady_s)
+        t = _perf()
+        t_record = self.clock.settle(self._changed_at, wait.wait_s)
+        self.timing.waiting_s += _perf() - t
+        t = _perf()
+        rig.digitizer.digitize(self._scope_channels)
+        self.timing.record_s += _perf() - t
+        self.timing.records += 1
+        f_next = float(self._f[k + 1]) if k + 1 < len(self._f) else None
+        moved = moves_ahead(s, step, f_next is not None)
+        if moved:
+            self._drive(f_next, step.drive_vpp)
+        capture = self._io(rig.digitizer.fetch, self._scope_channels)
+        signal = capture.dt * len(capture.volts[self._scope_channels[0]])
+        self.timing.signal_s += signal
+        self._steady_s = steady_after(wait, moved, signal)
+        point, seen = self._evaluate(step, f, f_next, moved, t_record - self._t0_run, capture,
+                                     self._roles, wait.steady_s)
+        decision = self._decide(step, point, seen, bus, count)
+        if decision.drive is not None:
+            self._drive(*decision.drive)
+        self._set_ranges(step.ranges, decision.step.ranges)
+        return decision.step
+
+    def _decide(self, step: StepState, point: PointMeasured, seen: Observation, bus: EventBus,
+                count: _Counter):
+        """Judge a record, publish its warnings and, if kept, the point."""
+        decision = judge(self.settings, step, seen)
+        for text in decision.warnings:
+            bus.publish(LogMessage("warning", text))
+        if decision.action is Action.ABORT:
+            raise LevelAlarm(decision.reason)
+        if decision.action is Action.ADVANCE:
+            bus.publish(point)
+            count.n += 1
+            if bus.failures:
+                raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run was "
+                                       "stopped so no data is lost unnoticed. Fix the listener "
+                                       f"(storage?) and resume at index {step.index + 1}")
+        return decision
+
+    def _block_at(self, step: StepState) -> Block | None:
+        """The block to measure from ``step`` on, or None to measure the point on its own:
+        per-step acquisition, a point being measured again or the drive still being found,
+        or fewer than two points left in its block."""
+        if self._blocks is None or step.retries or step.levelling:
+            return None
+        k = step.index
+        block = self._blocks[bisect.bisect_right(self._block_starts, k) - 1]
+        if block.stop - k < 2:
+            return None
+        return replace(block, start=k)
+
+    def _measure_block(self, step: StepState, block: Block, bus: EventBus,
+                       count: _Counter) -> StepState:
+        """Measure ``block`` in one list run of the generator, one scope segment per point,
+        one transfer per channel, and judge the segments in order. A segment that fails its
+        checks is measured again on its own at once (the later segments were recorded
+        before that and stay valid), so points are kept in plan order. The generator is
+        then driven to the returned state's point."""
+        rig = self.rig
+        fs = [float(f) for f in self._f[block.start:block.stop]]
+        scope = rig.digitizer
+        self._io(scope.set_segments, block.size)
+        self._io(scope.set_trigger_delay, block.settle_s)
+        self._io(scope.set_record, block.duration_s, block.points)
+        self._record = None
+        for _ in range(3):
+            # The scope must be armed before the first step: a list whose start was confirmed
+            # late (a slow reply) could lose its first segment, so it is started again.
+            t_ask = self._now()
+            self._io(rig.shaker.step_list, fs, step.drive_vpp, block.dwell_s, LIST_START_DELAY_S)
+            t_started = self._now()
+            if t_started - t_ask <= LIST_START_DELAY_S - ARM_ALLOWANCE_S:
+                break
+        t_first = t_started + LIST_START_DELAY_S + block.settle_s - self._t0_run
+        t = _perf()
+        scope.digitize(self._scope_channels, LIST_START_DELAY_S + block.size * block.dwell_s)
+        self.timing.record_s += _perf() - t
+        self.timing.records += block.size
+        capture = self._io(scope.fetch, self._scope_channels)
+        ranges, drive = step.ranges, step.drive_vpp
+        current = step
+        for i, f in enumerate(fs):
+            k = block.start + i
+            segment = capture.segment(i)
+            self.timing.signal_s += segment.dt * segment.n
             f_next = float(self._f[k + 1]) if k + 1 < len(self._f) else None
-            moved = moves_ahead(s, step, f_next is not None)
-            if moved:
-                self._drive(f_next, step.drive_vpp)
-            capture = self._io(rig.digitizer.fetch, scope_channels)
-            signal = capture.dt * len(capture.volts[scope_channels[0]])
-            self.timing.signal_s += signal
-            self._steady_s = steady_after(wait, moved, signal)
-            point, seen = self._evaluate(step, f, f_next, moved, t_record - t0_run, capture, roles,
-                                         wait.steady_s)
-            decision = judge(s, step, seen)
-            for text in decision.warnings:
-                bus.publish(LogMessage("warning", text))
-            if decision.action is Action.ABORT:
-                raise LevelAlarm(decision.reason)
-            if decision.action is Action.ADVANCE:
-                bus.publish(point)
-                count.n += 1
-                if bus.failures:
-                    raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run was "
-                                           "stopped so no data is lost unnoticed. Fix the listener "
-                                           f"(storage?) and resume at index {k + 1}")
-            if decision.drive is not None:
-                self._drive(*decision.drive)
-            self._set_ranges(step.ranges, decision.step.ranges)
-            step = decision.step
+            taken = replace(current, drive_vpp=drive, ranges=ranges)
+            settled = block.settle_s + (LIST_START_DELAY_S if i == 0 else 0.0)
+            point, seen = self._evaluate(taken, f, f_next, True, t_first + i * block.dwell_s,
+                                         segment, self._roles, settled)
+            decision = self._decide(taken, point, seen, bus, count)
+            current = decision.step
+            if decision.action is not Action.ADVANCE:
+                self._set_ranges(ranges, current.ranges)
+                self._drive(f, current.drive_vpp)
+                while current.index == k:
+                    current = self._measure_point(current, bus, count)
+                ranges = current.ranges
+        self._set_ranges(ranges, current.ranges)
+        if current.index < len(self._f):
+            self._drive(float(self._f[current.index]), current.drive_vpp)
+        return current
 
     def _between_points(self, step: StepState, bus: EventBus) -> StepState:
         """Act on the operator's requests: abort, or pause (shaker ramped down) until resumed."""

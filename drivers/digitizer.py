@@ -10,6 +10,7 @@ check at the end)::
     :TIMebase:REFerence LEFT
     :TIMebase:POSition 0           (record starts at the trigger)
     :TRIGger:EDGE:SOURce EXTernal  (the generator's sync output)
+    :ACQuire:MODE RTIMe            (single records, whatever a stopped run left)
 
 Identity: ``*IDN?`` must match ``KEYSIGHT TECHNOLOGIES,DSO..``/``MSO..`` (or AGILENT).
 
@@ -27,7 +28,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
@@ -46,6 +47,8 @@ COUPLINGS = ("AC", "DC")
 POINTS = (10, 8_000_000)
 #: Record lengths (10 divisions), s.
 RECORD_S = (2e-8, 500.0)
+#: Segments of one segmented acquisition (DSOX3024T: 1000; the 4000X has more).
+MAX_SEGMENTS = 1000
 _RANGE_STEPS = (1.0, 2.0, 5.0)
 #: Command prefixes that may change a preamble (upper case; :WAVeform:SOURce does not).
 _SCALING_COMMANDS = (":TIM", ":CHAN", ":ACQ", ":WAV:POIN", ":WAVEFORM:POIN", ":WAV:FORM",
@@ -97,6 +100,8 @@ class Capture:
     volts: Mapping[int, np.ndarray]
     overload: Mapping[int, bool]
     codes: Mapping[int, np.ndarray] | None = None
+    _segment_overload: Mapping[int, np.ndarray] = field(
+        default_factory=lambda: MappingProxyType({}))
 
     @property
     def n(self) -> int:
@@ -106,6 +111,20 @@ class Capture:
     def times(self) -> np.ndarray:
         """Sample times relative to the trigger, s."""
         return self.t0 + self.dt * np.arange(self.n)
+
+    def segment(self, k: int) -> Capture:
+        """Segment ``k`` of a segmented record (volts of shape ``(segments, n)``) as a
+        record of its own; the overload flags are those of the segment."""
+        volts = {ch: v[k] for ch, v in self.volts.items()}
+        codes = None if self.codes is None else MappingProxyType(
+            {ch: c[k] for ch, c in self.codes.items()})
+        return Capture(self.dt, self.t0, MappingProxyType(volts), MappingProxyType(
+            {ch: bool(self.segment_overload[ch][k]) for ch in volts}), codes)
+
+    @property
+    def segment_overload(self) -> Mapping[int, np.ndarray]:
+        """Per channel, which segments clipped (one flag per row of a segmented record)."""
+        return self._segment_overload
 
 
 def _check_channel(n, instrument: str) -> int:
@@ -155,6 +174,8 @@ class Digitizer(ScpiInstrument):
         self.format = formats[fmt.upper()]
         self._channels: dict[int, tuple[float, float, str]] = {}
         self._preambles: dict[int, Preamble] = {}
+        self.segments = 1
+        self.trigger_delay_s = 0.0
 
     @classmethod
     def _open_transport(cls, resource: str, timeout_s: float):
@@ -175,7 +196,8 @@ class Digitizer(ScpiInstrument):
         for command in (f":WAVeform:FORMat {FORMAT_NAMES[self.format]}",
                         ":WAVeform:BYTeorder MSBFirst", ":WAVeform:UNSigned ON",
                         ":WAVeform:POINts:MODE RAW", ":TIMebase:REFerence LEFT",
-                        ":TIMebase:POSition 0", ":TRIGger:EDGE:SOURce EXTernal"):
+                        ":TIMebase:POSition 0", ":TRIGger:EDGE:SOURce EXTernal",
+                        ":ACQuire:MODE RTIMe"):
             self.write(command)
         self.check_errors("transfer and trigger setup")
 
@@ -273,17 +295,47 @@ class Digitizer(ScpiInstrument):
         n = max(1, min(cls.points.last(self), int(duration * rate + 0.5)))
         return duration / n, n
 
-    def digitize(self, channels: Iterable[int]) -> None:
-        """Acquire one record of ``channels`` and wait until it is complete.
+    def set_segments(self, count: int | None) -> None:
+        """Segmented acquisition of ``count`` records, one per trigger, transferred all in
+        one block per channel (``:ACQuire:MODE SEGMented``, ``:ACQuire:SEGMented:COUNt``,
+        ``:WAVeform:SEGMented:ALL ON``); None for single records (``:ACQuire:MODE RTIMe``).
+
+        Raises
+        ------
+        LimitError
+            A count outside 2..1000; nothing was sent.
+        """
+        if count is None:
+            self.write(":ACQuire:MODE RTIMe")
+            self.segments = 1
+        else:
+            n = int(checked_number(count, 2, MAX_SEGMENTS, "segments", self.NAME,
+                                   "segment count"))
+            self.write(f":ACQuire:MODE SEGMented;:ACQuire:SEGMented:COUNt {n};"
+                       ":WAVeform:SEGMented:ALL ON")
+            self.segments = n
+        self.check_errors("acquisition mode")
+
+    def set_trigger_delay(self, delay_s: float) -> None:
+        """Start each record ``delay_s`` after its trigger (``:TIMebase:POSition``, the
+        reference being LEFT)."""
+        delay = checked_number(delay_s, 0.0, 500.0, "s", self.NAME, "trigger delay")
+        self.write(f":TIMebase:POSition {delay:.9g}")
+        self.trigger_delay_s = delay
+
+    def digitize(self, channels: Iterable[int], extra_wait_s: float = 0.0) -> None:
+        """Acquire one record (every segment, when segmented) of ``channels`` and wait
+        until it is complete.
 
         The reply timeout is raised for the wait to the link timeout plus twice the
-        record length (a record has to wait for its trigger and fill).
+        record length (a record has to wait for its trigger and fill) plus
+        ``extra_wait_s`` (the time segmented triggers take to come), s.
         """
         chans = [_check_channel(n, self.NAME) for n in channels]
         sources = ",".join(f"CHANnel{n}" for n in chans)
         record_s = type(self).timebase_range.last(self)
         link_timeout = self.transport.timeout_s
-        wait_s = link_timeout + 2.0 * record_s
+        wait_s = link_timeout + 2.0 * record_s + float(extra_wait_s)
         self.transport.timeout_s = wait_s
         command = f":DIGitize {sources};*OPC?"
         try:
@@ -310,14 +362,16 @@ class Digitizer(ScpiInstrument):
         else:
             data = f"{source};DATA?"
         codes = self.transport.query_binary(data, "H" if self.format == FORMAT_WORD else "B", True)
-        if len(codes) != preamble.points and n in self._preambles:
+        if len(codes) != preamble.points * self.segments and n in self._preambles:
             # The record changed behind the cached preamble: ask again, once.
             preamble = Preamble.parse(self.query(":WAVeform:PREamble?"))
-        if len(codes) != preamble.points:
+        if len(codes) != preamble.points * self.segments:
             raise self.malformed(":WAVeform:DATA?", f"{len(codes)} samples",
-                                 f"disagrees with the preamble's {preamble.points} points")
+                                 f"disagrees with the preamble's {preamble.points} points x "
+                                 f"{self.segments} segments")
         self._preambles[n] = preamble
-        return preamble, codes
+        return preamble, codes.reshape(self.segments, preamble.points) \
+            if self.segments > 1 else codes
 
     def fetch(self, channels: Iterable[int], keep_codes: bool = False) -> Capture:
         """Transfer the last record of ``channels`` (after :meth:`digitize`).
@@ -334,7 +388,7 @@ class Digitizer(ScpiInstrument):
         MalformedReply
             Bad preamble or block, or a length disagreeing with the preamble.
         """
-        volts, overload, codes_by_channel = {}, {}, {}
+        volts, overload, codes_by_channel, segment_overload = {}, {}, {}, {}
         first: Preamble | None = None
         for n in (_check_channel(n, self.NAME) for n in channels):
             preamble, codes = self._read_codes(n)
@@ -348,7 +402,9 @@ class Digitizer(ScpiInstrument):
                                        "empty samples: the acquisition did not complete "
                                        "(trigger missing?). Check the sync cable and "
                                        "digitize again.")
-            overload[n] = bool(low.any() or high.any())
+            clipped = low | high
+            overload[n] = bool(clipped.any())
+            segment_overload[n] = clipped.any(axis=-1) if clipped.ndim > 1 else clipped.any()
             v = codes_to_volts(codes, preamble)
             v.setflags(write=False)
             volts[n] = v
@@ -357,7 +413,8 @@ class Digitizer(ScpiInstrument):
             raise LimitError(self.NAME, "fetch needs at least one channel.")
         return Capture(dt=first.x_increment, t0=first.t0, volts=MappingProxyType(volts),
                        overload=MappingProxyType(overload),
-                       codes=MappingProxyType(codes_by_channel) if keep_codes else None)
+                       codes=MappingProxyType(codes_by_channel) if keep_codes else None,
+                       _segment_overload=MappingProxyType(segment_overload))
 
     def run(self) -> None:
         """``:RUN``: free-running acquisition (for the front panel)."""

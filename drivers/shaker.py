@@ -53,6 +53,7 @@ class Shaker:
         self.frequency_hz: float | None = None
         self.amplitude_vpp: float | None = None
         self.output_on = False
+        self.listing = False
 
     @classmethod
     def from_config(cls, generator: WaveformGenerator, section: Mapping[str, float],
@@ -107,14 +108,39 @@ class Shaker:
         f, vpp = self.check_drive(frequency_hz, amplitude_vpp)
         if not self._prepared:
             self.prepare()
+        if self.listing:
+            self.generator.end_list()
+            self.listing = False
         self.generator.set_frequency(f)
         self.frequency_hz = f
+        self._level_and_on(vpp)
+
+    def _level_and_on(self, vpp: float) -> None:
+        """The amplitude and the output on, each only if it changes."""
         if vpp != self.amplitude_vpp:
             self.generator.amplitude = vpp
             self.amplitude_vpp = vpp
         if not self.output_on:
             self.generator.output = True
             self.output_on = True
+
+    def step_list(self, frequencies_hz, amplitude_vpp: float, dwell_s: float,
+                  delay_s: float) -> None:
+        """Drive a block of frequencies stepped by the generator's own clock at one amplitude
+        (see :meth:`WaveformGenerator.run_list`); the next :meth:`set_drive` ends the list.
+
+        Raises
+        ------
+        LimitError
+            A frequency or the amplitude beyond a limit; nothing was sent.
+        """
+        checked = [self.check_drive(f, amplitude_vpp) for f in frequencies_hz]
+        if not self._prepared:
+            self.prepare()
+        self._level_and_on(checked[0][1])
+        self.listing = True
+        self.generator.run_list([f for f, _ in checked], dwell_s, delay_s)
+        self.frequency_hz = checked[-1][0]
 
     def check_response(self, frequency_hz: float, accel_ms2: complex | float,
                        force_n: complex | float) -> None:

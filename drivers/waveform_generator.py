@@ -12,6 +12,8 @@ The identity must match ``Agilent Technologies,335..`` or ``Keysight Technologie
 Settings are checked against the instrument's ranges before anything is sent and the
 error queue is read after each checked setting; :meth:`WaveformGenerator.set_frequency`
 is the exception: one write, no readback, for the stepped-sine fast path.
+:meth:`WaveformGenerator.run_list` steps a frequency list on the instrument's clock
+(``FREQ:MODE LIST``, ``LIST:DWEL``, ``LIST:FREQ``, ``TRIG:SOUR IMM``, ``TRIG:DEL``, ``INIT``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ from effmass.drivers.instrument import ScpiInstrument, checked_number, control, 
 from effmass.drivers.transport import VisaTransport
 
 MIN_FREQUENCY_HZ = 1e-6
+#: Points of one frequency list (LIST:FREQuency); see simulators/generator_emulator.py.
+LIST_MAX_POINTS = 128
 #: Sine bandwidth by model number; other 335xx models get the smaller one.
 MAX_SINE_HZ = {**dict.fromkeys(("33509", "33510", "33511", "33512"), 20e6),
                **dict.fromkeys(("33519", "33520", "33521", "33522"), 30e6)}
@@ -164,6 +168,37 @@ class WaveformGenerator(ScpiInstrument):
         self._settings.update(function="SIN", frequency=f, amplitude=amp, offset=off,
                               output=True)
         self.check_errors(command)
+
+    def run_list(self, frequencies_hz, dwell_s: float, delay_s: float) -> None:
+        """Step the frequency on the instrument's own clock: ``dwell_s`` per point, the
+        first step ``delay_s`` after the list is started, one sync edge per step.
+
+        One message (``FREQ:MODE LIST;LIST:DWEL ..;LIST:FREQ ..;TRIG:SOUR IMM;TRIG:DEL ..;
+        INIT``) and the error queue read once, so the list has started when this returns.
+
+        Raises
+        ------
+        LimitError
+            More than 128 points, or a frequency outside the model's range; nothing sent.
+        InstrumentReportedError
+            The generator refused part of it (the list is not running then).
+        """
+        values = [_check_frequency(f, self) for f in frequencies_hz]
+        if not 1 <= len(values) <= LIST_MAX_POINTS:
+            raise LimitError(self.NAME, f"a frequency list holds 1 to {LIST_MAX_POINTS} points, "
+                             f"got {len(values)}; split the block.")
+        dwell = checked_number(dwell_s, 1e-6, 3600.0, "s", self.NAME, "list dwell")
+        delay = checked_number(delay_s, 0.0, 1000.0, "s", self.NAME, "list start delay")
+        listed = ",".join(f"{f:.10g}" for f in values)
+        command = (f"FREQ:MODE LIST;LIST:DWEL {dwell:.9g};LIST:FREQ {listed};TRIG:SOUR IMM;"
+                   f"TRIG:DEL {delay:.9g};INIT")
+        self._settings.pop("frequency", None)
+        self.write(command)
+        self.check_errors("frequency list")
+
+    def end_list(self) -> None:
+        """``FREQ:MODE CW``: back to a fixed frequency (set it next)."""
+        self.write("FREQ:MODE CW")
 
     def output_off(self) -> None:
         """Open the output relay and check that the instrument accepted it."""

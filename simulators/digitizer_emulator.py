@@ -78,6 +78,11 @@ REFERENCE_FRACTION = {"LEFT": 0.0, "CENT": 0.5, "RIGH": 1.0}
 FORMAT_CODE = {"BYTE": 0, "WORD": 1, "ASC": 4}
 CLIPPED_ASCII_V = 9.9e37
 DEFAULT_CHANNEL_MAP = {1: "force", 2: "accel1", 3: "accel2", 4: "drive"}
+#: Segmented memory of a DSOX3024T: up to 1000 segments sharing 4 Mpts (data-sheet figures,
+#: not checked against the 3000T guide); a larger count is clipped with -222.
+MAX_SEGMENTS = 1000
+MEMORY_POINTS = 4_000_000
+REARM_S = 1e-6                  # segment re-arm time, estimate
 
 _CHANNEL_WORD = header_regex("CHANnel#")
 
@@ -136,8 +141,12 @@ class _Trace:
 class _Record:
     dt: float
     x_origin: float
-    t0: float                        # absolute simulated time of sample 0, s
-    traces: dict[int, _Trace]
+    t0s: tuple[float, ...]           # absolute simulated time of sample 0 of each segment, s
+    traces: dict[int, _Trace]        # volts of shape (segments, points)
+
+    @property
+    def points(self) -> int:
+        return next(iter(self.traces.values())).volts.shape[1] if self.traces else 0
 
 
 class DigitizerEmulator(ScpiDevice):
@@ -187,37 +196,55 @@ class DigitizerEmulator(ScpiDevice):
         self.unsigned = True
         self.running = True
         self.record: _Record | None = None
+        self.acquire_mode = "RTIM"
+        self.acquire_type = "NORM"
+        self.segment_count = 2
+        self.segment_index = 1
+        self.segments_all = False
 
     # ------------------------------------------------------------ acquisition
 
     def record_timing(self) -> tuple[int, float]:
-        """(points, dt in s) of the next record for the current timebase and points."""
-        n = min(self.points, max(2, int(self.timebase_range_s * MAX_SAMPLE_RATE)))
+        """(points, dt in s) of the next record (of each segment) for the current timebase,
+        points and acquisition mode."""
+        points = self.points
+        if self.acquire_mode == "SEGM":
+            points = min(points, MEMORY_POINTS // self.segment_count)
+        n = min(points, max(2, int(self.timebase_range_s * MAX_SAMPLE_RATE)))
         return n, self.timebase_range_s / n
 
     def acquire(self, channels: list[int]) -> _Record:
-        """Arm, wait for the trigger and the record window, take the plant's samples and
-        complete (the profile's arm and complete times before and after the window)."""
+        """Arm, wait for the trigger and the record window (each segment's in segmented
+        mode: a segment re-arms after the previous one and waits for the next trigger), take
+        the plant's samples and complete (the profile's arm and complete times before the
+        first window and after the last)."""
         n, dt = self.record_timing()
         x_origin = self.position_s - REFERENCE_FRACTION[self.reference] * self.timebase_range_s
         timing = self.timing
         armed = timing.spend(timing.draw(timing.profile.digitize_arm))
-        armed += max(0.0, -x_origin)   # the pre-trigger part must fill first
-        edge = self.trigger(armed) if (self.trigger and self.trigger_source == "EXT") else None
-        t_trigger = armed if edge is None else edge
-        t0 = t_trigger + x_origin
-        timing.busy_until(t0 + n * dt)
-        signals = self.plant.acquire(t0, n, dt)
+        t0s = []
+        for _ in range(self.segment_count if self.acquire_mode == "SEGM" else 1):
+            armed += max(0.0, -x_origin)   # the pre-trigger part must fill first
+            external = self.trigger and self.trigger_source == "EXT"
+            edge = self.trigger(armed) if external else None
+            t0s.append((armed if edge is None else edge) + x_origin)
+            armed = t0s[-1] + n * dt + REARM_S
+        timing.busy_until(t0s[-1] + n * dt)
+        signals = [self.plant.acquire(t0, n, dt) for t0 in t0s]
         timing.spend(timing.draw(timing.profile.digitize_complete))
         traces = {}
         for ch in channels:
             settings = self.channels[ch]
-            volts = np.asarray(signals[self.channel_map[ch]], dtype=float) / settings.probe
-            finite = np.isfinite(volts)
-            if settings.coupling == "AC" and finite.any():
-                volts = volts - volts[finite].mean()
+            volts = np.array([np.asarray(seg[self.channel_map[ch]], dtype=float)
+                              for seg in signals]) / settings.probe
+            if settings.coupling == "AC":
+                for row in volts:
+                    finite = np.isfinite(row)
+                    if finite.any():
+                        row -= row[finite].mean()
             traces[ch] = _Trace(volts, settings.range_v, settings.offset_v)
-        self.record = _Record(dt=dt, x_origin=x_origin, t0=t0, traces=traces)
+        self.record = _Record(dt=dt, x_origin=x_origin, t0s=tuple(t0s), traces=traces)
+        self.segment_index = len(t0s)
         self.running = False
         return self.record
 
@@ -248,7 +275,15 @@ class DigitizerEmulator(ScpiDevice):
     # ------------------------------------------------------------ transfer
 
     def _trace(self) -> _Trace | None:
-        return None if self.record is None else self.record.traces.get(self.source)
+        """The source's trace to transfer: the indexed segment, or every segment one after
+        the other with ``:WAVeform:SEGMented:ALL ON``."""
+        full = None if self.record is None else self.record.traces.get(self.source)
+        if full is None:
+            return None
+        if self.segments_all:
+            return _Trace(full.volts.reshape(-1), full.range_v, full.offset_v)
+        row = min(self.segment_index, full.volts.shape[0]) - 1
+        return _Trace(full.volts[row], full.range_v, full.offset_v)
 
     def _y_scaling(self, range_v: float) -> tuple[float, int]:
         bits = 8 if self.format == "BYTE" else 16
@@ -264,7 +299,7 @@ class DigitizerEmulator(ScpiDevice):
             range_v, offset_v = self.channels[self.source].range_v, \
                 self.channels[self.source].offset_v
         else:
-            n, dt, x_origin = trace.volts.size, self.record.dt, self.record.x_origin
+            n, dt, x_origin = self.record.points, self.record.dt, self.record.x_origin
             range_v, offset_v = trace.range_v, trace.offset_v
         y_increment, y_reference = self._y_scaling(range_v)
         return (f"{FORMAT_CODE[self.format]:+d},+0,{n:+d},+1,{dt:+.10E},{x_origin:+.10E},+0,"
@@ -312,7 +347,7 @@ class DigitizerEmulator(ScpiDevice):
 
     def _points_query(self, call: Call) -> str:
         trace = self._trace()
-        return f"{self.record_timing()[0] if trace is None else trace.volts.size:+d}"
+        return f"{self.record_timing()[0] if trace is None else self.record.points:+d}"
 
     def _waveform_source(self, call: Call) -> None:
         self.source = self._channel_list((call.arg(),))[0]
@@ -389,11 +424,55 @@ class DigitizerEmulator(ScpiDevice):
             Command("WAVeform:POINts:MODE?", lambda c: self.points_mode),
             Command("WAVeform:PREamble?", self._preamble),
             Command("WAVeform:DATA?", self._data),
+            Command("ACQuire:MODE", lambda c: put("acquire_mode", self._acquire_mode(c)), 1),
+            Command("ACQuire:MODE?", lambda c: self.acquire_mode),
+            Command("ACQuire:TYPE", lambda c: put("acquire_type", self._acquire_type(c)), 1),
+            Command("ACQuire:TYPE?", lambda c: self.acquire_type),
+            Command("ACQuire:SEGMented:COUNt", self._segment_count, 1),
+            Command("ACQuire:SEGMented:COUNt?", lambda c: f"{self.segment_count:+d}"),
+            Command("ACQuire:SEGMented:INDex", self._segment_index, 1),
+            Command("ACQuire:SEGMented:INDex?", lambda c: f"{self.segment_index:+d}"),
+            Command("WAVeform:SEGMented:ALL", lambda c: put("segments_all", parse_bool(c.arg())), 1),
+            Command("WAVeform:SEGMented:ALL?", lambda c: str(int(self.segments_all))),
+            Command("WAVeform:SEGMented:COUNt?",
+                    lambda c: f"{0 if self.record is None else len(self.record.t0s):+d}"),
+            Command("WAVeform:SEGMented:TTAG?", self._time_tag),
+            Command("WAVeform:VIEW", lambda c: parse_choice(c.arg(), ["MAIN"]) and None, 1),
+            Command("WAVeform:VIEW?", lambda c: "MAIN"),
+            Command("OPERegister:CONDition?", lambda c: f"{8 if self.running else 0:+d}"),
+            Command("OPERegister[:EVENt]?", lambda c: "+0"),
             Command("DIGitize", self._digitize, N_CHANNELS),
             Command("SINGle", self._single),
             Command("RUN", lambda c: put("running", True)),
             Command("STOP", lambda c: put("running", False)),
         ]
+
+    def _acquire_mode(self, call: Call) -> str:
+        mode = parse_choice(call.arg(), ["RTIMe", "ETIMe", "SEGMented"])
+        if mode == "ETIM":
+            raise ScpiError(-221, "ACQuire:MODE ETIMe (equivalent time) is not emulated")
+        return mode
+
+    def _acquire_type(self, call: Call) -> str:
+        kind = parse_choice(call.arg(), ["NORMal", "AVERage", "HRESolution", "PEAK"])
+        if kind != "NORM":
+            raise ScpiError(-221, f"ACQuire:TYPE {kind} is not emulated; use NORMal")
+        return kind
+
+    def _segment_count(self, call: Call) -> None:
+        value = parse_number(call.arg(), minimum=2, maximum=MAX_SEGMENTS)
+        self.segment_count = int(round(self.clamp(value, 2, MAX_SEGMENTS, "segment count")))
+
+    def _segment_index(self, call: Call) -> None:
+        acquired = 1 if self.record is None else len(self.record.t0s)
+        value = parse_number(call.arg(), minimum=1, maximum=acquired)
+        self.segment_index = int(round(self.clamp(value, 1, acquired, "segment index")))
+
+    def _time_tag(self, call: Call) -> str:
+        if self.record is None:
+            return f"{0.0:+.10E}"
+        t0s = self.record.t0s
+        return f"{t0s[min(self.segment_index, len(t0s)) - 1] - t0s[0]:+.10E}"
 
     def _trigger(self, text: str) -> str:
         word = text.strip()

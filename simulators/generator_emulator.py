@@ -8,6 +8,20 @@ Commands (``[SOURce1:]`` optional, short or long forms, any case):
 ``APPLy:SINusoid [<f>[,<amp>[,<offset>]]]`` (also turns the output on) and ``APPLy?``;
 every setting has its query. Plus ``*IDN?``, ``*RST``, ``*CLS``, ``*OPC?``, ``SYSTem:ERRor?``.
 
+Frequency list (the instrument steps the frequency on its own clock):
+``FREQuency:MODE CW|FIXed|LIST`` (SWEep is refused with -221: not emulated),
+``LIST:FREQuency <f1>,<f2>,...`` (at most 128 points, more is -223 "Too much data"),
+``LIST:FREQuency:POINts?``, ``LIST:DWELl <s>`` (time at each point),
+``TRIGger:SOURce IMMediate|EXTernal|TIMer|BUS`` (only IMMediate runs a list here),
+``TRIGger:DELay <s>``, ``TRIGger:COUNt <n>`` and ``INITiate[:IMMediate]``: in LIST mode
+with the immediate trigger, INITiate runs the list ``COUNt`` times, starting ``DELay`` after
+the command, ``DWELl`` per point, phase-continuous, then holds the last frequency. Each list
+step is a rising edge of the sync output (what triggers one scope segment per step); outside
+a list run the sync marks every zero phase of the carrier. That the real 33500B's sync or
+trigger output marks every list step, and that a list can be run once like this, are
+unverified assumptions of this emulator. A command other than a query ends a running list
+at once (the output stays at the point it was on), so ``OUTPut OFF`` always stops the drive.
+
 Model of the output (why the load setting matters): the generator has a 50 ohm source
 impedance and keeps its open-circuit voltage (EMF) internally. ``OUTPut:LOAD`` only tells it
 what it is connected to, so the *displayed* amplitude is EMF * R / (R + 50). The shaker's power
@@ -31,6 +45,7 @@ and ``OUTP:SYNC`` are on; `next_sync_edge` gives the digitizer emulator those in
 
 from __future__ import annotations
 
+import bisect
 import math
 
 from effmass.simulators.clock import SimClock
@@ -43,6 +58,7 @@ from effmass.simulators.scpi_parser import (
     parse_bool,
     parse_choice,
     parse_number,
+    split_commands,
 )
 from effmass.simulators.timing import DeviceTiming, relay_range
 
@@ -51,6 +67,11 @@ INFINITE_LOAD = 9.9e37          # what the 33500B reports for OUTP:LOAD? at INFi
 FREQUENCY_RANGE_HZ = (1e-6, 30e6)   # 33522B sine bandwidth
 EMF_VPP_RANGE = (2e-3, 20.0)     # 1 mVpp .. 10 Vpp into 50 ohm
 EMF_PEAK_MAX_V = 10.0            # +-5 V into 50 ohm
+#: Points of a frequency list: a public 33512B simulator accepts 128 and refuses 129
+#: (check the 33500B guide); a longer list is refused with -223 "Too much data".
+LIST_MAX_POINTS = 128
+DWELL_RANGE_S = (1e-6, 3600.0)    # estimate: the guide's range was not at hand
+TRIGGER_DELAY_RANGE_S = (0.0, 1000.0)
 
 
 # The instrument model keeps its own unit conversions instead of importing the driver's:
@@ -111,6 +132,13 @@ class GeneratorEmulator(ScpiDevice):
         self._phase_cycles = 0.0
         self._phase_jump = True
         self._published = None
+        self.frequency_mode = "CW"
+        self.list_hz: tuple[float, ...] = (1e3,)
+        self.dwell_s = 1e-3
+        self.trigger_source = "IMM"
+        self.trigger_delay_s = 0.0
+        self.trigger_count = 1
+        self._list_run: tuple[float, float, tuple[float, ...]] | None = None  # t0, dwell, freqs
 
     def inject_reset(self) -> None:
         """Back to the defaults (output off) as if reset behind the controller's back (a
@@ -128,9 +156,56 @@ class GeneratorEmulator(ScpiDevice):
 
     def execute(self, line: bytes) -> bytes | None:
         with self.lock:
+            if self._list_run is not None and not _only_queries(line):
+                self._end_list(self.timing.spend(0.0))
             reply = super().execute(line)
             self._publish()
         return reply
+
+    # ------------------------------------------------------------ frequency list
+
+    def _run_list(self) -> None:
+        """INITiate in LIST mode: hand the plant every step of the run at its time."""
+        t0 = self.timing.now + self.trigger_delay_s
+        steps = self.list_hz * int(self.trigger_count)
+        self._rephase()
+        for k, f in enumerate(steps):
+            self.plant.set_generator(f, self.emf_vpp, self.emf_offset_v, self.output_on,
+                                     phase_continuous=True, at=t0 + k * self.dwell_s)
+        self._list_run = (t0, self.dwell_s, steps)
+
+    def _end_list(self, t: float) -> None:
+        """Stop a list run at simulated time ``t``: later steps are withdrawn from the plant
+        and the carrier phase is carried to ``t`` through the steps taken."""
+        cycles, frequency = self._list_phase(t)
+        self._list_run = None
+        self.plant.cancel_changes_after(t)
+        self._phase_cycles, self._phase_t, self.frequency_hz = cycles, t, frequency
+        self._published = (frequency, self.emf_vpp, self.emf_offset_v, self.output_on)
+
+    def _list_phase(self, t: float) -> tuple[float, float]:
+        """Carrier phase (cycles) and frequency at ``t`` during or after a list run (the
+        frequency before the run holds until its first step, the last step after it)."""
+        t0, dwell, steps = self._list_run
+        cycles = self._phase_cycles + self.frequency_hz * (min(t, t0) - self._phase_t)
+        frequency = self.frequency_hz
+        for k, f_step in enumerate(steps):
+            start = t0 + k * dwell
+            if start > t:
+                break
+            end = t if k == len(steps) - 1 else min(t, start + dwell)
+            cycles += f_step * (end - start)
+            frequency = f_step
+        return cycles, frequency
+
+    def _list_edge(self, t: float) -> float | None:
+        """The first list step at or after ``t``, or None outside a run."""
+        if self._list_run is None:
+            return None
+        t0, dwell, steps = self._list_run
+        edges = [t0 + k * dwell for k in range(len(steps))]
+        k = bisect.bisect_left(edges, t - 1e-12)
+        return edges[k] if k < len(edges) else None
 
     def _publish(self) -> None:
         """Tell the plant about the output once per program line, and only if it changed.
@@ -138,8 +213,8 @@ class GeneratorEmulator(ScpiDevice):
         ``FREQ 1e3;VOLT 0.5;OUTP ON`` is one drive change, not three transients.
         """
         state = (self.frequency_hz, self.emf_vpp, self.emf_offset_v, self.output_on)
-        if state == self._published and not self._phase_jump:
-            return
+        if self._list_run is not None or (state == self._published and not self._phase_jump):
+            return   # a running list has handed the plant its steps already
         self.plant.set_generator(*state, phase_continuous=not self._phase_jump,
                                  at=self.timing.now)
         self._published = state
@@ -156,6 +231,12 @@ class GeneratorEmulator(ScpiDevice):
         with self.lock:
             if not (self.output_on and self.sync_on):
                 return None
+            edge = self._list_edge(t)
+            if edge is not None:
+                return edge
+            if self._list_run is not None:   # after the run: the last point's carrier
+                cycles, frequency = self._list_phase(t)
+                return t + (math.ceil(cycles) - cycles) / frequency
             cycles = self._phase_cycles + self.frequency_hz * (t - self._phase_t)
             return self._phase_t + (math.ceil(cycles) - self._phase_cycles) / self.frequency_hz
 
@@ -287,6 +368,48 @@ class GeneratorEmulator(ScpiDevice):
         return (f'"SIN {format_nr3(self.frequency_hz)},{format_nr3(self.amplitude_display())},'
                 f'{format_nr3(offset)}"')
 
+    def _frequency_mode(self, call: Call) -> None:
+        mode = parse_choice(call.arg(), ["CW", "FIXed", "LIST", "SWEep"])
+        if mode == "SWE":
+            raise ScpiError(-221, "FREQuency:MODE SWEep is not emulated; use LIST or CW")
+        self.frequency_mode = "CW" if mode == "FIX" else mode
+
+    def _list_frequencies(self, call: Call) -> None:
+        if len(call.args) > LIST_MAX_POINTS:
+            raise ScpiError(-223, f"LIST:FREQuency holds at most {LIST_MAX_POINTS} points, "
+                                  f"got {len(call.args)}")
+        values = [parse_number(call.arg(i), minimum=FREQUENCY_RANGE_HZ[0],
+                               maximum=FREQUENCY_RANGE_HZ[1]) for i in range(len(call.args))]
+        if not values:
+            raise ScpiError(-109, "LIST:FREQuency needs at least one frequency")
+        self.list_hz = tuple(self.clamp(v, *FREQUENCY_RANGE_HZ, "list frequency") for v in values)
+
+    def _dwell(self, call: Call) -> None:
+        value = parse_number(call.arg(), minimum=DWELL_RANGE_S[0], maximum=DWELL_RANGE_S[1],
+                             default=1e-3)
+        self.dwell_s = self.clamp(value, *DWELL_RANGE_S, "list dwell (s)")
+
+    def _trigger_source(self, call: Call) -> None:
+        self.trigger_source = parse_choice(call.arg(), ["IMMediate", "EXTernal", "TIMer",
+                                                        "BUS"])
+
+    def _trigger_delay(self, call: Call) -> None:
+        value = parse_number(call.arg(), minimum=TRIGGER_DELAY_RANGE_S[0],
+                             maximum=TRIGGER_DELAY_RANGE_S[1], default=0.0)
+        self.trigger_delay_s = self.clamp(value, *TRIGGER_DELAY_RANGE_S, "trigger delay (s)")
+
+    def _trigger_count(self, call: Call) -> None:
+        value = parse_number(call.arg(), minimum=1, maximum=1e6, default=1)
+        self.trigger_count = int(round(self.clamp(value, 1, 1e6, "trigger count")))
+
+    def _initiate(self, call: Call) -> None:
+        if self.frequency_mode != "LIST":
+            return                       # CW: nothing to trigger
+        if self.trigger_source != "IMM":
+            raise ScpiError(-221, f"INITiate with TRIGger:SOURce {self.trigger_source}: "
+                                  "only IMMediate list runs are emulated")
+        self._run_list()
+
     @staticmethod
     def _channel1(handler):
         """Refuse suffixes other than 1: only channel 1 is wired to the shaker."""
@@ -323,5 +446,26 @@ class GeneratorEmulator(ScpiDevice):
             Command(out + ":SYNC:MODE?", lambda c: self.sync_mode),
             Command(src + "APPLy:SINusoid", self._apply, 3),
             Command(src + "APPLy?", self._apply_query),
+            Command(src + "FREQuency:MODE", self._frequency_mode, 1),
+            Command(src + "FREQuency:MODE?", lambda c: self.frequency_mode),
+            Command(src + "LIST:FREQuency", self._list_frequencies, 4 * LIST_MAX_POINTS),
+            Command(src + "LIST:FREQuency?",
+                    lambda c: ",".join(format_nr3(f) for f in self.list_hz)),
+            Command(src + "LIST:FREQuency:POINts?", lambda c: f"{len(self.list_hz):+d}"),
+            Command(src + "LIST:DWELl", self._dwell, 1),
+            Command(src + "LIST:DWELl?", lambda c: format_nr3(self.dwell_s)),
+            Command("TRIGger#[:SEQuence]:SOURce", self._trigger_source, 1),
+            Command("TRIGger#[:SEQuence]:SOURce?", lambda c: self.trigger_source),
+            Command("TRIGger#[:SEQuence]:DELay", self._trigger_delay, 1),
+            Command("TRIGger#[:SEQuence]:DELay?", lambda c: format_nr3(self.trigger_delay_s)),
+            Command("TRIGger#[:SEQuence]:COUNt", self._trigger_count, 1),
+            Command("TRIGger#[:SEQuence]:COUNt?", lambda c: format_nr3(self.trigger_count)),
+            Command("INITiate#[:IMMediate]", self._initiate),
         ]
         return [Command(c.pattern, self._channel1(c.handler), c.max_args) for c in table]
+
+
+def _only_queries(line: bytes) -> bool:
+    """Does a program line hold queries only (which leave a running list alone)?"""
+    units = split_commands(line.decode("ascii", errors="replace"))
+    return all(unit.split(None, 1)[0].endswith("?") for unit in units)

@@ -46,6 +46,7 @@ ERROR_TEXT = {
     -114: "Header suffix out of range",
     -221: "Settings conflict",
     -222: "Data out of range",
+    -223: "Too much data",
     -224: "Illegal parameter value",
     -230: "Data corrupt or stale",
     -300: "Device-specific error",
@@ -272,7 +273,7 @@ class ScpiDevice:
             Command("*WAI", lambda c: None),
             Command("*ESR?", lambda c: "+0"),
             Command("*TST?", lambda c: "+0"),
-            Command("SYSTem:ERRor[:NEXT]?", lambda c: self.errors.pop()),
+            Command("SYSTem:ERRor[:NEXT]?", self._error_query, 1),
             Command("SYSTem:ERRor:COUNt?", lambda c: f"{len(self.errors):+d}"),
         ]
         self._table = [(header_regex(c.pattern), c) for c in common + list(self.commands())]
@@ -281,6 +282,13 @@ class ScpiDevice:
     def commands(self) -> Sequence[Command]:
         """The device's own commands."""
         return ()
+
+    def _error_query(self, call: Call) -> str:
+        """``SYSTem:ERRor? [NUMBer|STRing]``: ``<code>,"<text>"`` (STRing, the default) or
+        the code alone (NUMBer), as InfiniiVision scopes answer."""
+        form = parse_choice(call.args[0], ["NUMBer", "STRing"]) if call.args else "STR"
+        entry = self.errors.pop()
+        return entry.partition(",")[0] if form == "NUMB" else entry
 
     def reset(self) -> None:
         """Put the device in its ``*RST`` state."""

@@ -19,6 +19,7 @@ _PLAN_DEFAULTS = {
     "measure_cycles": SweepSettings.measure_cycles, "measure_min_s": SweepSettings.measure_min_s,
     "adaptive_settle": SweepSettings.adaptive_settle, "monitor_drive": SweepSettings.monitor_drive,
     "accel_ms2": None, "displacement_m": None, "max_drive_vpp": SweepSettings.max_drive_vpp,
+    "acquisition": SweepSettings.acquisition,
 }
 #: Defaults of the other options that some modes ignore.
 _DEFAULTS = {**_PLAN_DEFAULTS, "stress_pa": None, "static_mass_kg": None, "material": "unknown",
@@ -46,6 +47,11 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--monitor-drive", action=argparse.BooleanOptionalAction,
                        default=SweepSettings.monitor_drive,
                        help="record the generator output on the drive channel "
+                            "(default: %(default)s)")
+    group.add_argument("--acquisition", choices=("block", "step"),
+                       default=SweepSettings.acquisition,
+                       help="block: the generator steps runs of neighbouring points on its own "
+                            "clock, one scope segment each; step: one point at a time "
                             "(default: %(default)s)")
     group.add_argument("--accel-ms2", type=float, default=None,
                        help="hold the cup acceleration amplitude at this level (m/s^2)")
@@ -121,5 +127,5 @@ def settings_from_args(args) -> SweepSettings:
     return SweepSettings(settle_cycles=args.settle_cycles, settle_min_s=args.settle_min_s,
                          measure_cycles=args.measure_cycles, measure_min_s=args.measure_min_s,
                          adaptive_settle=args.adaptive_settle, monitor_drive=args.monitor_drive,
-                         max_drive_vpp=args.max_drive_vpp,
+                         max_drive_vpp=args.max_drive_vpp, acquisition=args.acquisition,
                          **level)

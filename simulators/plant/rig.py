@@ -205,6 +205,13 @@ class Plant:
             state = GeneratorState(f, vpp, offset, bool(output_on), 0.0)
             self._change(state, phase_continuous, self.clock.now() if at is None else float(at))
 
+    def cancel_changes_after(self, t: float) -> None:
+        """Withdraw the drive changes scheduled after simulated time ``t`` (s): a generator
+        that stopped a frequency list it had handed over in advance."""
+        with self._lock:
+            keep = [seg for seg in self._segments if seg.t_start <= t]
+            self._segments[:] = keep or self._segments[:1]
+
     def _change(self, state: GeneratorState, phase_continuous: bool, t: float) -> None:
         last = self._segments[-1]
         if t < last.t_start:

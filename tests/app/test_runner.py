@@ -374,7 +374,8 @@ def test_adaptive_settle_waits_longer_near_a_sharp_mode(sim):
     worst = {}
     for adaptive in (False, True):
         rec = Recorder()
-        settings = SweepSettings(settle_cycles=10, measure_cycles=10, adaptive_settle=adaptive)
+        settings = SweepSettings(settle_cycles=10, measure_cycles=10, adaptive_settle=adaptive,
+                                 acquisition="step")   # the settle of single records
         _runner(sim, rec, plan, settings).run()
         points = rec.of(PointMeasured)[1:]     # the first point carries the initial levelling
         f = np.array([p.frequency_hz for p in points])

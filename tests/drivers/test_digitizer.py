@@ -22,7 +22,7 @@ OK = ("SYST:ERR?", '+0,"No error"')
 CONFIGURE = [(":WAVeform:FORMat WORD", None), (":WAVeform:BYTeorder MSBFirst", None),
              (":WAVeform:UNSigned ON", None), (":WAVeform:POINts:MODE RAW", None),
              (":TIMebase:REFerence LEFT", None), (":TIMebase:POSition 0", None),
-             (":TRIGger:EDGE:SOURce EXTernal", None), OK]
+             (":TRIGger:EDGE:SOURce EXTernal", None), (":ACQuire:MODE RTIMe", None), OK]
 PRE = Preamble(format=1, type=0, points=4, count=1, x_increment=1e-5, x_origin=0.0,
                x_reference=0, y_increment=1e-4, y_origin=0.0, y_reference=32768)
 
@@ -215,3 +215,25 @@ def test_any_timebase_write_voids_the_cached_preamble():
         scope.fetch([1])
         scope.timebase_range = 0.02
         scope.fetch([1])
+
+
+def test_segmented_record_is_one_transfer_per_channel_split_into_segments():
+    two = Preamble(**{**PRE.__dict__, "points": 2})
+    exchanges = [(":ACQuire:MODE SEGMented;:ACQuire:SEGMented:COUNt 2;:WAVeform:SEGMented:ALL ON",
+                  None), OK, (":TIMebase:POSition 0.004", None),
+                 (":WAVeform:SOURce CHANnel1;PREamble?", two.to_text()),
+                 (":WAVeform:DATA?", word_block([32768, 32778, 32758, 0xFF00])),
+                 (":ACQuire:MODE RTIMe", None), OK]
+    with expected_protocol(Digitizer, exchanges) as scope:
+        scope.set_segments(2)
+        scope.set_trigger_delay(0.004)
+        cap = scope.fetch([1])
+        np.testing.assert_allclose(cap.volts[1], [[0.0, 1e-3], [-1e-3, cap.volts[1][1][1]]])
+        first, second = cap.segment(0), cap.segment(1)
+        np.testing.assert_allclose(first.volts[1], [0.0, 1e-3])
+        assert first.overload[1] is False and second.overload[1] is True
+        assert scope.trigger_delay_s == 0.004
+        scope.set_segments(None)
+        assert scope.segments == 1
+        with pytest.raises(LimitError, match="segment count"):
+            scope.set_segments(1001)

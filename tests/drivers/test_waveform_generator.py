@@ -193,3 +193,17 @@ def test_failed_identity_closes_the_link():
     with pytest.raises(IdentityMismatch, match="Rigol"):
         WaveformGenerator.connect(link)
     assert fake.closed
+
+
+def test_frequency_list_is_one_message_then_one_error_read():
+    exchanges = [("FREQ:MODE LIST;LIST:DWEL 0.0125;LIST:FREQ 1000,1010,1020.5;TRIG:SOUR IMM;"
+                  "TRIG:DEL 0.05;INIT", None), OK, ("FREQ:MODE CW", None)]
+    with expected_protocol(WaveformGenerator, exchanges) as gen:
+        gen.run_list([1000.0, 1010.0, 1020.5], dwell_s=0.0125, delay_s=0.05)
+        gen.end_list()
+
+
+def test_frequency_list_beyond_128_points_is_refused_before_sending():
+    with expected_protocol(WaveformGenerator, []) as gen:
+        with pytest.raises(LimitError, match="1 to 128 points, got 129"):
+            gen.run_list([1000.0 + i for i in range(129)], dwell_s=0.01, delay_s=0.05)

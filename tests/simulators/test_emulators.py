@@ -39,6 +39,7 @@ class SignalSource:
 
     def __init__(self, shape=None):
         self.drive_changes = []
+        self.changes_at = []
         self.shape = shape or (lambda t: 0.5 * np.sin(2 * np.pi * 1e3 * t))
         self.acquired = []
 
@@ -46,7 +47,13 @@ class SignalSource:
                       phase_continuous=True, at=None):
         self.drive_changes.append((frequency_hz, amplitude_vpp, offset_v, output_on,
                                    phase_continuous))
+        self.changes_at.append(at)
         self.changed_at = at
+
+    def cancel_changes_after(self, t):
+        kept = [i for i, at in enumerate(self.changes_at) if at is None or at <= t]
+        self.drive_changes = [self.drive_changes[i] for i in kept]
+        self.changes_at = [self.changes_at[i] for i in kept]
 
     def acquire(self, t0, n, dt):
         self.acquired.append((t0, n, dt))

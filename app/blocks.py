@@ -1,0 +1,132 @@
+"""Blocks of a plan for instrument-timed acquisition: which neighbouring points one
+frequency list and one segmented record serve.
+
+In block mode the generator steps through a block's frequencies on its own clock (one dwell
+for every point) and each step triggers one segment of the scope, so a block shares one
+timebase (record length and points), one trigger delay (the settle) and one dwell. The dwell
+is set by the block's lowest frequency; higher frequencies in the block get more cycles than
+they need. :func:`plan_blocks` chooses the blocks that minimise the estimated sweep time:
+per block ``n * dwell + BLOCK_OVERHEAD_S``, a point measured on its own
+``settle + record + STEP_OVERHEAD_S``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from effmass.app.plan import MIN_SAMPLES_PER_CYCLE, SweepSettings
+
+#: Points of one frequency list (33500B LIST:FREQuency).
+MAX_BLOCK_POINTS = 128
+#: Overheads used to choose blocks, s. Estimates from the emulators' realistic profile
+#: (simulators/timing.py): a block costs the list start delay, one :DIGitize arm/complete
+#: and one transfer per channel; a single point one :DIGitize and one transfer per channel.
+BLOCK_OVERHEAD_S = 0.10
+STEP_OVERHEAD_S = 0.07
+#: The scope must be armed before the first step: the list starts this long after it is
+#: loaded, the first point settling meanwhile. The :DIGitize sent once the list's start is
+#: confirmed arms within ARM_ALLOWANCE_S (the 10-30 ms arm time of the realistic profile
+#: and a round trip, estimates); a confirmation later than the difference restarts the list.
+LIST_START_DELAY_S = 0.05
+ARM_ALLOWANCE_S = 0.035
+#: Dwell beyond settle + record: the segment must end before the next step, s (relative).
+DWELL_MARGIN = 0.02
+#: Highest over lowest frequency of a block: the drive is one amplitude for the whole list,
+#: so the level of its points drifts with the response; wider blocks lose more points to
+#: the level alarm (measured again on their own).
+MAX_SPAN = 1.05
+
+
+@dataclass(frozen=True)
+class Block:
+    """Plan points ``start .. stop - 1`` measured in one frequency list.
+
+    Attributes
+    ----------
+    start, stop : int
+        Plan indices (stop excluded).
+    settle_s : float
+        Trigger delay of each segment after its step (the settle of the lowest frequency), s.
+    duration_s : float
+        Record length of each segment, s.
+    points : int
+        Samples per segment.
+    dwell_s : float
+        Time at each list point, s.
+    """
+
+    start: int
+    stop: int
+    settle_s: float
+    duration_s: float
+    points: int
+    dwell_s: float
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings) -> tuple[Block, ...]:
+    """Split the plan into blocks (and single points, blocks of size 1) of least total time.
+
+    A dynamic programme over the plan order: the best split of the first ``stop`` points is
+    the best over the last block's start of (best split before it) + (the block's cost).
+
+    Parameters
+    ----------
+    frequencies_hz : ndarray
+        The plan's frequencies in sweep order, Hz.
+    settings : SweepSettings
+
+    Returns
+    -------
+    tuple of Block
+        Consecutive, covering every index once, in plan order.
+    """
+    f = np.asarray(frequencies_hz, dtype=float)
+    n = f.size
+    records = [settings.record(x) for x in f]
+    settle = np.asarray(settings.settle_s(f), float)
+    duration = np.array([r.duration_s for r in records])
+    points = np.array([r.points for r in records])
+    single = settle + np.asarray(settings.measure_s(f), float) + STEP_OVERHEAD_S
+    dwell = (settle + duration) * (1 + DWELL_MARGIN)
+    best = np.full(n + 1, np.inf)
+    best[0] = 0.0
+    last_start = list(range(-1, n))          # start of the last block of the best split
+    low_of = [0] * (n + 1)                   # index of that block's lowest frequency
+    for stop in range(1, n + 1):
+        best[stop] = best[stop - 1] + single[stop - 1]
+        last_start[stop] = stop - 1
+        lo = hi = stop - 1
+        for start in range(stop - 2, max(-1, stop - 1 - MAX_BLOCK_POINTS), -1):
+            lo = start if f[start] < f[lo] else lo
+            hi = start if f[start] > f[hi] else hi
+            if f[hi] > MAX_SPAN * f[lo] or _points(settings, points[lo], duration[lo],
+                                                   f[hi]) is None:
+                break
+            cost = best[start] + (stop - start) * dwell[lo] + BLOCK_OVERHEAD_S
+            if cost < best[stop]:
+                best[stop], last_start[stop], low_of[stop] = cost, start, lo
+    blocks, stop = [], n
+    while stop > 0:
+        start = last_start[stop]
+        lo = low_of[stop] if stop - start > 1 else start
+        hi = start + int(np.argmax(f[start:stop]))
+        blocks.append(Block(start, stop, float(settle[lo]), float(duration[lo]),
+                            int(_points(settings, points[lo], duration[lo], f[hi])),
+                            float(dwell[lo]) if stop - start > 1 else 0.0))
+        stop = start
+    return tuple(reversed(blocks))
+
+
+def _points(settings: SweepSettings, points: int, duration_s: float, highest_hz: float):
+    """Samples per segment so that the highest frequency keeps its samples per cycle (capped
+    at max_points); None when the cap leaves too few to resolve its harmonics."""
+    need = max(int(points), math.ceil(settings.samples_per_cycle * duration_s * highest_hz))
+    chosen = min(need, settings.max_points)
+    return None if chosen < MIN_SAMPLES_PER_CYCLE * duration_s * highest_hz else chosen
