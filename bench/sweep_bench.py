@@ -3,8 +3,8 @@
     python -m bench.sweep_bench efficiency   # real-time emulators: efficiency, overhead/step
     python -m bench.sweep_bench pareto       # fast mode: settle/measure cycles vs error of M
     python -m bench.sweep_bench full         # fast mode: one standard 1490-point sweep
-    python -m bench.sweep_bench modes --label NAME   # fast mode, both timing profiles:
-                                             # the standard sweep's virtual time vs physics
+    python -m bench.sweep_bench modes        # fast mode, per-step and block acquisition
+                                             # against both timing profiles, in one run
     python -m bench.sweep_bench report       # rewrite sweep.md from the stored results
 
 Each command stores its numbers in docs/bench/sweep_results.json and rewrites sweep.md,
@@ -81,17 +81,24 @@ NOTES = """- The efficiency target 0.9 is not met against these emulators: 0.70-
 
 
 MODES_NOTES = """- `before`: the per-step runner and drivers as they were when the timing profiles landed
-  (commit 589cd2d); `per-step`: `:DIGitize ...;*OPC?` and `:WAVeform:SOURce CHANnel<n>;DATA?`
-  as single messages (4 messages fewer per record). Against `realistic` both take about
-  116 s for 10.1 s of physics (efficiency 0.087): combining messages saves only the
-  instrument's processing of the extra writes, since a write is not waited for. What a
-  per-step record costs there is the scope's 20-60 ms :DIGitize arm/complete [E] plus three
-  transfers of 2-5 ms each [E] plus round trips: about 70 ms per step on steps whose physics
-  is 1.3-20 ms. No per-step pattern reaches 0.6 with these figures; the instrument-timed
-  block mode (generator list + segmented capture, one :DIGitize and one transfer per channel
-  per block) is what can, and is not built yet.
-- Against `realistic` the error is lower than against `ideal` (0.070 g against 0.110 g):
-  the instrument overheads lengthen every settle, which the sharp low-frequency modes need."""
+  (commit 589cd2d, same command); `per-step`: `--acquisition step` now, with
+  `:DIGitize ...;*OPC?` and `:WAVeform:SOURce CHANnel<n>;DATA?` as single messages (4 messages
+  fewer per record); `block`: the default block acquisition (app/blocks.py).
+- Per-step against `realistic` is bound by the instruments: about 70 ms per step (the
+  scope's 20-60 ms :DIGitize arm/complete [E], three transfers of 2-5 ms [E], round trips)
+  on steps whose physics is 1.3-20 ms; combining messages saves only the processing of the
+  writes, which are not waited for. No per-step pattern reaches 0.6 with these figures.
+- Block mode is 2.9x faster against `realistic` (one list run, one :DIGitize and one transfer
+  per channel per block: 1.7 round trips per record) but reaches 0.26, not 0.9. Where its
+  time goes: the segments that fail the step policy (adaptive settle below 4 kHz, where the
+  sharp modes need more than 10 settle cycles; the level alarm where the response drifts
+  within a block at one amplitude) are measured again on their own at the per-step cost; one
+  dwell per list (set by the block's lowest frequency) wastes up to the 5 % span; and each
+  block pays the 50 ms list start delay that lets the scope arm. Its error is 0.092 g against
+  0.069 g per-step: the per-step settles are lengthened by the instrument overheads there.
+- Against `ideal`, block mode is slower than per-step (18.7 s against 12.8 s): with no
+  instrument overhead to save, the dwell waste and the re-measured segments remain. The
+  blocks are chosen with overheads estimated for the realistic profile (app/blocks.py)."""
 
 
 class _Points:
@@ -241,13 +248,19 @@ def full(settings: SweepSettings) -> dict:
 
 
 def modes(settings: SweepSettings) -> dict:
-    """Fast mode, each timing profile: the standard sweep's total (virtual) time against its
-    physics-bound time (whole settle + measure cycles per point), round trips, error.
+    """Fast mode, each acquisition mode and timing profile: the standard sweep's total
+    (virtual) time against its physics-bound time (whole settle + measure cycles per point),
+    round trips, error; {mode: {profile: figures}}.
 
     The emulators charge their profile in virtual time, so the total is what the sweep would
     take on instruments with those figures, less the runner's own software time (given
     separately as wall time per step).
     """
+    return {label: _modes_of(replace(settings, acquisition=acquisition))
+            for label, acquisition in (("per-step", "step"), ("block", "block"))}
+
+
+def _modes_of(settings: SweepSettings) -> dict:
     out = {}
     fs = STANDARD.frequencies()
     exact = replace(settings, record_quantum=0.0)
@@ -397,16 +410,17 @@ def _report(results: dict) -> str:
                   f"{13 * r['wall_s']:.0f} s.", ""]
     if "modes" in results:
         lines += ["## 4. Acquisition variants against the timing profiles (fast mode)", "",
-                  "`python -m bench.sweep_bench modes --label NAME` runs the standard 1490-point "
-                  "sweep on the tungsten preset once per timing profile of the emulators "
+                  "`python -m bench.sweep_bench modes` runs the standard 1490-point "
+                  "sweep on the tungsten preset per acquisition mode and per timing profile "
+                  "of the emulators, all in one run ('before' is the same command at an earlier "
+                  "commit, see below) "
                   "(simulators/timing.py). Total = the sweep's simulated time, in which the "
                   "emulators charge every round trip, processing, :DIGitize arm/complete and "
                   "transfer; physics-bound = whole settle + measure cycles per point "
                   "(no record rounding, no retries); efficiency = physics-bound / total. "
                   "Round trips per record, rms |M - M_true| over the plan and the rms of the "
                   "points' own standard errors; software = the runner's wall time per record "
-                  "(not in the simulated total). Each label is one run; labels measured at "
-                  "different commits are named so.", "",
+                  "(not in the simulated total).", "",
                   "| variant | profile | total (s) | physics-bound (s) | efficiency | "
                   "round trips/record | records | rms error (g) | rms std (g) | "
                   "software (ms/record) | wall (s) |",
@@ -425,8 +439,6 @@ def _report(results: dict) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=("efficiency", "pareto", "full", "modes", "report"))
-    parser.add_argument("--label", default="per-step",
-                        help="name of the acquisition variant measured by 'modes'")
     args = parser.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
@@ -439,7 +451,7 @@ def main(argv=None) -> None:
     elif args.what == "pareto":
         results["pareto"] = pareto(settings)
     elif args.what == "modes":
-        results.setdefault("modes", {})[args.label] = modes(settings)
+        results.setdefault("modes", {}).update(modes(settings))
     elif args.what == "full":
         results["full"] = full(settings)
         results["full_lean"] = full(replace(settings, monitor_drive=False))
