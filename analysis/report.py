@@ -8,7 +8,8 @@ The JSON object (``to_json``) is a public contract::
                "poles": [{"re", "im", "re_std", "im_std",                # rad/s
                           "residue_re", "residue_im", "residue_re_std", "residue_im_std"}],  # kg rad/s
                "f_star_hz", "abs_omega_star_rad_s", "abs_omega_star_std_rad_s", "quality_factor",
-               "damping": {...} | null, "circle": {...} | null, ...}],
+               "damping": {...} | null, "circle": {...} | null,
+               "incomplete": {"completed_points", "planned_points", "status"} | null, ...}],
      "failed": [{"source", "error"}],
      "scaling": {"omega_prime", "omega_prime_std", "r2", ...,
                  "reversibility": {"load", "unload", "difference", ...} | null} | null,
@@ -90,6 +91,19 @@ _EXPONENTS = ("alpha", "alpha_std", "omega", "omega_std", "delta", "delta_std", 
 _COLLAPSE = ("spread_scaled", "spread_raw", "ratio", "n_curves", "x_range")
 
 
+def incompleteness(spectrum):
+    """``{"completed_points", "planned_points", "status"}`` of a spectrum read from a run
+    file that did not measure its whole plan (its metadata say so), else None."""
+    meta = spectrum.metadata
+    if "planned_points" not in meta:
+        return None  # a text spectrum: NaN rows mark its missing points
+    done, planned = int(meta.get("completed_points", 0)), int(meta["planned_points"])
+    status = str(meta.get("status", ""))
+    if done >= planned and status in ("completed", ""):
+        return None
+    return {"completed_points": done, "planned_points": planned, "status": status}
+
+
 def _run_json(run):
     fit = run.fit
     poles = [
@@ -122,6 +136,7 @@ def _run_json(run):
         "method": fit.method,
         "damping": _fields(run.parabola, _PARABOLA),
         "circle": _fields(run.circle, _CIRCLE),
+        "incomplete": incompleteness(run.spectrum),
         "notes": list(fit.notes) + list(run.notes),
     }
 
@@ -270,6 +285,12 @@ def summary_table(analysis):
     for src, why in analysis.failed:
         per_run.append((src or "-", "failed", "", why, "", "", ""))
     lines.extend(_columns(per_run))
+    for run in analysis.runs:
+        gap = incompleteness(run.spectrum)
+        if gap is not None:
+            lines.append(f"WARNING: {run.spectrum.source} is incomplete ({gap['completed_points']} of "
+                         f"{gap['planned_points']} points, {gap['status'] or 'no status'}): its poles "
+                         "come from part of the band only")
     return "\n".join(lines) + "\n"
 
 

@@ -148,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--static-mass-kg", type=float, default=None, help="override M0 (kg)")
     p.add_argument("--press", default=None,
                    help="press calibration record (JSON) giving alpha for Omega and delta")
+    p.add_argument("--allow-incomplete", action="store_true",
+                   help="analyse interrupted run files too (flagged in the table and the JSON)")
 
     p = sub.add_parser("demo", help="a full simulated campaign, calibrations to analysis")
     p.add_argument("--out", required=True, help="output folder")

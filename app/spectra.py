@@ -23,7 +23,9 @@ def spectrum_of(run: RunData) -> Spectrum:
     if "coating" in run.sample:
         uncoated = str(run.sample["coating"]).strip().lower() in ("", "none", "no")
         metadata["damping"] = "no coating" if uncoated else "coating"
-    metadata.update(run_id=run.run.get("run_id", ""), status=run.status)
+    metadata.update(run_id=run.run.get("run_id", ""), status=run.status,
+                    completed_points=run.completed_points,
+                    planned_points=int(run.run.get("planned_points", run.completed_points)))
     return Spectrum(run.f_hz, run.mass, mass_std=std,
                     stress_pa=run.sample.get("stress_pa"),
                     static_mass_kg=run.sample.get("static_mass_kg"),

@@ -10,8 +10,8 @@ import json
 from pathlib import Path
 
 from effmass.analysis.command import analyze, load_inputs
-from effmass.analysis.report import summary_table, to_json
-from effmass.app.errors import StorageError
+from effmass.analysis.report import incompleteness, summary_table, to_json
+from effmass.app.errors import StorageError, UsageError
 
 
 class _RunFiles:
@@ -45,11 +45,25 @@ def _press_alpha(path, embedded):
     return calibration.alpha, calibration.alpha_std
 
 
+def _refuse_incomplete(spectra) -> None:
+    """An interrupted run's poles come from part of the band: analysed only when asked for."""
+    gaps = [(s.source, incompleteness(s)) for s in spectra if incompleteness(s) is not None]
+    if gaps:
+        source, gap = gaps[0]
+        more = f" (and {len(gaps) - 1} more)" if len(gaps) > 1 else ""
+        raise UsageError(f"{source}{more} is incomplete: {gap['completed_points']} of "
+                         f"{gap['planned_points']} points, status {gap['status']!r}; resume it "
+                         "('effmass sweep --resume' or 'effmass campaign resume'), leave it out, or "
+                         "give --allow-incomplete to analyse it with a warning")
+
+
 def run(args) -> int:
     overrides = {k: getattr(args, k) for k in ("stress_pa", "static_mass_kg")
                  if getattr(args, k) is not None}
     runs = _RunFiles()
     spectra = load_inputs(args.inputs, reader_for_h5=runs, overrides=overrides)
+    if not args.allow_incomplete:
+        _refuse_incomplete(spectra)
     alpha, alpha_std = _press_alpha(args.press, runs.press_records)
     result = analyze(spectra, press_alpha=alpha, press_alpha_std=alpha_std, method=args.method)
     print(summary_table(result))
