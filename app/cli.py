@@ -94,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run file from its last stored point "
                         "(with the plan and settings stored in it)")
+    p.add_argument("--allow-calibration-change", action="store_true",
+                   help="with --resume: continue with another --cup-mass record than the run's; "
+                        "both are stored with the point where they change")
     gui_argument(p)
     plan_arguments(p)
 

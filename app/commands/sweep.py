@@ -5,6 +5,7 @@ from __future__ import annotations
 from effmass.app.commands.arguments import plan_option_names, refuse_given, sweep_from_args
 from effmass.app.commands.common import cup_mass_record, plan_and_settings_of, sweep_executor, writable_new_file
 from effmass.app.commands.wiring import open_rig
+from effmass.app.errors import UsageError
 from effmass.app.progress import ProgressBar
 from effmass.app.recording import sweep_to_file
 from effmass.app.storage.reader import read_run
@@ -12,19 +13,39 @@ from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample
 
 
+def _changed_cup(stored, cup, allowed: bool) -> tuple:
+    """``(cup.record,)`` if it is not the cup-mass record the run file's last points used
+    (and the operator allowed the change), ``()`` if it is the same one."""
+    before = stored.calibration_in_force("cup_mass")
+    if before is None or before.id == cup.record.id:
+        return ()
+    if not allowed:
+        raise UsageError(f"{stored.path} was measured with cup mass {before.id[:8]} "
+                         f"(M_c = {before.number('mass_kg') * 1e3:.4g} g), --cup-mass gives "
+                         f"{cup.record.id[:8]} (M_c = {cup.mass_kg * 1e3:.4g} g): the two parts would "
+                         "mix calibrations; give the run's own record, or --allow-calibration-change "
+                         "to record both with the point where they change")
+    return (cup.record,)
+
+
 def run(args) -> int:
     cup = cup_mass_record(args.cup_mass)
     if args.resume:
         refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
                      "--resume continues with the plan, settings and sample stored in the run file")
-        plan, settings = plan_and_settings_of(read_run(args.out))
+        stored = read_run(args.out)
+        plan, settings = plan_and_settings_of(stored)
+        changed = _changed_cup(stored, cup, args.allow_calibration_change)
     else:
+        if args.allow_calibration_change:
+            raise UsageError("--allow-calibration-change: only a resumed run can change its "
+                             "calibration; give it with --resume")
         plan, settings = sweep_from_args(args)
         out = writable_new_file(args.out)
     # The instruments answer first, so a wrong address leaves no empty run file behind.
     with open_rig(args.rig, watchdog=True) as rig:
         if args.resume:
-            writer = RunFileWriter.resume(args.out, plan.frequencies())
+            writer = RunFileWriter.resume(args.out, plan.frequencies(), new_calibrations=changed)
         else:
             writer = RunFileWriter(out, Sample(material=args.material,
                                                static_mass_kg=args.static_mass_kg),

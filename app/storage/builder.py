@@ -29,6 +29,10 @@ from effmass.app.storage.sample import LoadState, Sample
 FIXED_BYTES = 2_000_000
 
 
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
 def fill_value(dtype: str):
     """What an unmeasured point of ``dtype`` holds: NaN (complex NaN), or -1 for integers."""
     kind = np.dtype(dtype).kind
@@ -79,15 +83,20 @@ def as_record(value) -> CalibrationRecord:
     return record
 
 
-def embed_calibrations(group: h5py.Group, records: Iterable[CalibrationRecord]) -> None:
-    """Write calibration records under ``group``, one subgroup per record (named by kind)."""
-    seen: dict[str, CalibrationRecord] = {}
+def embed_calibrations(group: h5py.Group, records: Iterable[CalibrationRecord],
+                       from_point: int | None = None) -> None:
+    """Write calibration records under ``group``, one subgroup per record (named by kind;
+    records already there, by id, are skipped). ``from_point``: the first point index the
+    records apply to (a resume with another calibration); without it they apply from 0."""
+    present = {_text(sub.attrs.get("id", "")) for sub in group.values()}
     for record in records:
-        if record.id in {r.id for r in seen.values()}:
+        if record.id in present:
             continue
-        name = record.kind if record.kind not in seen else f"{record.kind}_{record.id[:8]}"
-        seen[name] = record
+        name = record.kind if record.kind not in group else f"{record.kind}_{record.id[:8]}"
+        present.add(record.id)
         _write_record(group, name, record)
+        if from_point is not None:
+            group[name].attrs[layout.FROM_POINT] = np.int64(from_point)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -10,7 +10,12 @@ from dataclasses import dataclass
 
 from effmass.app.channels import SIGNAL_ROLES
 
-LAYOUT_VERSION = "1.0"
+LAYOUT_VERSION = "1.1"
+#: Versions the reader and the resume read: 1.1 added the ``from_point`` attribute of an
+#: embedded calibration (a resume with another calibration) and the campaign identity in the
+#: run metadata (``docs/runfile.md``); a 1.0 file reads as one whose records all apply from 0.
+READABLE_VERSIONS = ("1.0", "1.1")
+FROM_POINT = "from_point"
 
 ENTRY = "entry"
 MASS = f"{ENTRY}/mass"

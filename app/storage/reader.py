@@ -61,7 +61,9 @@ class RunData:
     ``force`` N, ``accel1``/``accel2`` m/s^2, ``drive`` V (complex phasors); ``quality`` maps
     each quality dataset name to its array; ``sample``, ``plan``, ``settings`` and
     ``instruments`` are the stored fields; ``run`` holds run_id, status, completed_points,
-    planned_points, layout_version, start_time, end_time, resume_count and metadata.
+    planned_points, layout_version, start_time, end_time, resume_count and metadata;
+    ``calibration_from`` maps each embedded record's id to the first point it applies to (0
+    unless a resume changed the calibration).
     """
 
     path: str
@@ -79,7 +81,14 @@ class RunData:
     settings: Mapping[str, object] = field(default_factory=dict)
     instruments: Mapping[str, str] = field(default_factory=dict)
     calibrations: tuple[CalibrationRecord, ...] = ()
+    calibration_from: Mapping[str, int] = field(default_factory=dict)
     run: Mapping[str, object] = field(default_factory=dict)
+
+    def calibration_in_force(self, kind: str) -> CalibrationRecord | None:
+        """The record of ``kind`` that applies to the last points (the one a resume changed
+        to, if any; see ``calibration_from``)."""
+        records = [r for r in self.calibrations if r.kind == kind]
+        return max(records, key=lambda r: self.calibration_from.get(r.id, 0), default=None)
 
     def __post_init__(self):
         arrays = [self.f_hz, self.mass, self.mass_std, self.time_s, self.force, self.accel1,
@@ -125,8 +134,9 @@ def _read(f: h5py.File, path: Path) -> RunData:
     except (OSError, RuntimeError) as exc:  # a damaged root object header
         raise StorageError(f"{path} is damaged ({exc!r}); restore it from a copy or "
                            "re-import its data") from None
-    if version != layout.LAYOUT_VERSION:
-        raise StorageError(f"{path} is not an effmass run file of layout {layout.LAYOUT_VERSION} "
+    if version not in layout.READABLE_VERSIONS:
+        raise StorageError(f"{path} is not an effmass run file of layout "
+                           f"{' or '.join(layout.READABLE_VERSIONS)} "
                            f"(layout_version {version!r}); convert it with `effmass import` "
                            "or open it with a matching version")
     try:
@@ -163,6 +173,8 @@ def _read(f: h5py.File, path: Path) -> RunData:
             settings=_group_values(f[f"{layout.INSTRUMENT}/settings"]),
             instruments=instruments,
             calibrations=read_calibrations(f[layout.CALIBRATION]),
+            calibration_from={_text(sub.attrs["id"]): int(sub.attrs.get(layout.FROM_POINT, 0))
+                              for sub in f[layout.CALIBRATION].values()},
             run=run,
         )
     # HDF5 reports checksum and heap damage as RuntimeError, the rest as OSError/KeyError.

@@ -29,6 +29,7 @@ from effmass.app.storage.builder import (
     as_record,
     checked_target,
     create_run_file,
+    embed_calibrations,
     fill_value,
     point_fields,
     storage_errors,
@@ -96,7 +97,7 @@ class RunFileWriter:
 
     # -- resuming -------------------------------------------------------------------------
     @classmethod
-    def resume(cls, path, frequencies_hz) -> RunFileWriter:
+    def resume(cls, path, frequencies_hz, new_calibrations: Iterable = ()) -> RunFileWriter:
         """Reopen an interrupted run file to continue it.
 
         Parameters
@@ -105,6 +106,9 @@ class RunFileWriter:
             A run file this writer created whose status is not "completed".
         frequencies_hz : array_like
             The plan's frequencies in Hz; they must equal the file's plan.
+        new_calibrations : iterable
+            Calibration records that replace the file's from the resume point on (e.g. a new
+            cup mass): embedded with that point as their ``from_point``.
 
         Returns
         -------
@@ -125,14 +129,15 @@ class RunFileWriter:
         writer._setup(path, None, None, [])  # sample, load and records are in the file
         writer._lock.acquire(path)
         try:
-            writer._reopen(np.asarray(frequencies_hz, dtype=float))
+            writer._reopen(np.asarray(frequencies_hz, dtype=float),
+                           [as_record(c) for c in new_calibrations])
         except BaseException:
             writer._close_file()
             writer._lock.release()
             raise
         return writer
 
-    def _reopen(self, frequencies_hz: np.ndarray) -> None:
+    def _reopen(self, frequencies_hz: np.ndarray, new_records: list) -> None:
         with storage_errors(self.path, "reopening"):
             if write_flags_set(self.path):
                 clear_write_flags(self.path)  # left by a killed writer; we hold the lock
@@ -143,9 +148,10 @@ class RunFileWriter:
                                    "a run file or is damaged: start the run again") from None
         f = self._file
         version = _text(f.attrs.get("layout_version", ""))
-        if version != layout.LAYOUT_VERSION or layout.COMPLETED_POINTS not in f:
+        if version not in layout.READABLE_VERSIONS or layout.COMPLETED_POINTS not in f:
             raise StorageError(f"{self.path} is not a run file of layout "
-                               f"{layout.LAYOUT_VERSION} (found {version!r}); start a new run")
+                               f"{' or '.join(layout.READABLE_VERSIONS)} (found {version!r}); "
+                               "start a new run")
         planned = self._check_plan(frequencies_hz)
         status = _text(f[layout.STATUS][()])
         if status == "completed":
@@ -153,6 +159,11 @@ class RunFileWriter:
         self._n = planned.size
         self._datasets = {p.path: f[p.path] for p in point_fields()}
         self.completed_points = self.resume_index = int(f[layout.COMPLETED_POINTS][()])
+        if new_records:
+            # Groups and attributes cannot be added once SWMR writing has started.
+            embed_calibrations(f[layout.CALIBRATION], new_records, from_point=self.resume_index)
+            for holder in (f.attrs, f[layout.RUN].attrs):
+                holder["layout_version"] = layout.LAYOUT_VERSION
         f[layout.RESUME_COUNT][()] = f[layout.RESUME_COUNT][()] + 1
         f[layout.STATUS][()] = np.bytes_("running")
         f.swmr_mode = True

@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
+from effmass.app.calibration.cup_mass import calibrate_cup_mass
 from effmass.app.cli import EXIT_OPERATOR_ERROR, main
 from effmass.app.events import RunStop
 from effmass.app.recording import RunRecorder
+from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
+from tests.e2e.test_bad_input import Listener, refused, write_rig
 from tests.storage.synthetic_run import LOAD, SAMPLE, point, run_start
 
 N_PLAN = 600  # 100..6090 Hz: the mode at 5000 Hz inside
@@ -68,3 +72,42 @@ def test_a_complete_run_analyses_without_a_flag(capsys, runs, tmp_path):
     code, out, _ = _effmass(capsys, "analyze", complete, "--json", tmp_path / "a.json")
     assert code == 0 and "WARNING" not in out
     assert json.loads((tmp_path / "a.json").read_text())["runs"][0]["incomplete"] is None
+
+
+def test_resume_with_another_cup_mass_is_refused_before_the_rig_is_opened(capsys, tmp_path):
+    lst = Listener()
+    try:
+        files = {"rig": write_rig(tmp_path / "rig", lst.port), "tmp": tmp_path,
+                 "run": _run(tmp_path / "r.h5", 100, "aborted"), "cup": _other_cup(tmp_path)}
+        refused(capsys, ["sweep", "--rig", "{rig}", "--cup-mass", "{cup}", "--out", "{run}",
+                         "--resume"], files, ["cup mass", "--allow-calibration-change"])
+        assert lst.connections() == 0
+        refused(capsys, ["sweep", "--rig", "{rig}", "--cup-mass", "{cup}", "--out", "{tmp}/new.h5",
+                         "--allow-calibration-change"], files, ["--resume"])
+    finally:
+        lst.sock.close()
+
+
+def test_resume_with_an_allowed_calibration_change_records_both(capsys, simulated_rig_config,
+                                                                tmp_path):
+    run = _run(tmp_path / "r.h5", 560, "aborted")
+    code, out, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass",
+                              _other_cup(tmp_path), "--out", run, "--resume",
+                              "--allow-calibration-change")
+    assert code == 0, err
+    stored = read_run(run)
+    assert stored.status == "completed" and stored.completed_points == N_PLAN
+    assert stored.run["layout_version"] == "1.1"
+    cups = {r.id: r for r in stored.calibrations if r.kind == "cup_mass"}
+    assert len(cups) == 2
+    new = stored.calibration_in_force("cup_mass")
+    assert new.number("mass_kg") == pytest.approx(0.5)
+    assert stored.calibration_from[new.id] == 560
+    assert sorted(stored.calibration_from[i] for i in cups) == [0, 560]
+
+
+def _other_cup(tmp_path):
+    f = np.linspace(100.0, 15000.0, 20)
+    path = tmp_path / "other-cup.json"
+    calibrate_cup_mass(f, np.full(20, 0.5 + 0j), np.ones(20), np.ones(20)).record.save(path)
+    return path
