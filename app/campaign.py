@@ -15,6 +15,8 @@ sweep, so it always lists the run being measured.
 from __future__ import annotations
 
 import dataclasses
+import math
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +36,23 @@ from effmass.app.storage.sample import LoadState, Sample, read_branch, stored_br
 from effmass.common.stress_path import LoadBranch
 
 CAMPAIGN_FILE = "campaign.json"
+
+
+def inside(folder: Path, name: str, what: str) -> Path:
+    """``folder / name`` if it lies inside ``folder`` (symbolic links followed).
+
+    Raises
+    ------
+    StorageError
+        For an absolute name or one that leads out of ``folder`` (``..``, a link).
+    """
+    path = Path(folder) / str(name)
+    base = Path(folder).resolve()
+    if not path.resolve().is_relative_to(base):
+        raise StorageError(f"{what} {name!r} in {Path(folder) / CAMPAIGN_FILE} lies outside the "
+                           f"campaign folder {folder}; a campaign's files must be inside it: "
+                           "restore campaign.json from a copy")
+    return path
 FORMAT = "effmass-campaign"
 FORMAT_VERSION = 1
 _FINISHED = ("completed",)
@@ -80,8 +99,10 @@ class Campaign:
 
     def __init__(self, folder: Path, sample: Sample, cup_mass: CupMassCalibration,
                  cap: CapCalibration, plan: FrequencyPlan, settings: SweepSettings,
-                 runs: list[RunEntry], extra_records: tuple[CalibrationRecord, ...] = ()):
+                 runs: list[RunEntry], extra_records: tuple[CalibrationRecord, ...] = (),
+                 campaign_id: str = ""):
         self.folder = folder
+        self.id = campaign_id
         self.sample = sample
         self.cup_mass = cup_mass
         self.cap = cap
@@ -128,7 +149,8 @@ class Campaign:
         campaign = cls(folder, sample, CupMassCalibration.from_record(by_kind["cup_mass"]),
                        CapCalibration(PressCalibration.from_record(by_kind["press"]), pitch_m),
                        plan, settings, [],
-                       tuple(r for r in records if r.kind not in ("cup_mass", "press")))
+                       tuple(r for r in records if r.kind not in ("cup_mass", "press")),
+                       uuid.uuid4().hex)
         try:
             (folder / "calibrations").mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -147,7 +169,7 @@ class Campaign:
     def save(self) -> None:
         """Rewrite ``campaign.json`` (atomically)."""
         data = {
-            "format": FORMAT, "version": FORMAT_VERSION,
+            "format": FORMAT, "version": FORMAT_VERSION, "id": self.id,
             "sample": self.sample.to_dict(),
             "cap": {"pitch_m": self.cap.pitch_m},
             "calibrations": [{"kind": r.kind, "id": r.id,
@@ -167,7 +189,10 @@ class Campaign:
         if data.get("format") != FORMAT:
             raise StorageError(f"{path} is not an effmass campaign file; check the folder")
         try:
-            records = [CalibrationRecord.load(folder / c["file"]) for c in data["calibrations"]]
+            records = [CalibrationRecord.load(inside(folder, c["file"], "calibration file"))
+                       for c in data["calibrations"]]
+            for r in data["runs"]:
+                inside(folder, r["file"], f"run {r.get('index')}'s file")
             by_kind = {r.kind: r for r in records}
             return cls(folder, Sample(**data["sample"]),
                        CupMassCalibration.from_record(by_kind["cup_mass"]),
@@ -175,7 +200,8 @@ class Campaign:
                                       data["cap"]["pitch_m"]),
                        FrequencyPlan(**data["plan"]), SweepSettings(**data["settings"]),
                        [RunEntry.from_json(r, str(path)) for r in data["runs"]],
-                       tuple(r for r in records if r.kind not in ("cup_mass", "press")))
+                       tuple(r for r in records if r.kind not in ("cup_mass", "press")),
+                       str(data.get("id", "")))
         except (KeyError, TypeError) as exc:
             raise StorageError(f"{path} lacks or misnames an entry ({exc!r}); restore it from "
                                "a copy") from None
@@ -260,6 +286,7 @@ class Campaign:
         if entry is None:
             return None
         path = self.folder / entry.file
+        self.check_run_file(entry)
         if not path.exists():
             # The sweep died before its file was created: measure it from the start.
             load = LoadState(entry.stress_pa, entry.branch, entry.turns)
@@ -271,9 +298,43 @@ class Campaign:
             return self._record(entry, path)
         return self._sweep(rig, entry, writer, writer.resume_index, progress, execute)
 
+    def check_run_file(self, entry: RunEntry) -> None:
+        """Refuse to continue ``entry``'s file unless it is this campaign's run: inside the
+        folder, with this campaign's id and run index, stress, sample and cup mass (checked
+        before any instrument is opened; a missing file is fine, the run starts over).
+
+        Raises
+        ------
+        StorageError
+            Naming what does not match.
+        """
+        path = inside(self.folder, entry.file, f"run {entry.index}'s file")
+        if not path.exists():
+            return
+        stored = read_run(path)
+        meta = stored.run.get("metadata", {})
+        problems = []
+        if self.id and meta.get("campaign_id") != self.id:
+            problems.append(f"campaign id {meta.get('campaign_id') or 'none'} (this campaign: {self.id})")
+        if meta.get("run_index") != entry.index:
+            problems.append(f"run index {meta.get('run_index')} (expected {entry.index})")
+        stress = stored.sample.get("stress_pa")
+        if stress is None or not math.isclose(float(stress), entry.stress_pa, rel_tol=1e-9):
+            problems.append(f"stress {stress} Pa (expected {entry.stress_pa:g} Pa)")
+        for key, value in self.sample.to_dict().items():
+            if value not in (None, "") and stored.sample.get(key) != value:
+                problems.append(f"sample {key} {stored.sample.get(key)!r} (expected {value!r})")
+        cup = stored.calibration_in_force("cup_mass")
+        if cup is None or cup.id != self.cup_mass.record.id:
+            problems.append(f"cup mass {cup.id if cup else 'none'} (expected {self.cup_mass.record.id})")
+        if problems:
+            raise StorageError(f"{path} is not run {entry.index} of the campaign in {self.folder}: "
+                               f"{'; '.join(problems)}; restore the run file or campaign.json from "
+                               "a copy (nothing was appended)")
+
     def _sweep(self, rig, entry: RunEntry, writer: RunFileWriter, start: int,
                progress: Callable | None, execute: Callable | None = None) -> RunEntry:
-        metadata = {"campaign": str(self.folder), "run_index": entry.index,
+        metadata = {"campaign": str(self.folder), "campaign_id": self.id, "run_index": entry.index,
                     "cap_turns": entry.turns, "direction": stored_branch(entry.branch)}
         try:
             sweep_to_file(rig, writer, self.plan, self.settings, cup_mass=self.cup_mass.mass_at,

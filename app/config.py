@@ -176,6 +176,10 @@ def _check_values(cfg: RigConfig) -> None:
     if len(set(used)) != len(used):
         raise ConfigError(f"rig config {path}: [digitizer] two signals share a channel {channels}; "
                           "give each its own")
+    if not cfg.sensor_file.is_relative_to(path.parent.resolve()):
+        raise ConfigError(f"rig config {path}: [sensors] file = {cfg.sensors.file!r} lies outside "
+                          f"the config's folder {path.parent}; put the sensor file beside rig.toml "
+                          "(or below it) and name it relative to it")
     if cfg.clock.kind not in ("real", "simulated"):
         raise ConfigError(f"rig config {path}: [clock] kind = {cfg.clock.kind!r}; use 'real' or 'simulated'")
     if cfg.clock.kind == "simulated":

@@ -66,6 +66,7 @@ def _resume(args) -> None:
     if campaign.incomplete_run() is None:
         print(f"campaign {campaign.folder}: nothing to resume, every run is complete")
         return
+    campaign.check_run_file(campaign.incomplete_run())  # before any instrument is opened
     with open_rig(args.rig, watchdog=True) as rig:
         entry = campaign.resume_incomplete(rig, progress=ProgressBar(),
                                            execute=sweep_executor(args))
