@@ -48,6 +48,10 @@ SECOND_MODE_RATIO_TOLERANCE = 0.15
 """Largest relative departure of a run's ``|omega_2| / |omega*|`` from the campaign's median
 (a physical mode's ratio drifts by a few percent over a stress series, as ``sigma^dOmega'``)."""
 
+UNEXPLAINED_RATIO = 3.0
+"""Largest rms residual of a fit, in units of the data's point-to-point scatter, reported as
+a plain result (the plant's runs stay below 1.7); above it the run is flagged."""
+
 TEXT_SUFFIXES = (".csv", ".txt")
 RUN_SUFFIXES = (".h5", ".hdf5")
 OVERRIDABLE = ("stress_pa", "static_mass_kg", "metadata")
@@ -78,6 +82,24 @@ class RunAnalysis:
     circle: object
     second_mode_index: int | None
     notes: tuple
+
+    @property
+    def residual_ratio(self):
+        """rms of the fit's residual over the noise the data show (the point-to-point
+        scatter, as :func:`analysis.prepare.noise_level` estimates it from the data alone)."""
+        data = np.asarray(self.fit.reconstructed) + np.asarray(self.fit.remainder)
+        if data.size < 5:
+            return float("nan")
+        scatter = float(np.median(np.abs(np.diff(data, n=4))) / (np.sqrt(70.0) * np.sqrt(np.log(2.0))))
+        floor = 1e-14 * float(np.max(np.abs(data)))
+        return float(self.fit.rms_residual / max(scatter, floor))
+
+    @property
+    def unexplained(self):
+        """Whether the model leaves a residual far above the data's noise (``residual_ratio``
+        above ``UNEXPLAINED_RATIO``): structure the fit did not explain, so its poles are
+        not to be trusted as they stand."""
+        return bool(self.residual_ratio > UNEXPLAINED_RATIO)
 
     @property
     def quality_factor(self):

@@ -74,6 +74,11 @@ full refinement; beyond, the quick fit stands)."""
 BATCH = 4
 """Most separate residual features proposed together in one round of the search."""
 
+SCATTER_TOLERANCE = 1.2
+"""Largest ratio of the data's point-to-point scatter to the stated noise taken at face value:
+the median estimate is good to about 3 % on 1490 points, so 1.2 is noise only beyond 6
+standard errors; above it the resonance tests use the scatter (``scatter_excess``)."""
+
 SMALL_RESIDUE = 0.1
 """Residue ratio to ``omega*``'s below which a pole next to it counts as small structure
 (``_without_small_neighbours``)."""
@@ -357,6 +362,13 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         No significant resonance in the band, or the refinement failed.
     """
     sigma = noise_level(prepared)
+    notes = []
+    excess = scatter_excess(prepared)
+    if excess > SCATTER_TOLERANCE:
+        # A resonance is declared against the noise the data show, not an optimistic one.
+        sigma *= excess
+        notes.append(f"the data scatter {excess:.3g} times the stated noise between neighbouring "
+                     "points: the resonance tests use the scatter")
     scale_m = float(np.max(np.abs(prepared.mass_pos)))
     scale_w = float(prepared.omega_pos[-1])
     # AAA's criterion is the largest error over its points: ~2.4 sigma of pure noise for 300.
@@ -368,7 +380,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
             f"no resonance found in {prepared.spectrum.source or 'the spectrum'}: nothing in the band "
             f"stands {min_snr:g} times above the noise ({sigma:.3g} kg); check the drive and the sensors"
         )
-    notes = [f"AAA start: {poles.size} candidate poles, {start.size} kept"]
+    notes.append(f"AAA start: {poles.size} candidate poles, {start.size} kept")
     fit = functools.partial(refine, prepared, constant=constant, max_iter=max_iter)
     n_data = 2 * prepared.omega_pos.size + (prepared.static_mass_kg is not None)
     quick = functools.partial(fit, max_iter=QUICK_ITERATIONS)
@@ -428,6 +440,8 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
                 f"the full refinement was degenerate or lost omega*: results after {QUICK_ITERATIONS} iterations"
             )
     best, ratio = _misfit(prepared, best, sigma, notes)
+    if not constant and ratio > 1.0:
+        best, ratio = _with_constant(prepared, best, sigma, n_data, max_iter, notes, ratio)
     accepted += _without_small_neighbours(quick, prepared, best)
     finished = _finish(prepared, best, notes, aaa_terms)
     # Whether noise can make the main residue is judged on the statistical std, before the
@@ -454,6 +468,47 @@ def _misfit(prepared, refined, sigma, notes):
         return refined, 1.0
     notes.append(f"residual {np.sqrt(ratio):.3g} times the noise: uncertainties scaled up by that factor")
     return dataclasses.replace(refined, covariance=refined.covariance * ratio), ratio
+
+
+def _with_constant(prepared, refined, sigma, n_data, max_iter, notes, ratio):
+    """The model plus a real constant (the mass moving rigidly with the cup), if the residual
+    stays above the noise and the constant lowers the BIC; else ``refined`` unchanged.
+
+    One damped mode on a constant offset is otherwise followed by a background pair whose tail
+    cannot be flat across the band: omega* biased by 0.4 % at a residual ~190 times the noise
+    (tests/analysis/test_hostile_spectra.py). Only a model that misses the data is offered
+    the constant, as it correlates with broad modes where the data do not ask for it.
+    """
+    # A quick trial first (the converged model without the constant is compared with a less
+    # converged one with it: conservative); only a constant that pays is converged.
+    try:
+        candidate = refine(prepared, refined.poles, constant=True, max_iter=QUICK_ITERATIONS)
+    except FitError:
+        return refined, ratio
+    if _bic(candidate, n_data) >= _bic(refined, n_data):
+        return refined, ratio
+    try:
+        candidate = refine(prepared, candidate.poles, constant=True, max_iter=max_iter)
+    except FitError:
+        pass  # the quick fit stands, as for the model without the constant
+    notes.append(f"a background constant joined the model (lower BIC; the residual was "
+                 f"{np.sqrt(ratio):.3g} times the noise)")
+    return _misfit(prepared, candidate, sigma, notes)
+
+
+def scatter_excess(prepared):
+    """How much more the data scatter between neighbouring points than the stated noise says.
+
+    The ratio of the difference-based noise estimate (the median of ``|fourth difference of
+    M| / sigma_i``, scaled to one for white complex noise, as in
+    :func:`analysis.prepare.noise_level`) to 1; 1.0 when no noise is stated. A smooth
+    resonance adds almost nothing to the fourth differences, so an excess means the stated
+    ``mass_std`` is too small.
+    """
+    if not prepared.noise_known or prepared.mass_pos.size < 5:
+        return 1.0
+    diff = np.abs(np.diff(prepared.mass_pos, n=4)) / prepared.sigma_pos[2:-2]
+    return float(np.median(diff) / (np.sqrt(70.0) * np.sqrt(np.log(2.0))))
 
 
 def _without_small_neighbours(fit, prepared, refined):
@@ -575,6 +630,7 @@ def _finish(prepared, refined, notes, aaa_terms):
         covariance=cov,
         background_poles=refined.poles[bg],
         background_residues=refined.residues[bg],
+        background_constant=refined.constant,
         n_params=refined.n_params,
         notes=notes + ([f"background constant {refined.constant:.4g} kg"] if refined.constant else []),
     )

@@ -9,7 +9,8 @@ The JSON object (``to_json``) is a public contract::
                           "residue_re", "residue_im", "residue_re_std", "residue_im_std"}],  # kg rad/s
                "f_star_hz", "abs_omega_star_rad_s", "abs_omega_star_std_rad_s", "quality_factor",
                "damping": {...} | null, "circle": {...} | null,
-               "incomplete": {"completed_points", "planned_points", "status"} | null, ...}],
+               "incomplete": {"completed_points", "planned_points", "status"} | null,
+               "residual_over_scatter", "unexplained": bool, ...}],
      "failed": [{"source", "error"}],
      "scaling": {"omega_prime", "omega_prime_std", "r2", ...,
                  "reversibility": {"load", "unload", "difference", ...} | null} | null,
@@ -137,6 +138,8 @@ def _run_json(run):
         "damping": _fields(run.parabola, _PARABOLA),
         "circle": _fields(run.circle, _CIRCLE),
         "incomplete": incompleteness(run.spectrum),
+        "residual_over_scatter": run.residual_ratio,
+        "unexplained": run.unexplained,
         "notes": list(fit.notes) + list(run.notes),
     }
 
@@ -286,6 +289,10 @@ def summary_table(analysis):
         per_run.append((src or "-", "failed", "", why, "", "", ""))
     lines.extend(_columns(per_run))
     for run in analysis.runs:
+        if run.unexplained:
+            lines.append(f"WARNING: {run.spectrum.source}: the fit leaves a residual "
+                         f"{run.residual_ratio:.3g} times the data's scatter; structure the model "
+                         "does not explain: do not use these poles as they stand")
         gap = incompleteness(run.spectrum)
         if gap is not None:
             lines.append(f"WARNING: {run.spectrum.source} is incomplete ({gap['completed_points']} of "

@@ -167,6 +167,7 @@ def assemble_fit(
     covariance=None,
     background_poles=(),
     background_residues=(),
+    background_constant=0.0,
     n_params=None,
     notes=(),
 ):
@@ -185,6 +186,9 @@ def assemble_fit(
         already in absolute units. None: NaN (method without an uncertainty).
     background_poles, background_residues : array_like of complex
         Out-of-band model terms included in the reconstruction.
+    background_constant : float
+        Real constant of the model in kg (the mass moving rigidly with the cup), included in
+        the reconstruction; 0 when the model has none.
     n_params : int, optional
         Number of real parameters fitted (for the degrees of freedom); default ``4 (n + n_bg)``.
     notes : sequence of str
@@ -231,7 +235,7 @@ def assemble_fit(
     pole_std, residue_std = _std_pairs(cov, n)
 
     w = prepared.omega_pos
-    model = pole_expansion(w, np.concatenate([p, bp]), np.concatenate([a, ba]))
+    model = pole_expansion(w, np.concatenate([p, bp]), np.concatenate([a, ba])) + float(background_constant)
     remainder = prepared.mass_pos - model
     star = characteristic_index(p, a, w, model.imag)
 
@@ -240,7 +244,7 @@ def assemble_fit(
     chi2 = 2.0 * np.sum(np.abs(remainder) ** 2 / prepared.sigma_pos**2)
     n_real = 2 * w.size
     if prepared.static_mass_kg is not None:
-        m_zero = pole_expansion(0.0, np.concatenate([p, bp]), np.concatenate([a, ba])).real
+        m_zero = pole_expansion(0.0, np.concatenate([p, bp]), np.concatenate([a, ba])).real + background_constant
         chi2 += 2.0 * ((m_zero - prepared.static_mass_kg) / prepared.sigma_zero) ** 2
         n_real += 1
     dof = max(n_real - n_par, 1)

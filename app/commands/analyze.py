@@ -45,6 +45,9 @@ def _press_alpha(path, embedded):
     return calibration.alpha, calibration.alpha_std
 
 
+EXIT_UNEXPLAINED = 1
+
+
 def _refuse_incomplete(spectra) -> None:
     """An interrupted run's poles come from part of the band: analysed only when asked for."""
     gaps = [(s.source, incompleteness(s)) for s in spectra if incompleteness(s) is not None]
@@ -76,4 +79,6 @@ def run(args) -> int:
             raise StorageError(f"cannot write the JSON output {out} ({exc.strerror}); "
                                "choose a writable path") from None
         print(f"JSON written to {out}")
-    return 0
+    # Results the fit could not explain are flagged in the table and the JSON, and the exit
+    # code says so: a script must not take them for a clean analysis.
+    return EXIT_UNEXPLAINED if any(r.unexplained for r in result.runs) else 0
