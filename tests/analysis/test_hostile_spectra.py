@@ -20,8 +20,8 @@ from effmass.analysis.command import analyze
 from effmass.analysis.errors import FitError
 from effmass.analysis.model import oscillator_pole, pole_expansion
 from effmass.analysis.pole_fit import fit_poles
-from effmass.analysis.prepare import prepare
 from effmass.analysis.poles import scatter_excess
+from effmass.analysis.prepare import prepare
 from effmass.analysis.report import to_json
 from effmass.analysis.spectrum import Spectrum
 from effmass.analysis.textio import write_spectrum_text
