@@ -12,13 +12,22 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
+import numpy as np
+
 from effmass.app.channels import SIGNAL_ROLES
+from effmass.app.errors import MeasurementError
 from effmass.app.events import PointMeasured, RunStart, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import SweepRunner
 from effmass.app.storage import layout
 from effmass.app.storage.builder import RunHeader, as_record
 from effmass.app.storage.runfile import RunFileWriter
+
+PLAUSIBLE_FRACTION = 0.01
+"""A force under 1 % of what the cup alone needs, or an acceleration under 1 % of the level
+target, is no measurement (a calibrated rig reads both within a few percent)."""
+IMPLAUSIBLE_POINTS = 3
+"""Implausible points in a row that stop a sweep (one can be a glitch the retries miss)."""
 
 
 class RunRecorder:
@@ -73,6 +82,51 @@ def point_values(event: PointMeasured) -> dict[str, object]:
     return values
 
 
+class SensorPlausibility:
+    """Event subscriber that stops a sweep whose force or acceleration cannot be real.
+
+    The cup alone needs ``M_c |a|`` of force: a force far below it (under
+    ``PLAUSIBLE_FRACTION`` of it) at ``IMPLAUSIBLE_POINTS`` points in a row is a force gauge
+    read with a wrong sensitivity (a unit slip of 1000), a broken cable or a wrong channel;
+    likewise an acceleration under ``PLAUSIBLE_FRACTION`` of the level target. Such a run would
+    "complete" with M = -M_c everywhere. The runner stops the run when a subscriber raises
+    (``SubscriberFailed``), with every point before on disk.
+
+    Parameters
+    ----------
+    cup_mass : float or callable
+        ``M_c`` in kg or a function of frequency; 0 (the empty-cup calibration) checks the
+        acceleration only.
+    settings : SweepSettings
+        Its level target is what the acceleration is compared with.
+    """
+
+    def __init__(self, cup_mass, settings: SweepSettings):
+        self._cup_mass = cup_mass
+        self._settings = settings
+        self._run = 0
+
+    def __call__(self, event) -> None:
+        if not isinstance(event, PointMeasured):
+            return
+        f = event.frequency_hz
+        accel = abs(0.5 * (event.accel1 + event.accel2))
+        cup = float(np.max(self._cup_mass(f))) if callable(self._cup_mass) else float(self._cup_mass)
+        target = float(self._settings.target_acceleration(f))
+        problem = None
+        if accel < PLAUSIBLE_FRACTION * target:
+            problem = (f"the cup acceleration reads {accel:.3g} m/s^2 at {f:g} Hz against a level "
+                       f"target of {target:.3g} m/s^2: check the accelerometers' sensitivity in "
+                       "sensors.toml, their cables and channels")
+        elif cup > 0 and abs(event.force) < PLAUSIBLE_FRACTION * cup * accel:
+            problem = (f"the force reads {abs(event.force):.3g} N at {f:g} Hz where the cup alone "
+                       f"({cup * 1e3:.4g} g) needs {cup * accel:.3g} N: check the force gauge's "
+                       "sensitivity in sensors.toml, its cable and channel")
+        self._run = self._run + 1 if problem else 0
+        if self._run >= IMPLAUSIBLE_POINTS:
+            raise MeasurementError(f"{problem}; the sweep was stopped (resume it once fixed)")
+
+
 def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: SweepSettings,
                   cup_mass=0.0, start_index: int = 0, calibrations=(), metadata=None,
                   progress: Callable | None = None, execute: Callable | None = None):
@@ -107,7 +161,8 @@ def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: Swe
     app.runner.RunSummary
         The writer is closed whatever ends the sweep.
     """
-    subscribers = [RunRecorder(writer)] + ([progress] if progress is not None else [])
+    subscribers = ([RunRecorder(writer), SensorPlausibility(cup_mass, settings)]
+                   + ([progress] if progress is not None else []))
     runner = SweepRunner(rig, plan, settings, cup_mass=cup_mass, clock=rig.clock,
                          subscribers=subscribers, calibrations={r.kind: r for r in calibrations})
     try:

@@ -14,7 +14,7 @@ import pytest
 from effmass.app.calibration.cup_mass import calibrate_cup_mass
 from effmass.app.cli import EXIT_OPERATOR_ERROR, main
 from effmass.app.events import RunStop
-from effmass.app.recording import RunRecorder
+from effmass.app.recording import IMPLAUSIBLE_POINTS, RunRecorder
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from tests.e2e.test_bad_input import Listener, refused, write_rig
@@ -111,3 +111,24 @@ def _other_cup(tmp_path):
     path = tmp_path / "other-cup.json"
     calibrate_cup_mass(f, np.full(20, 0.5 + 0j), np.ones(20), np.ones(20)).record.save(path)
     return path
+
+
+def test_a_force_gauge_read_1000_times_too_sensitive_stops_the_sweep(capsys, simulated_rig,
+                                                                     simulated_rig_config, tmp_path):
+    """A sensitivity in V/N typed as mV/N passes the file check (both are plausible gauges) but
+    the force then reads 1000 times too small: M = -M_c everywhere unless the sweep stops."""
+    coarse = ["--step-hz", "500"]
+    assert _effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out",
+                    tmp_path / "cup.json", *coarse)[0] == 0
+    sensors = simulated_rig_config.parent / "sensors.toml"
+    text = sensors.read_text()
+    line = next(s for s in text.splitlines() if s.startswith("sensitivity_mv_per_n"))
+    value = float(line.split("=")[1])
+    sensors.write_text(text.replace(line, f"sensitivity_mv_per_n = {value * 1000!r}"))
+    code, _, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass",
+                            tmp_path / "cup.json", "--out", tmp_path / "r.h5", *coarse)
+    assert code == EXIT_OPERATOR_ERROR
+    assert "the force reads" in err and "sensitivity in sensors.toml" in err
+    # Stopped within a few points (the event bus delivers while the runner goes on).
+    assert read_run(tmp_path / "r.h5").completed_points <= IMPLAUSIBLE_POINTS + 2
+    assert not simulated_rig.generator.output_on
