@@ -74,6 +74,12 @@ full refinement; beyond, the quick fit stands)."""
 BATCH = 4
 """Most separate residual features proposed together in one round of the search."""
 
+CONSTANT_TRIAL_RATIO = 4.0
+"""Least ``chi^2/dof`` (residual twice the noise) at which the model is offered a background
+constant (``_with_constant``): the plant's packings stay below it (their truncated models
+leave up to 1.7 times the noise), where the constant made steel 6 % worse and glass 4 %
+better (docs/bench/analysis.md); a mode on an offset leaves ~190 times the noise."""
+
 SCATTER_TOLERANCE = 1.2
 """Largest ratio of the data's point-to-point scatter to the stated noise taken at face value:
 the median estimate is good to about 3 % on 1490 points, so 1.2 is noise only beyond 6
@@ -440,8 +446,8 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
                 f"the full refinement was degenerate or lost omega*: results after {QUICK_ITERATIONS} iterations"
             )
     best, ratio = _misfit(prepared, best, sigma, notes)
-    if not constant and ratio > 1.0:
-        best, ratio = _with_constant(prepared, best, sigma, n_data, max_iter, notes, ratio)
+    if not constant and ratio > CONSTANT_TRIAL_RATIO:
+        best, ratio = _with_constant(prepared, best, sigma, n_data, max_iter, min_z, notes, ratio)
     accepted += _without_small_neighbours(quick, prepared, best)
     finished = _finish(prepared, best, notes, aaa_terms)
     # Whether noise can make the main residue is judged on the statistical std, before the
@@ -470,9 +476,10 @@ def _misfit(prepared, refined, sigma, notes):
     return dataclasses.replace(refined, covariance=refined.covariance * ratio), ratio
 
 
-def _with_constant(prepared, refined, sigma, n_data, max_iter, notes, ratio):
-    """The model plus a real constant (the mass moving rigidly with the cup), if the residual
-    stays above the noise and the constant lowers the BIC; else ``refined`` unchanged.
+def _with_constant(prepared, refined, sigma, n_data, max_iter, min_z, notes, ratio):
+    """The model plus a real constant (the mass moving rigidly with the cup), if the constant
+    lowers the BIC; else ``refined`` unchanged. Called when the residual stays above twice the
+    noise (``CONSTANT_TRIAL_RATIO``).
 
     One damped mode on a constant offset is otherwise followed by a background pair whose tail
     cannot be flat across the band: omega* biased by 0.4 % at a residual ~190 times the noise
@@ -485,12 +492,15 @@ def _with_constant(prepared, refined, sigma, n_data, max_iter, notes, ratio):
         candidate = refine(prepared, refined.poles, constant=True, max_iter=QUICK_ITERATIONS)
     except FitError:
         return refined, ratio
-    if _bic(candidate, n_data) >= _bic(refined, n_data):
+    star = _star(prepared, refined)
+    if _bic(candidate, n_data) >= _bic(refined, n_data) or not _star_resolved(prepared, candidate, min_z, star):
         return refined, ratio
     try:
-        candidate = refine(prepared, candidate.poles, constant=True, max_iter=max_iter)
+        full = refine(prepared, candidate.poles, constant=True, max_iter=max_iter)
     except FitError:
-        pass  # the quick fit stands, as for the model without the constant
+        full = None  # the quick fit stands, as for the model without the constant
+    if full is not None and _star_resolved(prepared, full, min_z, star):
+        candidate = full
     notes.append(f"a background constant joined the model (lower BIC; the residual was "
                  f"{np.sqrt(ratio):.3g} times the noise)")
     return _misfit(prepared, candidate, sigma, notes)

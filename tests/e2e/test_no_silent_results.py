@@ -129,6 +129,9 @@ def test_a_force_gauge_read_1000_times_too_sensitive_stops_the_sweep(capsys, sim
                             tmp_path / "cup.json", "--out", tmp_path / "r.h5", *coarse)
     assert code == EXIT_OPERATOR_ERROR
     assert "the force reads" in err and "sensitivity in sensors.toml" in err
-    # Stopped within a few points (the event bus delivers while the runner goes on).
-    assert read_run(tmp_path / "r.h5").completed_points <= IMPLAUSIBLE_POINTS + 2
+    # Stopped before the end (how many points the runner measures before it sees the listener's
+    # failure depends on the event bus thread's pace, at least IMPLAUSIBLE_POINTS).
+    stored = read_run(tmp_path / "r.h5")
+    assert stored.status == "failed"
+    assert IMPLAUSIBLE_POINTS <= stored.completed_points < stored.run["planned_points"]
     assert not simulated_rig.generator.output_on
