@@ -10,7 +10,9 @@ digitize returns); this measures how long it takes, as medians of a few repeats:
   60 s instrument timeout (the time is the refusal's, not the timeout's);
 - opening a VISA resource on a listener that never answers, with a 0.3 s timeout;
 - the overshoot of the real-mode simulated clock: ``SimClock(fast=False).advance(0.02)``;
-- a 50 ms record on the real-time simulated rig: wall time of ``digitize`` beyond the record.
+- a 50 ms record on the real-time simulated rig: wall time of ``digitize``, with the emulators'
+  ``ideal`` timing profile (the record alone) and the ``realistic`` one (arm and completion
+  times of the instrument, `simulators.timing`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ REPEATS = 5
 SILENT_TIMEOUT_S = 0.3
 ADVANCE_S = 0.02
 RECORD_S = 0.05
+TIMING_PROFILES = ("ideal", "realistic")
 
 
 def wall_s(call, expected: type[Exception] | None = None) -> float:
@@ -62,14 +65,17 @@ def main() -> None:
                                                          timeout_s=SILENT_TIMEOUT_S), InstrumentTimeout)
     clock = SimClock(fast=False)
     advance = median_s(lambda: clock.advance(ADVANCE_S))
-    with SimulatedRig(fast=False) as rig, Digitizer.open(rig.resources["digitizer"]) as scope:
-        scope.set_record(RECORD_S, 1000)
-        record = median_s(lambda: scope.digitize([1]))
+    records = {}
+    for timing in TIMING_PROFILES:
+        with SimulatedRig(fast=False, timing=timing) as rig, Digitizer.open(rig.resources["digitizer"]) as scope:
+            scope.set_record(RECORD_S, 1000)
+            records[timing] = median_s(lambda scope=scope: scope.digitize([1]))
     rows = [("VISA open, nothing listening (60 s timeout) -> ConnectionFailed", refused_visa),
             ("pyserial socket:// open, nothing listening (60 s timeout) -> ConnectionFailed", refused_serial),
             (f"VISA open, silent listener ({SILENT_TIMEOUT_S:g} s timeout) -> InstrumentTimeout", silent),
             (f"SimClock(fast=False).advance({ADVANCE_S:g})", advance),
-            (f"digitize of a {RECORD_S * 1e3:g} ms record, real-time simulated rig", record)]
+            *((f"digitize of a {RECORD_S * 1e3:g} ms record, real-time simulated rig, {timing} timing", s)
+              for timing, s in records.items())]
     lines = ["# Wall-clock latency of failures and real-time waits", "",
              f"Written by `python -m bench.latency_bench` (bench/latency_bench.py): medians of {REPEATS} "
              "repeats on localhost, shared machine.", "",
