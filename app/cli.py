@@ -43,7 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("simulate", help="start the simulated rig and print its resource strings")
-    p.add_argument("--preset", default="tungsten", choices=["tungsten", "glass", "steel"])
+    p.add_argument("--sample", "--preset", dest="preset", default="tungsten", metavar="SAMPLE",
+                   help="tungsten, glass or steel (pole-model presets) or packing:<material>[:<grains>], "
+                        "a simulated packing (docs/packing.md); default tungsten")
     p.add_argument("--realtime", action="store_true",
                    help="simulated time runs with the wall clock (rehearsal); default: fast")
     p.add_argument("--seed", type=int, default=0)
@@ -156,7 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="a full simulated campaign, calibrations to analysis")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--preset", default="tungsten", choices=["tungsten", "glass", "steel"])
+    p.add_argument("--sample", "--preset", dest="preset", default="tungsten", metavar="SAMPLE",
+                   help="tungsten, glass or steel (pole-model presets) or packing:<material>[:<grains>], "
+                        "a simulated packing (docs/packing.md); default tungsten")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--realtime", action="store_true")
     p.add_argument("--stresses", type=int, default=13, help="number of stresses (default 13)")

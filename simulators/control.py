@@ -10,6 +10,7 @@ Not an instrument: a line protocol (SCPI syntax, ``\\n`` terminated) on its own 
 ``CAP:TURNs?``      the cap turns
 ``SAMPle:STRess?``  the true axial stress in Pa (truth for tests only)
 ``SAMPle:PRESet?``  the sample preset name, quoted
+``SAMPle:POLes?``   the sample's exact poles at the current stress, one JSON line (truth)
 ``SAMPle:LOAD what`` what is in the cup: ``EMPTY``, ``MASS,<kg>`` (a solid mass) or
                     ``PRESet`` (the preset sample); ``SAMPle:LOAD?`` answers the same
 ``*IDN?``           ``effmass,simulator,<preset>,<fast|real>``
@@ -21,6 +22,7 @@ plus ``SYSTem:ERRor?`` and the other common commands of `ScpiDevice`.
 
 from __future__ import annotations
 
+import json
 import socket
 
 from effmass.common.checks import finite, non_negative
@@ -87,8 +89,29 @@ class ControlDevice(ScpiDevice):
         self.plant.load_sample(sample)
         self._contents = contents
 
+    def _poles(self, call: Call) -> str:
+        """``{"stress_pa", "poles_rad_s", "residues_kg_rad_s", "omega_star_rad_s"}`` as one line.
+
+        Poles ``[re, im]`` in rad/s (``Im < 0``, one per mirrored pair, analysis.model's
+        convention) and residues ``[re, im]`` in kg rad/s of the sample in the cup at the stress
+        its modes follow: a packing's modes up to 20 kHz, a pole model's every pole. A cup
+        without granular sample has none (``omega_star_rad_s`` null).
+        """
+        stress = self.plant.sample_stress_pa
+        sample = self.plant.sample
+        exact = getattr(sample, "exact_poles_residues", None) or sample.poles_residues
+        poles, residues = exact(stress)
+        star = sample.omega_star(stress) if hasattr(sample, "omega_star") else None
+        return json.dumps({
+            "stress_pa": float(stress),
+            "poles_rad_s": [[float(p.real), float(p.imag)] for p in poles],
+            "residues_kg_rad_s": [[float(a.real), float(a.imag)] for a in residues],
+            "omega_star_rad_s": None if star is None else [float(star.real), float(star.imag)],
+        })
+
     def commands(self) -> list[Command]:
         return [
+            Command("SAMPle:POLes?", self._poles),
             Command("TIME?", lambda c: repr(self.clock.now())),
             Command("TIME:ADVance", self._advance, 1),
             Command("TIME:UNTil", self._until, 1),
@@ -208,6 +231,10 @@ class ControlClient:
 
     def preset(self) -> str:
         return self.query("SAMPle:PRESet?").strip('"')
+
+    def sample_poles(self) -> dict:
+        """The sample's exact poles at the current stress (``SAMPle:POLes?``, decoded JSON)."""
+        return json.loads(self.query("SAMPle:POLes?"))
 
     def load_empty_cup(self) -> None:
         """The operator empties the cup (for the cup-mass calibration)."""

@@ -35,10 +35,38 @@ DIGITIZER_TIMEOUT_S = 5.0
 PRESS_BAUDRATE = 115200
 
 
+PRESETS = ("tungsten", "glass", "steel")
+PACKING_PREFIX = "packing:"
+
+
+def sample_for(name: str, seed: int = 0):
+    """The sample called ``name``: a pole-model preset, or ``packing:<material>[:<grains>]``.
+
+    ``packing:tungsten`` is a simulated packing of 1000 tungsten spheres
+    (``simulators/plant/packing``; docs/packing.md), ``packing:glass:200`` one of 200 glass
+    spheres. Packings are computed once and kept in the packing cache.
+    """
+    if name in PRESETS:
+        return SampleModel.preset(name, seed=seed)
+    if isinstance(name, str) and name.startswith(PACKING_PREFIX):
+        from effmass.simulators.plant.packing.materials import MATERIALS
+        from effmass.simulators.plant.packing.sample import DEFAULT_GRAINS, PackingSample
+
+        material, _, grains = name[len(PACKING_PREFIX):].partition(":")
+        if material in MATERIALS and (not grains or grains.isdigit()):
+            try:
+                return PackingSample.preset(material, n_grains=int(grains or DEFAULT_GRAINS), seed=seed)
+            except ValueError as exc:
+                raise SimulatorConfigError(f"sample {name!r}: {exc}") from None
+    raise SimulatorConfigError(
+        f"unknown sample {name!r}; use one of {', '.join(PRESETS)}, or packing:<material>[:<grains>] "
+        f"with a material among {', '.join(PRESETS)} (e.g. packing:tungsten or packing:glass:200)")
+
+
 def _sample(preset: str, seed: int, replay):
     """The sample model: a preset, or a recorded M(f) (a CSV path or a Spectrum-like object)."""
     if replay is None:
-        return SampleModel.preset(preset, seed=seed)
+        return sample_for(preset, seed)
     # Imported here: replay is optional and its module may pull in the analysis text format.
     from effmass.simulators.plant.replay import ReplaySample
     if isinstance(replay, (str, Path)):
@@ -52,7 +80,8 @@ class SimulatedRig:
     Parameters
     ----------
     preset : str
-        Sample preset (``"tungsten"``, ``"glass"``, ``"steel"``; see SampleModel.preset).
+        Sample: a preset (``"tungsten"``, ``"glass"``, ``"steel"``; see SampleModel.preset) or a
+        simulated packing ``"packing:<material>[:<grains>]"`` (see `sample_for`).
     fast : bool
         Virtual time (True) or real time (False); see `SimClock`.
     seed : int
@@ -91,7 +120,10 @@ class SimulatedRig:
         self.host = host
         self.timing = profile(timing)
         self.clock = SimClock(fast=self.fast)
-        self.plant = Plant(sample=_sample(preset, seed, replay), clock=self.clock, seed=seed)
+        sample = _sample(preset, seed, replay)
+        # A packing keeps its preparation stress with the cap loose (compaction residue).
+        floor = {"min_stress_pa": sample.min_stress_pa} if hasattr(sample, "min_stress_pa") else {}
+        self.plant = Plant(sample=sample, clock=self.clock, seed=seed, **floor)
         # Each instrument draws its own jitter stream, fixed by the seed.
         self.generator = GeneratorEmulator(
             self.plant, self.clock, DeviceTiming(self.timing, self.clock, (seed, 1)))

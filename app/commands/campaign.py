@@ -8,6 +8,7 @@ from effmass.app.commands.common import cup_mass_record, press_record, sweep_exe
 from effmass.app.commands.wiring import open_rig, simulated_operator
 from effmass.app.progress import ProgressBar
 from effmass.app.storage.sample import Sample
+from effmass.app.storage.truth import write_truth
 
 
 def _new(args) -> None:
@@ -40,12 +41,13 @@ def _turn(args) -> None:
     load = campaign.load_for_turns(args.turns)
     print(f"cap at {args.turns:g} turns -> {load.stress_pa / 1e3:.1f} kPa on the "
           f"{load.branch.value} branch")
-    with open_rig(args.rig, watchdog=True) as rig:
-        with simulated_operator(rig) as hands:
-            if hands is not None:
-                hands.cap_turns = args.turns
+    with open_rig(args.rig, watchdog=True) as rig, simulated_operator(rig) as hands:
+        if hands is not None:
+            hands.cap_turns = args.turns
         entry = campaign.run_turn(rig, args.turns, progress=ProgressBar(),
                                   execute=sweep_executor(args))
+        if hands is not None:         # a simulated rig: its sample's exact poles beside the run
+            write_truth(campaign.folder / entry.file, hands.sample_poles())
     print(f"run {entry.index}: {entry.file} {entry.status} ({entry.completed_points} points)")
 
 

@@ -40,6 +40,7 @@ from effmass.app.errors import CalibrationError, StorageError, UsageError
 from effmass.app.plan import FrequencyPlan, check_plan
 from effmass.app.progress import ProgressBar
 from effmass.app.storage.sample import Sample
+from effmass.app.storage.truth import write_truth
 
 PAPER_STRESSES_PA = (44.8e3, 6.39e6)
 KNOWN_MASS_KG = 0.100
@@ -135,7 +136,8 @@ def run(args) -> int:
             hands.cap_turns = turns
             _say(f"    [{k}/{len(stresses)}] cap at {turns:.4f} turns -> "
                  f"{campaign.stress_for_turns(turns) / 1e3:.1f} kPa")
-            campaign.run_turn(rig, turns, progress=ProgressBar())
+            entry = campaign.run_turn(rig, turns, progress=ProgressBar())
+            write_truth(campaign.folder / entry.file, hands.sample_poles())
     acquisition_s = time.perf_counter() - started
 
     result = analyze(campaign.spectra(), press_alpha=press.alpha, press_alpha_std=press.alpha_std)

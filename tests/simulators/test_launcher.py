@@ -215,3 +215,19 @@ def test_serve_forever_prints_resources_and_stops_on_ctrl_c(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+
+
+def test_control_port_gives_the_sample_exact_poles(simulated_rig):
+    rig = simulated_rig
+    with ControlClient.from_address(rig.resources["control"]) as control:
+        control.cap_turns = 0.5
+        truth = control.sample_poles()
+        stress = rig.plant.sample_stress_pa
+        poles, residues = rig.plant.sample.poles_residues(stress)
+        assert truth["stress_pa"] == stress
+        np.testing.assert_array_equal(np.array(truth["poles_rad_s"]) @ [1, 1j], poles)
+        np.testing.assert_array_equal(np.array(truth["residues_kg_rad_s"]) @ [1, 1j], residues)
+        assert complex(*truth["omega_star_rad_s"]) == rig.plant.sample.omega_star(stress)
+        control.load_empty_cup()
+        empty = control.sample_poles()
+        assert empty["poles_rad_s"] == [] and empty["omega_star_rad_s"] is None

@@ -47,7 +47,7 @@ def test_packing_is_in_equilibrium_under_the_cap(packing):
     assert 0.45 < packing.packing_fraction < 0.66
     active = contacts.restricted(packing.active)
     assert np.all(active.counts(packing.n_active) >= MIN_CONTACTS)
-    assert packing.n_active >= 0.8 * spec.n_grains
+    assert packing.n_active == packing.n_grains >= 0.8 * spec.n_grains   # rattlers taken out
 
 
 def test_static_mass_is_exact(system, model):
@@ -172,3 +172,9 @@ def test_bad_specifications_are_refused(bad):
 def test_bad_stress_is_refused(packing):
     with pytest.raises(PlantParameterError, match="stress"):
         restress(packing, -1.0)
+
+
+def test_static_mass_is_one_number_over_a_series(tmp_path):
+    sample = PackingSample(PackingSpec(40, "tungsten", seed=5), cache=PackingCache(tmp_path))
+    for stress in (40e3, 200e3, 1e6):
+        assert sample.effective_mass(0.0, stress) == pytest.approx(sample.static_mass_kg, rel=1e-13)

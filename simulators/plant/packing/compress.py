@@ -158,10 +158,10 @@ def active_grains(contacts: Contacts, n: int) -> np.ndarray:
 
 def _packing(spec, stress_pa, y, iterations) -> Packing:
     r = spec.radius_m
-    x = y[:-1].reshape(spec.n_grains, 3) * r
+    x = y[:-1].reshape(-1, 3) * r
     h = float(y[-1] * r)
     contacts = find_contacts(x, r, spec.cup_radius_m, h)
-    return Packing(spec, float(stress_pa), x, h, active_grains(contacts, spec.n_grains), iterations)
+    return Packing(spec, float(stress_pa), x, h, active_grains(contacts, len(x)), iterations)
 
 
 def _reduced(packing: Packing) -> np.ndarray:
@@ -174,7 +174,8 @@ def _pressure(spec: PackingSpec, stress_pa: float) -> float:
 
 
 def prepare(spec: PackingSpec, stress_pa: float) -> Packing:
-    """The first compression: random placement, FIRE, L-BFGS, then Newton at ``stress_pa``.
+    """The first compression: random placement, FIRE, L-BFGS, then Newton at ``stress_pa``;
+    the rattlers at ``stress_pa`` are taken out of the cup.
 
     FIRE pushes the overlapping random placement apart under a cap pressing with
     ``1e-4 k_n`` (at the target stress the expanding placement throws the light cap far
@@ -191,7 +192,15 @@ def prepare(spec: PackingSpec, stress_pa: float) -> Packing:
                     dt_max=3.0, tolerance=FIRE_TOLERANCE * p_fire * math.pi)
     y, evals = lbfgs(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y, 1e-2 * p * math.pi)
     y, n = _equilibrium(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y, NEWTON_TOLERANCE * p * math.pi)
-    return _packing(spec, stress_pa, y, steps + evals + n)
+    found = _packing(spec, stress_pa, y, steps + evals + n)
+    if found.n_active == found.n_grains:
+        return found
+    # Take the rattlers out of the cup: they carry no load, and the sample's M0 (its
+    # load-carrying mass) must stay one number over the stress series that starts here.
+    y = np.concatenate([(found.positions_m[found.active] / spec.radius_m).ravel(), [y[-1]]])
+    fun = ReducedEnthalpy(found.n_active, rc, p, y[-1])
+    y, n2 = _equilibrium(fun, y, NEWTON_TOLERANCE * p * math.pi)
+    return _packing(spec, stress_pa, y, found.iterations + n2)
 
 
 def _equilibrium(fun, y, tolerance, max_iterations=60):
@@ -234,11 +243,11 @@ def restress(packing: Packing, stress_pa: float, method: str = "newton") -> Pack
         n_steps = max(1, math.ceil(abs(math.log(p1 / p0)) / math.log(STRESS_STEP)))
         for p in p0 * (p1 / p0) ** (np.arange(1, n_steps + 1) / n_steps):
             last = p == p1
-            fun = ReducedEnthalpy(spec.n_grains, rc, p, y[-1])
+            fun = ReducedEnthalpy(packing.n_grains, rc, p, y[-1])
             tol = (NEWTON_TOLERANCE if last else 1e-2) * p * math.pi
             y, n = _equilibrium(fun, y, tol)
             evals += n
         return _packing(spec, stress_pa, y, evals)
-    fun = ReducedEnthalpy(spec.n_grains, rc, p1, y[-1])
+    fun = ReducedEnthalpy(packing.n_grains, rc, p1, y[-1])
     y, evals = lbfgs(fun, y, LBFGS_TOLERANCE * p1 * math.pi)
     return _packing(spec, stress_pa, y, evals)

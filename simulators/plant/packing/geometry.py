@@ -87,8 +87,10 @@ class Packing:
     """Sphere centres in equilibrium under the rigid cap at ``stress_pa``.
 
     The cup's base is the plane ``z = 0``, its side the cylinder ``x^2 + y^2 = R_c^2`` and the
-    cap the plane ``z = cap_height_m``. ``active`` marks the grains that carry load (at least 4
-    contacts with other load-carrying grains or walls); the others are rattlers.
+    cap the plane ``z = cap_height_m``. ``positions_m`` (n, 3) holds the grains in the cup:
+    the spec's ``n_grains`` less the rattlers the preparation took out. ``active`` marks the
+    grains that carry load at this stress (at least 4 contacts with other load-carrying grains
+    or walls); the others are rattlers.
     """
 
     spec: PackingSpec
@@ -103,9 +105,14 @@ class Packing:
             a.setflags(write=False)
 
     @property
+    def n_grains(self) -> int:
+        """Number of grains in the cup (the preparation takes its rattlers out)."""
+        return len(self.positions_m)
+
+    @property
     def packing_fraction(self) -> float:
-        """Volume of all spheres over the cup volume below the cap."""
-        v = self.spec.n_grains * 4.0 / 3.0 * math.pi * self.spec.radius_m**3
+        """Volume of the spheres in the cup over the cup volume below the cap."""
+        v = self.n_grains * 4.0 / 3.0 * math.pi * self.spec.radius_m**3
         return float(v / (self.spec.cup_area_m2 * self.cap_height_m))
 
     @property

@@ -111,7 +111,8 @@ def band_modes(system: LinearSystem, f_max_hz: float, start: int = 40) -> Modes:
     target = (2.0 * np.pi * f_max_hz) ** 2
     k = min(start, n - 2)
     while True:
-        lam, phi = eigsh(k_hat, k=k, sigma=0.0, which="LM")
+        # A fixed start vector: ARPACK's random one makes the modes differ run to run in rounding.
+        lam, phi = eigsh(k_hat, k=k, sigma=0.0, which="LM", v0=np.ones(n))
         order = np.argsort(lam)
         lam, phi = lam[order], phi[:, order]
         if lam[-1] > target or k >= n - 2:

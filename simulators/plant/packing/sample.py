@@ -62,6 +62,8 @@ class PackingSample:
 
     flat_mass_kg = 0.0
     alpha = 1.5        # Hertz contacts: the press law's exponent (paper Eq. hertzNL)
+    shape = "sphere"
+    coating = "none"
 
     def __init__(self, spec: PackingSpec, base_stress_pa: float = BASE_STRESS_PA,
                  cache: PackingCache | None = None, band_top_hz: float = BAND_TOP_HZ):
@@ -79,8 +81,18 @@ class PackingSample:
 
     @property
     def material(self) -> str:
-        """Name of the grain material."""
-        return self.spec.mat.name
+        """What the sample is: the grain material and the packing's size."""
+        return f"{self.spec.mat.name} spheres (simulated packing, N = {self.spec.n_grains}, seed {self.spec.seed})"
+
+    @property
+    def size_m(self) -> float:
+        """Grain diameter, m."""
+        return 2.0 * self.spec.radius_m
+
+    @property
+    def static_mass_kg(self) -> float:
+        """``M0``: the mass of the grains in the cup (the preparation's rattlers taken out), kg."""
+        return self.packing(self.base_stress_pa).n_grains * self.spec.grain_mass_kg
 
     @property
     def min_stress_pa(self) -> float:
@@ -112,10 +124,6 @@ class PackingSample:
                 self._states[stress] = StressState(packing, system, krylov_model(system, self.band_top_hz),
                                                    band_modes(system, self.band_top_hz))
             return self._states[stress]
-
-    def static_mass_kg(self, stress_pa: float) -> float:
-        """``M0``: the load-carrying grains' mass at ``stress_pa``, kg (rattlers excluded)."""
-        return self.state(stress_pa).system.static_mass_kg
 
     def poles_residues(self, stress_pa: float):
         """The Krylov model's poles (rad/s) and residues (kg rad/s): all of M(omega)."""
