@@ -75,11 +75,16 @@ def test_krylov_model_matches_direct_solves(system, model):
     assert np.max(np.abs(pole_expansion(omega, poles, residues) - direct)) < 1e-10 * np.max(np.abs(direct))
 
 
-def test_krylov_node_of_the_main_mode_is_the_mode(system, model):
-    # Nodes converge as far as they show in M (close light modes may share one); the main one fully.
+def test_krylov_nodes_in_band_are_the_modes(system, model):
+    # Nodes converge as far as they show in M (close modes may share one, within its Ritz bound);
+    # the main one fully.
     exact = band_modes(system, 15e3)
     lam = exact.lam[np.argmax(exact.weight)]
     assert np.min(np.abs(model.modes.lam - lam)) < 1e-10 * lam
+    band = model.band(15e3)
+    shown = band.weight > 1e-3 * system.static_mass_kg
+    for node, bound in zip(band.lam[shown], model.bound[: band.lam.size][shown]):
+        assert np.min(np.abs(exact.lam - node)) / node <= max(bound, 1e-12)
 
 
 def test_main_peak_has_positive_m2_and_a_damped_pole(system):

@@ -16,6 +16,7 @@ from scipy.optimize import minimize
 from scipy.sparse import identity
 from scipy.sparse.linalg import spsolve
 
+from effmass.analysis.blas import single_threaded_blas
 from effmass.simulators.plant.checks import positive
 from effmass.simulators.plant.errors import PlantParameterError
 from effmass.simulators.plant.packing.contacts import Contacts, ReducedEnthalpy, find_contacts
@@ -95,12 +96,16 @@ def fire(fun, y, dt=0.5, dt_max=5.0, tolerance=1e-6, max_steps=200000):
     raise PackingError(f"FIRE did not reach equilibrium in {max_steps} steps")
 
 
-def lbfgs(fun, y, tolerance, max_iterations=50000):
-    """scipy's L-BFGS-B to a largest force component below ``tolerance``."""
+def lbfgs(fun, y, tolerance, max_iterations=50000, strict=True):
+    """scipy's L-BFGS-B to a largest force component below ``tolerance``.
+
+    ``strict``: refuse (PackingError) a result more than 10x above ``tolerance``; otherwise
+    return wherever it stopped (a start for Newton).
+    """
     res = minimize(fun, y, jac=True, method="L-BFGS-B",
                    options={"maxiter": max_iterations, "maxfun": 2 * max_iterations, "ftol": 0.0,
                             "gtol": tolerance, "maxcor": 10})
-    if np.max(np.abs(res.jac)) > 10.0 * tolerance:
+    if strict and np.max(np.abs(res.jac)) > 10.0 * tolerance:
         raise PackingError(f"L-BFGS stopped short of equilibrium ({res.message}); "
                            f"largest force {np.max(np.abs(res.jac)):.3g} (reduced units)")
     return res.x, int(res.nfev)
@@ -173,6 +178,8 @@ def _pressure(spec: PackingSpec, stress_pa: float) -> float:
     return positive(stress_pa, "cap stress", "Pa") / spec.mat.k_n
 
 
+# L-BFGS-B's vectors are small: BLAS threads only contend (its core ran 25x slower with them here).
+@single_threaded_blas()
 def prepare(spec: PackingSpec, stress_pa: float) -> Packing:
     """The first compression: random placement, FIRE, L-BFGS, then Newton at ``stress_pa``;
     the rattlers at ``stress_pa`` are taken out of the cup.
@@ -190,7 +197,7 @@ def prepare(spec: PackingSpec, stress_pa: float) -> Packing:
     p_fire = max(p, FIRE_PRESSURE)
     y, steps = fire(ReducedEnthalpy(spec.n_grains, rc, p_fire, h0), np.concatenate([x0.ravel(), [h0]]),
                     dt_max=3.0, tolerance=FIRE_TOLERANCE * p_fire * math.pi)
-    y, evals = lbfgs(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y, 1e-2 * p * math.pi)
+    y, evals = lbfgs(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y, 1e-2 * p * math.pi, strict=False)
     y, n = _equilibrium(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y, NEWTON_TOLERANCE * p * math.pi)
     found = _packing(spec, stress_pa, y, steps + evals + n)
     if found.n_active == found.n_grains:
@@ -212,6 +219,7 @@ def _equilibrium(fun, y, tolerance, max_iterations=60):
     return found, evals
 
 
+@single_threaded_blas()
 def restress(packing: Packing, stress_pa: float, method: str = "newton") -> Packing:
     """The packing in equilibrium at another cap stress.
 

@@ -33,6 +33,18 @@ class KrylovModel:
     modes: Modes
     steps: int
     change: float
+    bound: np.ndarray
+
+    def band(self, f_top_hz: float) -> Modes:
+        """The nodes up to ``f_top_hz``: the packing's modes there, each within ``bound``.
+
+        A node with a small bound is an eigenvalue of ``K phi = lambda M phi`` to that relative
+        accuracy (Bauer-Fike: ``|delta nu| <= beta_k |s_kj|`` for ``nu = 1/lambda``); nodes in
+        the band converge first (shift-invert about 0), those that show in M fully.
+        """
+        m = self.modes
+        keep = m.lam <= (2.0 * np.pi * f_top_hz) ** 2
+        return Modes(m.lam[keep], m.weight[keep], m.tau_s)
 
     def effective_mass(self, omega) -> np.ndarray:
         """``M_k(omega)``, kg, at angular frequencies ``omega`` (rad/s)."""
@@ -83,14 +95,14 @@ def krylov_model(system: LinearSystem, f_max_hz: float = 20e3, tolerance: float 
         bj = float(np.linalg.norm(w))
         breakdown = bj <= 1e-13 * abs(alpha[-1])      # an invariant subspace: the rule is exact
         if breakdown or (j + 1) % CHECK_EVERY == 0:
-            model = _model(alpha, beta, m0, system.tau_s)
+            model = _model(alpha, beta, m0, system.tau_s, bj)
             if breakdown:
-                return KrylovModel(model.modes, j + 1, 0.0)
+                return KrylovModel(model.modes, j + 1, 0.0, model.bound)
             mk = model.effective_mass(omega)
             if previous is not None:
                 change = float(np.max(np.abs(mk - previous)) / np.max(np.abs(mk)))
                 if change < tolerance:
-                    return KrylovModel(model.modes, j + 1, change)
+                    return KrylovModel(model.modes, j + 1, change, model.bound)
             previous = mk
         beta.append(bj)
         v = w / bj
@@ -98,11 +110,12 @@ def krylov_model(system: LinearSystem, f_max_hz: float = 20e3, tolerance: float 
                               "raise max_steps")
 
 
-def _model(alpha, beta, m0, tau_s) -> KrylovModel:
+def _model(alpha, beta, m0, tau_s, beta_next) -> KrylovModel:
     nu, s = eigh_tridiagonal(np.array(alpha), np.array(beta[: len(alpha) - 1]))
     if nu[0] <= 0.0:
         raise PlantParameterError("the packing's stiffness is not positive definite (a floppy mode)")
     order = np.argsort(-nu)               # ascending lambda = 1 / nu
     lam = 1.0 / nu[order]
     weight = m0 * s[0, order] ** 2
-    return KrylovModel(Modes(lam, weight, tau_s), len(alpha), np.inf)
+    bound = beta_next * np.abs(s[-1, order]) / nu[order]
+    return KrylovModel(Modes(lam, weight, tau_s), len(alpha), np.inf, bound)

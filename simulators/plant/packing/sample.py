@@ -5,8 +5,11 @@ The sample interface of ``simulators/plant/sample.py`` (``poles_residues``, ``ef
 (FIRE + L-BFGS) and every stress is reached from that packing by ``compress.restress``
 (deterministic: the same stress gives the same packing whatever was asked before). Packings go
 to the disk cache. ``M(omega)`` and the plant's poles are the Krylov model (Gauss quadrature,
-``krylov.py``); ``exact_poles_residues`` are the packing's own modes in the band, the truth an
-analysis is compared with.
+``krylov.py``); ``exact_poles_residues`` are its nodes in the band, which are the packing's
+own modes there (within each node's Ritz bound, ``KrylovModel.bound``; 1e-10 for the main mode,
+tested against ARPACK), the
+truth an analysis is compared with. (ARPACK for every mode below 20 kHz takes 20 s at N = 200
+and grows with the number of modes: docs/bench/packing.md.)
 """
 
 from __future__ import annotations
@@ -16,17 +19,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from effmass.analysis.result import characteristic_index
 from effmass.simulators.plant.checks import finite_frequencies, positive
 from effmass.simulators.plant.packing.cache import PackingCache
 from effmass.simulators.plant.packing.compress import prepare, restress
 from effmass.simulators.plant.packing.dynamics import LinearSystem, packing_system
 from effmass.simulators.plant.packing.geometry import Packing, PackingSpec
 from effmass.simulators.plant.packing.krylov import KrylovModel, krylov_model
-from effmass.simulators.plant.packing.modes import Modes, band_modes
+from effmass.simulators.plant.packing.modes import Modes
 
 BASE_STRESS_PA = 40e3         # preparation stress: the bottom of the paper's series
 BAND_TOP_HZ = 20e3            # the Krylov model converges up to here; exact modes kept up to here
 DEFAULT_GRAINS = 1000
+STANDARD_BAND_HZ = np.arange(100.0, 14991.0, 10.0)     # the standard plan, where omega* is looked for
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,9 +45,13 @@ class StressState:
 
     @property
     def omega_star(self) -> complex:
-        """The band pole with the largest residue (the paper's characteristic frequency), rad/s."""
+        """The characteristic pole, rad/s: by the analysis' own rule
+        (``analysis.result.characteristic_index``: the largest residue among the resonant modes
+        under the half-maximum of M2's main peak in the standard band), on the exact modes."""
         poles, residues = self.modes.poles_residues()
-        return complex(poles[np.argmax(np.abs(residues))])
+        omega = 2.0 * np.pi * STANDARD_BAND_HZ
+        m2 = self.model.effective_mass(omega).imag
+        return complex(poles[characteristic_index(poles, residues, omega, m2)])
 
 
 class PackingSample:
@@ -121,8 +130,8 @@ class PackingSample:
             if stress not in self._states:
                 packing = self.packing(stress)
                 system = packing_system(packing)
-                self._states[stress] = StressState(packing, system, krylov_model(system, self.band_top_hz),
-                                                   band_modes(system, self.band_top_hz))
+                model = krylov_model(system, self.band_top_hz)
+                self._states[stress] = StressState(packing, system, model, model.band(self.band_top_hz))
             return self._states[stress]
 
     def poles_residues(self, stress_pa: float):

@@ -1,0 +1,197 @@
+"""Benchmark of the packing simulator against N, and a stress series through the simulated rig.
+
+``sizes``: for N grains of tungsten (default 200, 1000, 3000): the first compression at 40 kPa
+(FIRE + L-BFGS + Newton), one stress step of an 8-stress series (40 -> 82.6 kPa, Newton
+continuation; and the same step by L-BFGS alone), assembling K, the Krylov model (steps,
+time), M(omega) on the standard 1490-point grid from it, one direct sparse solve, the band
+modes by ARPACK (N <= 200 only), and the main mode |f*| at 44.8 kPa and 6.39 MPa. Each figure is one timing
+in one run (the machine is shared: compare within a run). Writes ``docs/bench/packing.md``
+(section "sizes") and ``docs/bench/packing_sizes.json``.
+
+``series``: ``effmass demo --sample packing:tungsten --stresses 8`` (8 stresses 44.8 kPa -
+6.39 MPa through the simulated rig, analysis at the end), then the analysed omega* per run
+against the truth sidecars and the analysed Omega' against the exact one. Writes the
+section "series" and ``docs/bench/packing_series.json``.
+
+Run: ``python -m bench.packing_bench sizes [--sizes 200 1000 3000]`` and
+``python -m bench.packing_bench series [--grains 1000]``. Packings are cached
+(``EFFMASS_PACKING_CACHE``, default ``~/.cache/effmass/packings``); timings of the first
+compression are only taken when the packing is not in the cache yet.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import json
+import pathlib
+import tempfile
+import time
+
+import numpy as np
+
+from effmass.simulators.plant.packing.cache import PackingCache
+from effmass.simulators.plant.packing.compress import prepare, restress
+from effmass.simulators.plant.packing.dynamics import direct_effective_mass, packing_system
+from effmass.simulators.plant.packing.geometry import PackingSpec
+from effmass.simulators.plant.packing.krylov import krylov_model
+from effmass.simulators.plant.packing.modes import band_modes
+from effmass.simulators.plant.packing.sample import BASE_STRESS_PA
+
+DOCS = pathlib.Path(__file__).resolve().parent.parent / "docs" / "bench"
+GRID_HZ = np.arange(100.0, 14991.0, 10.0)          # the standard 1490-point plan
+SERIES_STEP = (6.4e6 / 40e3) ** (1.0 / 7.0)        # 8 stresses 40 kPa - 6.4 MPa
+ARPACK_MAX_GRAINS = 200                            # every mode below 20 kHz by ARPACK: 20 s at N = 200
+
+
+def _timed(fn, *args, **kwargs):
+    t = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - t
+
+
+def _main_mode_hz(system) -> float:
+    modes = krylov_model(system, 25e3).band(25e3)
+    return float(modes.frequencies_hz[np.argmax(modes.weight)])
+
+
+def size_row(n: int, material: str, cache: PackingCache) -> dict:
+    spec = PackingSpec(n, material)
+    row = {"n_grains": n, "material": material, "radius_mm": spec.radius_m * 1e3}
+    base = cache.load(spec, BASE_STRESS_PA, BASE_STRESS_PA)
+    if base is None:
+        base, row["prepare_s"] = _timed(prepare, spec, BASE_STRESS_PA)
+        cache.store(base, BASE_STRESS_PA)
+    row["prepare_evaluations"] = base.iterations
+    row["grains_in_cup"] = base.n_grains
+    row["packing_fraction"] = base.packing_fraction
+    step, row["step_newton_s"] = _timed(restress, base, BASE_STRESS_PA * SERIES_STEP)
+    row["step_newton_evaluations"] = step.iterations
+    try:
+        lb, row["step_lbfgs_s"] = _timed(restress, base, BASE_STRESS_PA * SERIES_STEP, method="lbfgs")
+        row["step_lbfgs_evaluations"] = lb.iterations
+    except ValueError as exc:
+        row["step_lbfgs_error"] = str(exc)
+    system, row["assemble_s"] = _timed(packing_system, step)
+    row["dofs"] = system.mass.size
+    model, row["krylov_s"] = _timed(krylov_model, system)
+    row["krylov_steps"] = model.steps
+    mass, row["sweep_mass_s"] = _timed(model.effective_mass, 2 * np.pi * GRID_HZ)
+    direct, row["direct_one_s"] = _timed(direct_effective_mass, system, [2 * np.pi * 6000.0])
+    row["krylov_vs_direct"] = float(abs(model.effective_mass(2 * np.pi * 6000.0) - direct[0]) / np.max(np.abs(mass)))
+    if n <= ARPACK_MAX_GRAINS:
+        _, row["band_modes_s"] = _timed(band_modes, system, 20e3)
+    row["step_plus_sweep_s"] = row["step_newton_s"] + row["assemble_s"] + row["krylov_s"] + row["sweep_mass_s"]
+    row["f_star_44k8_hz"] = _main_mode_hz(packing_system(restress(base, 44.8e3)))
+    row["f_star_6M39_hz"] = _main_mode_hz(packing_system(restress(base, 6.39e6)))
+    return row
+
+
+def sizes_markdown(rows) -> str:
+    lines = ["## Sizes (tungsten, real moduli)", "",
+             "Command: `python -m bench.packing_bench sizes` (one timing per figure, one run).", "",
+             "| N | grains in cup | phi | first compression s (evals) | step 40->82.6 kPa Newton s (evals) "
+             "| same step L-BFGS s (evals) | K s | DOFs | Krylov s (steps) | M on 1490 pts s | one direct solve s "
+             "| ARPACK modes < 20 kHz s | step + M(omega) s | Krylov vs direct | f* 44.8 kPa | f* 6.39 MPa |",
+             "|" + "---|" * 16]
+    for r in rows:
+        lb = (f"{r['step_lbfgs_s']:.2f} ({r['step_lbfgs_evaluations']})" if "step_lbfgs_s" in r
+              else "failed")
+        prep = f"{r['prepare_s']:.1f}" if "prepare_s" in r else "cached"
+        arpack = f"{r['band_modes_s']:.2f}" if "band_modes_s" in r else "not run"
+        lines.append(
+            f"| {r['n_grains']} | {r['grains_in_cup']} | {r['packing_fraction']:.3f} | {prep} ({r['prepare_evaluations']}) "
+            f"| {r['step_newton_s']:.2f} ({r['step_newton_evaluations']}) | {lb} | {r['assemble_s']:.2f} | {r['dofs']} "
+            f"| {r['krylov_s']:.2f} ({r['krylov_steps']}) | {r['sweep_mass_s']:.3f} | {r['direct_one_s']:.2f} "
+            f"| {arpack} | {r['step_plus_sweep_s']:.2f} | {r['krylov_vs_direct']:.1e} "
+            f"| {r['f_star_44k8_hz']:.0f} Hz | {r['f_star_6M39_hz']:.0f} Hz |")
+    return "\n".join(lines) + "\n"
+
+
+def run_series(grains: int, material: str) -> dict:
+    from effmass.app.cli import main
+    from effmass.app.storage.truth import read_truth
+
+    out = pathlib.Path(tempfile.mkdtemp(prefix="packing-series-")) / "demo"
+    t = time.perf_counter()
+    code = main(["demo", "--out", str(out), "--sample", f"packing:{material}:{grains}", "--stresses", "8"])
+    elapsed = time.perf_counter() - t
+    doc = json.loads((out / "analysis.json").read_text())
+    rows = []
+    for run in doc["runs"]:
+        truth = read_truth(run["source"])
+        found = complex(run["omega_star"]["re"], run["omega_star"]["im"])
+        std = complex(run["omega_star"]["re_std"], run["omega_star"]["im_std"])
+        star = truth["omega_star"]
+        rows.append({"run": pathlib.Path(run["source"]).name, "stress_pa": run["stress_pa"],
+                     "true_stress_pa": truth["stress_pa"], "true_omega_star": [star.real, star.imag],
+                     "found_omega_star": [found.real, found.imag], "std": [std.real, std.imag],
+                     "abs_error_rel": abs(abs(found) - abs(star)) / abs(star),
+                     "re_error_in_std": (found.real - star.real) / std.real,
+                     "im_error_in_std": (found.imag - star.imag) / std.imag})
+    true_stress = [r["true_stress_pa"] for r in rows]
+    exact_slope = np.polyfit(np.log(true_stress), np.log([abs(complex(*r["true_omega_star"])) for r in rows]), 1)[0]
+    scaling = doc.get("scaling") or {}
+    return {"exit_code": code, "elapsed_s": elapsed, "runs": rows, "failed": doc.get("failed", []),
+            "omega_prime_found": scaling.get("omega_prime"), "omega_prime_std": scaling.get("omega_prime_std"),
+            "omega_prime_exact_of_runs": float(exact_slope), "grains": grains, "material": material}
+
+
+def series_markdown(s: dict) -> str:
+    lines = ["## Stress series through the simulated rig", "",
+             f"Command: `python -m bench.packing_bench series --grains {s['grains']}` "
+             f"(`effmass demo --sample packing:{s['material']}:{s['grains']} --stresses 8`: 8 stresses 44.8 kPa - "
+             f"6.39 MPa, 1490 points each; {s['elapsed_s']:.0f} s including the packings).", "",
+             "| run | stress (campaign) kPa | true stress kPa | true omega* rad/s | found omega* rad/s | std | "
+             "| abs err / abs | Re err / std | Im err / std |", "|" + "---|" * 9]
+    for r in s["runs"]:
+        t, f, d = complex(*r["true_omega_star"]), complex(*r["found_omega_star"]), complex(*r["std"])
+        lines.append(f"| {r['run']} | {r['stress_pa'] / 1e3:.1f} | {r['true_stress_pa'] / 1e3:.1f} | {t:.1f} | {f:.1f} "
+                     f"| {d.real:.1f}, {d.imag:.1f} | {r['abs_error_rel']:.2e} | {r['re_error_in_std']:+.2f} "
+                     f"| {r['im_error_in_std']:+.2f} |")
+    for f in s["failed"]:
+        lines.append(f"| failed: {f} | | | | | | | | |")
+    lines += ["", f"Omega' found: {s['omega_prime_found']} +- {s['omega_prime_std']}; exact (|omega*| of the "
+              f"truth sidecars against the true stress): {s['omega_prime_exact_of_runs']:.5f}.", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _write_section(name: str, text: str) -> None:
+    path = DOCS / "packing.md"
+    sections = {}
+    if path.exists():
+        for block in path.read_text().split("<!-- section ")[1:]:
+            key, _, body = block.partition(" -->\n")
+            sections[key] = body
+    sections[name] = text
+    head = "# Packing simulator benchmarks\n\nWritten by `bench/packing_bench.py`; see its docstring.\n\n"
+    path.write_text(head + "".join(f"<!-- section {k} -->\n{v}" for k, v in sorted(sections.items())))
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    p = sub.add_parser("sizes")
+    p.add_argument("--sizes", type=int, nargs="+", default=[200, 1000, 3000])
+    p.add_argument("--material", default="tungsten")
+    p = sub.add_parser("series")
+    p.add_argument("--grains", type=int, default=1000)
+    p.add_argument("--material", default="tungsten")
+    args = parser.parse_args(argv)
+    if args.what == "sizes":
+        rows = []
+        for n in args.sizes:
+            rows.append(size_row(n, args.material, PackingCache()))
+            (DOCS / "packing_sizes.json").write_text(json.dumps(rows, indent=1) + "\n")
+            _write_section("sizes", sizes_markdown(rows))
+    else:
+        s = run_series(args.grains, args.material)
+        (DOCS / "packing_series.json").write_text(json.dumps(s, indent=1) + "\n")
+        _write_section("series", series_markdown(s))
+
+
+if __name__ == "__main__":
+    main()
