@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
+import time
 from dataclasses import dataclass
 
 from effmass.app.clock import RealClock
@@ -29,6 +30,9 @@ log = logging.getLogger(__name__)
 
 #: Reply timeout of the generator while the rig is made safe, s (also the watchdog's).
 SAFE_TIMEOUT_S = 0.5
+
+#: How long the safe path keeps trying to switch off a generator that does not answer, s.
+SAFE_RETRY_S = 3.0
 
 #: Highest sample rate of the InfiniiVision 3000T/4000X scopes, Sa/s (the driver does not
 #: read it back; the dry check only needs an upper bound).
@@ -252,7 +256,12 @@ class Rig:
                     self.shaker.ramp_down(steps=5, duration_s=0.05)
                 except Exception:
                     log.warning("shaker ramp-down failed; switching the output off", exc_info=True)
-            self.output_off_verified = self.shaker.switch_off()
+            # An instrument that refuses connections for a moment (rebooting, a replugged
+            # cable) is tried again, within a bound.
+            deadline = time.monotonic() + SAFE_RETRY_S
+            while not (verified := self.shaker.switch_off()) and time.monotonic() < deadline:
+                time.sleep(0.2)
+            self.output_off_verified = verified
             Rig.last_output_off_verified = self.output_off_verified
         finally:
             if timeout_s is not None:

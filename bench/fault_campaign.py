@@ -37,8 +37,8 @@ from effmass.app.storage.reader import read_run
 from effmass.simulators.faults import Fault
 from effmass.simulators.launcher import DIGITIZER_TIMEOUT_S, SimulatedRig
 
-PLAN = ["--start-hz", "1000", "--stop-hz", "4980", "--step-hz", "20"]  # 200 points
-N_POINTS = 200
+PLAN = ["--start-hz", "1000", "--stop-hz", "2980", "--step-hz", "20"]  # 100 points
+N_POINTS = 100
 HANG_S = 90.0          # a command still running after this is a hang
 DEADLINE_S = 90.0
 
@@ -49,12 +49,15 @@ class KindResult:
     injections: int = 0
     fired: int = 0
     points_lost: int = 0
-    resumed: int = 0
+    files: int = 0
+    completed_files: int = 0
     runs: int = 0
     hangs: int = 0
     off_times_s: list[float] = field(default_factory=list)
     notes: set[str] = field(default_factory=set)
     z_max: float = 0.0
+    z_where: str = ""
+    boundaries: dict = field(default_factory=dict)  # file -> points stored at each stop
 
 
 class OutputWatch:
@@ -126,12 +129,14 @@ def resume_to_completion(rig, cup, out, res: KindResult, faults=None) -> None:
         if faults is not None:
             for plan in faults.values():
                 plan.clear()
+        res.boundaries.setdefault(str(out), []).append(run.completed_points)
         code, err = run_cli(sweep_argv(rig, cup, out, resume=True))
         if code is None:
             res.hangs += 1
             return
-        res.resumed += 1
     run = read_run(out)
+    res.files += 1
+    res.completed_files += run.status == "completed"
     finite = np.isfinite(run.mass).sum() if run.completed_points else 0
     res.points_lost += N_POINTS - int(finite)
 
@@ -141,7 +146,12 @@ def compare(out, reference, res: KindResult) -> None:
     if run.completed_points != N_POINTS:
         return
     z = np.abs(run.mass - reference.mass) / np.hypot(run.mass_std, reference.mass_std)
-    res.z_max = max(res.z_max, float(np.max(z)))
+    i = int(np.argmax(z))
+    if z[i] > res.z_max:
+        stops = sorted(set(res.boundaries.get(str(out), [])))
+        near = any(0 <= i - k <= 1 for k in stops)
+        res.z_max = float(z[i])
+        res.z_where = f"point {i}{' (first after a resume)' if near else ''}"
 
 
 def reported_points(err: str) -> int | None:
@@ -184,6 +194,7 @@ def instrument_trials(kind, sim, rig, cup, work, reference, n, rng) -> KindResul
             res.injections += 1
             resume = target.exists()
             before = read_run(target).completed_points if resume else 0
+            res.boundaries.setdefault(str(target), []).append(before)
             if resume and read_run(target).status == "completed":
                 break
             with OutputWatch(sim) as watch:
@@ -205,8 +216,8 @@ def instrument_trials(kind, sim, rig, cup, work, reference, n, rng) -> KindResul
             if said is not None and target.exists():
                 res.points_lost += max(0, said - (read_run(target).completed_points - before))
             final = err.strip().splitlines()[-1] if err.strip() else ""
-            if "sync" in final and "generator" not in kind:
-                res.notes.add("blamed the sync cable")
+            if "sync" in final and "stopped answering" not in final:
+                res.notes.add("blamed the sync cable alone")
         plans[server].clear()
         resume_to_completion(rig, cup, target, res, plans)
         compare(target, reference, res)
@@ -240,39 +251,49 @@ def finish(proc) -> tuple[int | None, str]:
 
 
 def signal_trials(kind, signums, sim, rig, cup, work, reference, n, rng, env) -> KindResult:
+    """Stop sweep processes by ``signums`` at random points; each next process resumes the
+    file the last one left, so one file collects several stops."""
     res = KindResult(kind)
-    for i in range(n):
-        out = work / f"{kind.replace(' ', '_')}_{i}.h5"
+    files: list[Path] = []
+    while res.injections < n:
+        if not files or read_run(files[-1]).status == "completed":
+            files.append(work / f"{kind.replace(' ', '_')}_{len(files)}.h5")
+        out = files[-1]
+        resume = out.exists()
+        before = read_run(out).completed_points if resume else 0
+        res.boundaries.setdefault(str(out), []).append(before)
         with OutputWatch(sim) as watch:
-            proc = start_sweep(rig, cup, out, env)
-            if not wait_started(proc):
-                res.notes.add("a sweep did not start")
-                proc.kill()
+            proc = start_sweep(rig, cup, out, env, resume=resume)
+            if not wait_started(proc):  # completed before its first progress line
                 finish(proc)
                 continue
-            time.sleep(rng.uniform(0.0, 0.8))
+            time.sleep(rng.uniform(0.0, 0.6))
             t0 = time.monotonic()
             for signum in signums:
                 os.kill(proc.pid, signum)
                 time.sleep(0.01)
             code, err = finish(proc)
-            time.sleep(0.3 if signums[0] == signal.SIGKILL else 0.0)  # the watchdog acts
+            if signums[0] == signal.SIGKILL:
+                time.sleep(0.5)  # the watchdog acts after the process is gone
         res.injections += 1
-        res.fired += 1
         res.runs += 1
         if code is None:
             res.hangs += 1
             continue
+        if code == 0:
+            res.notes.add("some sweeps completed before the signal")
+            continue
+        res.fired += 1
         off = watch.off_after(t0)
         if off is None:
             res.notes.add("output NOT switched off")
         else:
             res.off_times_s.append(off)
         said = reported_points(err)
-        if said is not None and read_run(out).completed_points != said:
-            res.points_lost += abs(said - read_run(out).completed_points)
-        status = read_run(out).status
-        res.notes.add(f"exit {code}, file {status}")
+        if said is not None:
+            res.points_lost += max(0, said - (read_run(out).completed_points - before))
+        res.notes.add(f"exit {code}, file {read_run(out).status}")
+    for out in files:
         resume_to_completion(rig, cup, out, res)
         compare(out, reference, res)
     return res
@@ -386,7 +407,7 @@ def table(results: list[KindResult], n: int, wall_s: float, seed: int) -> str:
         "# Fault campaign (issue 12)",
         "",
         f"`python -m bench.fault_campaign --injections {n} --seed {seed}` — simulated rig, fast "
-        f"virtual time, plan 1000–4980 Hz in 20 Hz steps ({N_POINTS} points); wall time "
+        f"virtual time, plan 1000–2980 Hz in 20 Hz steps ({N_POINTS} points); wall time "
         f"{wall_s:.0f} s on the shared 2-core machine.",
         "",
         "Time to output off: from the fault (the emulator's firing time, or the signal sent) to "
@@ -395,14 +416,14 @@ def table(results: list[KindResult], n: int, wall_s: float, seed: int) -> str:
         "file after it was resumed to completion. |z| max: largest |M - M_ref| / "
         "hypot(std, std_ref) over all points of the resumed files against a fault-free sweep.",
         "",
-        "| fault | injections | fired | points lost | resumes (runs completed) | max time to output off | hangs | |z| max | notes |",
+        "| fault | injections | fired | points lost | run files resumed to completion | max time to output off | hangs | |z| max | notes |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in results:
         times = [t for t in r.off_times_s if t == t]
         worst = f"{max(times) * 1000:.0f} ms" if times else "n/a"
-        lines.append(f"| {r.kind} | {r.injections} | {r.fired} | {r.points_lost} | {r.resumed} | "
-                     f"{worst} | {r.hangs} | {r.z_max:.1f} | {'; '.join(sorted(r.notes))} |")
+        lines.append(f"| {r.kind} | {r.injections} | {r.fired} | {r.points_lost} | {r.completed_files}/{r.files} | "
+                     f"{worst} | {r.hangs} | {r.z_max:.1f} {r.z_where} | {'; '.join(sorted(r.notes))} |")
     return "\n".join(lines) + "\n"
 
 

@@ -345,8 +345,9 @@ class Digitizer(ScpiInstrument):
         except InstrumentTimeout as exc:
             raise InstrumentTimeout(
                 self.NAME, f"the digitizer did not complete the record of {sources} within "
-                f"{wait_s:g} s after :DIGitize: no trigger on EXTernal? Check the cable from "
-                "the generator's sync output and that the generator output is on.",
+                f"{wait_s:g} s after :DIGitize: either it stopped answering (check that it is on "
+                "and not busy) or no trigger came on EXTernal (check the cable from the "
+                "generator's sync output and that the generator output is on).",
                 command="*OPC?") from exc
         finally:
             self.transport.timeout_s = link_timeout
