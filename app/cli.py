@@ -196,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         sys.modules["effmass.app.rig"].Rig.last_output_off_verified = None
     prefix = f"effmass {args.command}:"
     journal = CommandLog(args.command)
-    with journal.capturing(), stopping_on_signals():
+    # Run as the program (no argv given), a signal while exiting is only acknowledged.
+    with journal.capturing(), stopping_on_signals(restore=argv is not None):
         try:
             module = importlib.import_module(f"effmass.app.commands.{name}")
             return int(module.run(args) or 0)

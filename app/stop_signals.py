@@ -73,12 +73,20 @@ def shielded() -> Iterator[None]:
 
 def received() -> int | None:
     """The first stop signal received inside :func:`stopping_on_signals` (None if none)."""
-    return _state["signum"]
+    return _state["signum"] or None
 
 
 @contextlib.contextmanager
-def stopping_on_signals() -> Iterator[None]:
-    """Install the handlers for the block (main thread only; elsewhere nothing changes)."""
+def stopping_on_signals(restore: bool = True) -> Iterator[None]:
+    """Install the handlers for the block (main thread only; elsewhere nothing changes).
+
+    Parameters
+    ----------
+    restore : bool
+        Put the previous handlers back at the end (a caller that goes on). The program
+        itself passes False: a signal arriving while it exits is then only acknowledged,
+        not a KeyboardInterrupt at shutdown or a kill with the default action.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -87,5 +95,8 @@ def stopping_on_signals() -> Iterator[None]:
     try:
         yield
     finally:
-        for signum, action in previous.items():
-            signal.signal(signum, action)
+        if _state["signum"] is None:
+            _state.update(signum=0, raised=True)  # from here on: acknowledge only
+        if restore:
+            for signum, action in previous.items():
+                signal.signal(signum, action)

@@ -301,12 +301,14 @@ def signal_trials(kind, signums, sim, rig, cup, work, reference, n, rng, env) ->
 
 def disk_full_trials(sim, rig, cup, work, reference, n, rng, env) -> KindResult:
     res = KindResult("disk full (RLIMIT_FSIZE)")
-    full = work / "full_size.h5"
+    full, two = work / "full_size.h5", work / "two_points.h5"
     run_cli(sweep_argv(rig, cup, full))
-    size = full.stat().st_size
+    run_cli(["sweep", "--rig", str(rig), "--cup-mass", str(cup), "--out", str(two),
+             "--start-hz", "1000", "--stop-hz", "1020", "--step-hz", "20"])
+    size, base = full.stat().st_size, two.stat().st_size  # the file grows between the two
     for i in range(n):
         out = work / f"disk_full_{i}.h5"
-        proc = start_sweep(rig, cup, out, env, fsize=int(size * rng.uniform(0.3, 0.9)))
+        proc = start_sweep(rig, cup, out, env, fsize=int(rng.uniform(base, size - 1024)))
         code, err = finish(proc)
         if code is not None and not out.exists():
             res.injections += 1

@@ -294,7 +294,7 @@ def run_with_live_view(runner, start_index: int = 0, metadata: Mapping | None = 
                        **window_options) -> RunSummary:
     """Run ``runner``'s sweep while a :class:`LiveSweepWindow` shows it; block until done.
 
-    Ctrl-C (SIGINT) in the terminal aborts the sweep like the Abort button. Closing the
+    Ctrl-C (SIGINT), SIGTERM and SIGHUP abort the sweep like the Abort button. Closing the
     window aborts it too; the function returns once the runner has made the rig safe, and
     closes the window when the run ends.
 
@@ -325,14 +325,19 @@ def run_with_live_view(runner, start_index: int = 0, metadata: Mapping | None = 
     window.run_finished.connect(loop.quit)
     window.show()
     on_main = threading.current_thread() is threading.main_thread()
+    previous = {}
     if on_main:
-        previous = signal.signal(
-            signal.SIGINT, lambda *_: window.abort("interrupted by the operator (Ctrl-C)"))
+        # SIGTERM (kill, shutdown) and SIGHUP (closed terminal) stop the sweep as Ctrl-C does;
+        # an exception raised by a handler inside Qt's loop would be lost.
+        for signum, why in ((signal.SIGINT, "Ctrl-C"), (signal.SIGTERM, "SIGTERM"),
+                            (signal.SIGHUP, "SIGHUP")):
+            previous[signum] = signal.signal(
+                signum, lambda *_, why=why: window.abort(f"interrupted ({why})"))
     try:
         window.start(start_index, metadata)
         loop.exec()
     finally:
-        if on_main:
-            signal.signal(signal.SIGINT, previous)
+        for signum, action in previous.items():
+            signal.signal(signum, action)
     window.close()
     return window.result()
