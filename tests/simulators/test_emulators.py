@@ -7,6 +7,7 @@ over the real Plant are tested in test_launcher.py.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import socket
@@ -69,12 +70,11 @@ def bench():
     source = SignalSource()
     generator = GeneratorEmulator(source, clock)
     digitizer = DigitizerEmulator(source, clock, trigger=generator.next_sync_edge)
-    servers = [LineServer(d.session, port=0, name=n).start()
-               for d, n in ((generator, "generator"), (digitizer, "digitizer"))]
-    yield {"clock": clock, "source": source, "generator": generator, "digitizer": digitizer,
-           "ports": {"generator": servers[0].port, "digitizer": servers[1].port}}
-    for server in servers:
-        server.stop()
+    with contextlib.ExitStack() as started:         # a server that started is stopped, whatever follows
+        servers = [started.enter_context(LineServer(d.session, port=0, name=n))
+                   for d, n in ((generator, "generator"), (digitizer, "digitizer"))]
+        yield {"clock": clock, "source": source, "generator": generator, "digitizer": digitizer,
+               "ports": {"generator": servers[0].port, "digitizer": servers[1].port}}
 
 
 @pytest.fixture
