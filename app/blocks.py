@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from effmass.app.plan import MIN_SAMPLES_PER_CYCLE, SweepSettings
+from effmass.app.plan import MIN_SAMPLES_PER_CYCLE, FrequencyPlan, SweepSettings
 
 #: Points of one frequency list (33500B LIST:FREQuency).
 MAX_BLOCK_POINTS = 128
@@ -68,6 +69,13 @@ class Block:
     @property
     def size(self) -> int:
         return self.stop - self.start
+
+
+@lru_cache(maxsize=8)
+def blocks_for(plan: FrequencyPlan, settings: SweepSettings) -> tuple[Block, ...]:
+    """:func:`plan_blocks` of a plan, kept for the next sweep of the same plan and settings
+    (a campaign runs one per stress)."""
+    return plan_blocks(plan.frequencies(), settings)
 
 
 def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings) -> tuple[Block, ...]:

@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from effmass.app.blocks import ARM_ALLOWANCE_S, LIST_START_DELAY_S, Block, plan_blocks
+from effmass.app.blocks import ARM_ALLOWANCE_S, LIST_START_DELAY_S, Block, blocks_for
 from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import LevelAlarm, MeasurementError, PlanError, SubscriberFailed, SweepAborted
 from effmass.app.estimation import effective_mass, fit_halves, fit_sines
@@ -165,7 +165,7 @@ class SweepRunner:
         self._changed_at = None
         self._steady_s = 0.0
         self.timing = StepTiming()
-        self._blocks = plan_blocks(self._f, settings) if settings.acquisition == "block" else None
+        self._blocks = blocks_for(plan, settings) if settings.acquisition == "block" else None
         self._block_starts = [b.start for b in self._blocks or ()]
 
     # -- operator controls (any thread) ---------------------------------------------------

@@ -98,7 +98,14 @@ MODES_NOTES = """- `before`: the per-step runner and drivers as they were when t
   0.069 g per-step: the per-step settles are lengthened by the instrument overheads there.
 - Against `ideal`, block mode is slower than per-step (18.7 s against 12.8 s): with no
   instrument overhead to save, the dwell waste and the re-measured segments remain. The
-  blocks are chosen with overheads estimated for the realistic profile (app/blocks.py)."""
+  blocks are chosen with overheads estimated for the realistic profile (app/blocks.py).
+- `effmass demo --out DIR` (fast mode, realistic profile, block acquisition) printed
+  "demo done: acquisition 49.4 s, total 54.4 s" (56.1 s wall with start-up, load average
+  about 5); with `--acquisition step` "total 211.2 s" (load average about 9). Profiled
+  (cProfile of one standard sweep): half of the runner thread's wall time is spent in
+  `select` waiting for replies, i.e. for the emulators' threads in the same interpreter
+  (plant synthesis, SCPI handling); running the simulated rig in its own process would move
+  that to the second core (not done)."""
 
 
 class _Points:
