@@ -35,6 +35,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_OPERATOR_ERROR, f"{self.prog}: error: {message}; see '{self.prog} --help'\n")
 
 
+def _seed(text: str) -> int:
+    """A random seed: a whole number 0 .. 2**32 - 1 (what NumPy's generators take)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"{value} is outside 0 .. 2**32 - 1")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="effmass",
@@ -48,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "a simulated packing (docs/packing.md); default tungsten")
     p.add_argument("--realtime", action="store_true",
                    help="simulated time runs with the wall clock (rehearsal); default: fast")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--config-dir", default="sim-rig",
                    help="where to write rig.toml and sensors.toml for the drivers")
     p.add_argument("--replay", default=None,
@@ -142,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("replay", help="replay a recorded M(f) through the simulated rig")
     p.add_argument("input", help="run file or f_hz,M1_kg,M2_kg text file")
     p.add_argument("--out", required=True, help="run file to write (HDF5)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the fresh noise")
+    p.add_argument("--seed", type=_seed, default=1, help="seed of the fresh noise")
     p.add_argument("--realtime", action="store_true")
 
     p = sub.add_parser("analyze", help="normal modes from run files, campaign folders or text")
@@ -161,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sample", "--preset", dest="preset", default="tungsten", metavar="SAMPLE",
                    help="tungsten, glass or steel (pole-model presets) or packing:<material>[:<grains>], "
                         "a simulated packing (docs/packing.md); default tungsten")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--realtime", action="store_true")
     p.add_argument("--stresses", type=int, default=13, help="number of stresses (default 13)")
     plan_arguments(p)

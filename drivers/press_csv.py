@@ -135,7 +135,14 @@ def parse_press_csv(text: str, source: str = "<press CSV>") -> ExportedPressCurv
         delimiter = dialect.delimiter
     except csv.Error:
         delimiter = ","
-    reader = csv.reader(io.StringIO(text), delimiter=delimiter)
+    try:
+        return _parse_rows(text, source, delimiter)
+    except csv.Error as exc:  # e.g. a lone carriage return inside a field
+        raise _fail(source, f"not a readable CSV ({exc}); export it again as plain CSV") from None
+
+
+def _parse_rows(text: str, source: str, delimiter: str) -> ExportedPressCurve:
+    reader = csv.reader(io.StringIO(text, newline=None), delimiter=delimiter)
     header = columns = None
     for row in reader:
         if reader.line_num > _HEADER_SEARCH_ROWS:

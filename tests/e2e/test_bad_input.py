@@ -293,3 +293,23 @@ def test_check_mass_dry_checks_the_force_the_known_mass_needs(capsys, simulated_
     assert simulated_rig.plant.sample is preset
     assert not simulated_rig.generator.output_on
     assert not (files["tmp"] / "k.h5").exists()
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["simulate", "--seed", "-5", "--config-dir", "{tmp}/s"], ["--seed", "outside"]),
+    (["replay", "{tmp}/x.csv", "--out", "{tmp}/r.h5", "--seed", "1e3"], ["--seed", "whole number"]),
+    (["demo", "--out", "{tmp}/demo", "--seed", str(2**40)], ["--seed"]),
+    (["simulate", "--turns", "nan", "--config-dir", "{tmp}/s"], ["turns", "not finite"]),
+    (["analyze", "{tmp}/x.csv", "--stress-pa", "nan"], ["stress_pa", "not finite"]),
+    (["analyze", "{tmp}/x.csv", "--static-mass-kg", "-1"], ["static_mass_kg", "positive"]),
+    (["analyze", "{tmp}/x.csv", "--method", "magic"], ["--method", "invalid choice"]),
+    (["analyze", "{tmp}/x.csv", "--press", "{tmp}/none.json"], ["none.json"]),
+    (["import", "{tmp}/x.csv", "--out", "{tmp}/i.h5", "--stress-pa", "-5"], ["stress_pa"]),
+    (["calibrate-press", "--out", "{tmp}/p.json", "--rig", "{rig}", "--max-force-n", "nan"],
+     ["force_limit_n", "not finite"]),
+])
+def test_other_options_are_refused_on_one_line(capsys, files, listener, argv, words):
+    (files["tmp"] / "x.csv").write_text(_spectrum_lines(lambda n: [0.1] * n))
+    refused(capsys, argv, files, words)
+    assert listener.connections() == 0
+    assert not (files["tmp"] / "s").exists() and not (files["tmp"] / "demo").exists()
