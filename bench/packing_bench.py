@@ -91,7 +91,7 @@ def size_row(n: int, material: str, cache: PackingCache) -> dict:
 
 
 def sizes_markdown(rows) -> str:
-    lines = ["## Sizes (tungsten, real moduli)", "",
+    lines = ["## Sizes (tungsten preset: effective modulus 0.51 G)", "",
              "Command: `python -m bench.packing_bench sizes` (one timing per figure, one run).", "",
              "| N | grains in cup | phi | first compression s (evals) | step 40->82.6 kPa Newton s (evals) "
              "| same step L-BFGS s (evals) | K s | DOFs | Krylov s (steps) | M on 1490 pts s | one direct solve s "

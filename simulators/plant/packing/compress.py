@@ -210,13 +210,24 @@ def prepare(spec: PackingSpec, stress_pa: float) -> Packing:
     return _packing(spec, stress_pa, y, found.iterations + n2)
 
 
-def _equilibrium(fun, y, tolerance, max_iterations=60):
-    """Newton to ``tolerance``; L-BFGS from where it stopped if it does not get there."""
+def _equilibrium(fun, y, tolerance, max_iterations=60, strict=True):
+    """Newton to ``tolerance``; L-BFGS from where it stopped if it does not get there, and
+    Newton once more from L-BFGS's end. ``strict=False`` (a continuation's intermediate
+    stress) returns the best point reached instead of refusing."""
     found, last, evals = newton(fun, y, tolerance, max_iterations)
-    if found is None:
-        found, n = lbfgs(fun, y if last is None else last, max(tolerance, LBFGS_TOLERANCE * fun.p * math.pi))
-        evals += n
-    return found, evals
+    if found is not None:
+        return found, evals
+    loose = max(tolerance, LBFGS_TOLERANCE * fun.p * math.pi)
+    y, n = lbfgs(fun, last, loose, strict=False)
+    evals += n
+    found, last, n = newton(fun, y, tolerance, 4 * max_iterations)
+    evals += n
+    if found is not None:
+        return found, evals
+    if strict and np.max(np.abs(fun(last)[1])) > 10.0 * loose:
+        raise PackingError(f"no equilibrium at sigma/k_n = {fun.p:.3g}: Newton and L-BFGS both stalled; "
+                           "try another seed or a smaller stress step")
+    return last, evals
 
 
 @single_threaded_blas()
@@ -253,7 +264,7 @@ def restress(packing: Packing, stress_pa: float, method: str = "newton") -> Pack
             last = p == p1
             fun = ReducedEnthalpy(packing.n_grains, rc, p, y[-1])
             tol = (NEWTON_TOLERANCE if last else 1e-2) * p * math.pi
-            y, n = _equilibrium(fun, y, tol)
+            y, n = _equilibrium(fun, y, tol, strict=last)
             evals += n
         return _packing(spec, stress_pa, y, evals)
     fun = ReducedEnthalpy(packing.n_grains, rc, p1, y[-1])
