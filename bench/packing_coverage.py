@@ -67,6 +67,11 @@ def run(args) -> dict:
         client.close()
         if cluster is not None:
             cluster.close()
+    return summarise(args, cases, results, task_errors, time.perf_counter() - started)
+
+
+def summarise(args, cases, results, task_errors, elapsed_s) -> dict:
+    """The table's numbers from the gathered case results."""
     fits = [r for r in results if "star" in r]
     by_noise = {}
     for noise in args.noise:
@@ -75,8 +80,10 @@ def run(args) -> dict:
                                 "secondary": _coverage([s for r in rows for s in r["secondary"]])}
     return {"cases": len(cases), "finished": len(results), "failed_fits": [r for r in results if "error" in r],
             "task_errors": task_errors, "unfinished": len(cases) - len(results) - len(task_errors),
-            "elapsed_s": time.perf_counter() - started, "grains": args.grains, "material": args.material,
+            "elapsed_s": elapsed_s, "grains": args.grains, "material": args.material,
             "seeds": args.seeds, "stresses": args.stresses, "noise": args.noise, "noise_seeds": args.noise_seeds,
+            "identified": float(np.mean([r["star_identified"] for r in fits])) if fits else None,
+            "identified_star": _coverage([r["star"] for r in fits if r["star_identified"]]),
             "all": {"star": _coverage([r["star"] for r in fits]),
                     "secondary": _coverage([s for r in fits for s in r["secondary"]])},
             "by_noise": by_noise, "results": results}
@@ -103,6 +110,12 @@ def markdown(s: dict) -> str:
                 continue
             lines.append(f"| {name} | {kind} | {c['n']} | {c['within_1']:.2f} | {c['within_2']:.2f} "
                          f"| {c['within_3']:.3f} | {c['max_z']:.1f} | {c['rms_error_over_rms_std']:.2f} |")
+    c = s["identified_star"]
+    if c["n"]:
+        lines += ["", f"The fit took the same mode as the simulator's omega* (same rule, exact modes) in "
+                  f"{s['identified'] * 100:.0f} % of the fits; on those alone omega* is within 1/2/3 std in "
+                  f"{c['within_1']:.2f}/{c['within_2']:.2f}/{c['within_3']:.3f} (max {c['max_z']:.1f} std, "
+                  f"rms err / rms std {c['rms_error_over_rms_std']:.2f})."]
     return "\n".join(lines) + "\n"
 
 
@@ -117,8 +130,16 @@ def main(argv=None) -> None:
     parser.add_argument("--noise-seeds", type=int, default=2)
     parser.add_argument("--cache", default=None, help="packing cache folder (default: the user cache)")
     parser.add_argument("--timeout-s", type=float, default=1500.0)
+    parser.add_argument("--render", action="store_true",
+                        help="only rewrite the table from docs/bench/packing_coverage.json")
     args = parser.parse_args(argv)
-    s = run(args)
+    if args.render:
+        old = json.loads((pathlib.Path(DOCS) / "packing_coverage.json").read_text())
+        for key in ("grains", "material", "seeds", "stresses", "noise", "noise_seeds"):
+            setattr(args, key.replace("-", "_"), old[key])
+        s = summarise(args, [None] * old["cases"], old["results"], old["task_errors"], old["elapsed_s"])
+    else:
+        s = run(args)
     out = pathlib.Path(DOCS)
     (out / "packing_coverage.json").write_text(json.dumps(s, indent=1) + "\n")
     _write_section("coverage", markdown(s))

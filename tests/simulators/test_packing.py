@@ -12,6 +12,7 @@ from effmass.simulators.plant.packing.cache import PackingCache
 from effmass.simulators.plant.packing.compress import MIN_CONTACTS, prepare, restress
 from effmass.simulators.plant.packing.contacts import cap_force, find_contacts
 from effmass.simulators.plant.packing.dynamics import direct_effective_mass, linear_system, packing_system
+from effmass.simulators.plant.packing.ensemble import coverage_case
 from effmass.simulators.plant.packing.geometry import PackingSpec
 from effmass.simulators.plant.packing.krylov import krylov_model
 from effmass.simulators.plant.packing.modes import all_modes, band_modes, modal_effective_mass
@@ -183,3 +184,12 @@ def test_static_mass_is_one_number_over_a_series(tmp_path):
     sample = PackingSample(PackingSpec(40, "tungsten", seed=5), cache=PackingCache(tmp_path))
     for stress in (40e3, 200e3, 1e6):
         assert sample.effective_mass(0.0, stress) == pytest.approx(sample.static_mass_kg, rel=1e-13)
+
+
+def test_an_ensemble_case_scores_the_fit_against_the_exact_modes(tmp_path):
+    case = coverage_case(40, "tungsten", 5, 200e3, 1e-3, 0, str(tmp_path))
+    assert case["noise_rel"] == 1e-3 and "error" not in case
+    star = case["star"]
+    assert star["re_std"] > 0 and star["im_std"] > 0 and np.isfinite(star["re_error"])
+    assert isinstance(case["star_identified"], bool)
+    assert all(s["re_std"] > 0 for s in case["secondary"])
