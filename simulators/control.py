@@ -30,6 +30,10 @@ from effmass.simulators.clock import SimClock
 from effmass.simulators.errors import SimulatorConnectionError, SimulatorError
 from effmass.simulators.scpi_parser import Call, Command, ScpiDevice, ScpiError, parse_number
 
+# A packing sample finds its equilibrium at a new stress before the plant answers (seconds
+# at N = 1000, minutes for its first compression on a busy machine; docs/bench/packing.md).
+SAMPLE_CHANGE_WAIT_S = 900.0
+
 
 class ControlDevice(ScpiDevice):
     """Control-port commands over a plant and its clock.
@@ -223,7 +227,7 @@ class ControlClient:
 
     @cap_turns.setter
     def cap_turns(self, turns: float) -> None:
-        self._checked(f"CAP:TURNs {float(turns)!r}")
+        self._checked(f"CAP:TURNs {float(turns)!r}", SAMPLE_CHANGE_WAIT_S)
 
     def stress_pa(self) -> float:
         """True axial stress of the sample, Pa (for tests)."""
@@ -246,7 +250,7 @@ class ControlClient:
 
     def load_preset_sample(self) -> None:
         """The operator fills the cup with the preset's granular sample."""
-        self._checked("SAMPle:LOAD PRESet")
+        self._checked("SAMPle:LOAD PRESet", SAMPLE_CHANGE_WAIT_S)
 
     def identify(self) -> str:
         return self.query("*IDN?")
