@@ -31,8 +31,9 @@ from effmass.simulators.errors import SimulatorConnectionError, SimulatorError
 from effmass.simulators.scpi_parser import Call, Command, ScpiDevice, ScpiError, parse_number
 
 # A packing sample finds its equilibrium at a new stress before the plant answers (seconds
-# at N = 1000, minutes for its first compression on a busy machine; docs/bench/packing.md).
-SAMPLE_CHANGE_WAIT_S = 900.0
+# to minutes at N = 1000 on a busy machine; docs/bench/packing.md): how long a client that
+# drives one waits for CAP:TURNs and SAMPle:LOAD PRESet (ControlClient.sample_change_wait_s).
+PACKING_CHANGE_WAIT_S = 900.0
 
 
 class ControlDevice(ScpiDevice):
@@ -145,6 +146,8 @@ class ControlClient:
         If the port cannot be reached.
     """
 
+    sample_change_wait_s = 0.0   # extra wait on a stress or sample change (PACKING_CHANGE_WAIT_S for a packing)
+
     def __init__(self, host: str, port: int, timeout_s: float = 5.0) -> None:
         self.address = f"{host}:{port}"
         self.timeout_s = float(timeout_s)
@@ -227,7 +230,7 @@ class ControlClient:
 
     @cap_turns.setter
     def cap_turns(self, turns: float) -> None:
-        self._checked(f"CAP:TURNs {float(turns)!r}", SAMPLE_CHANGE_WAIT_S)
+        self._checked(f"CAP:TURNs {float(turns)!r}", self.sample_change_wait_s)
 
     def stress_pa(self) -> float:
         """True axial stress of the sample, Pa (for tests)."""
@@ -250,7 +253,7 @@ class ControlClient:
 
     def load_preset_sample(self) -> None:
         """The operator fills the cup with the preset's granular sample."""
-        self._checked("SAMPle:LOAD PRESet", SAMPLE_CHANGE_WAIT_S)
+        self._checked("SAMPle:LOAD PRESet", self.sample_change_wait_s)
 
     def identify(self) -> str:
         return self.query("*IDN?")
