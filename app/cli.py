@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.modules["effmass.app.rig"].Rig.last_output_off_verified = None
     prefix = f"effmass {args.command}:"
     journal = CommandLog(args.command)
-    # Run as the program (no argv given), a signal while exiting is only acknowledged.
+    # Run as the program (no argv given), a signal while exiting is ignored.
     with journal.capturing(), stopping_on_signals(restore=argv is not None):
         try:
             module = importlib.import_module(f"effmass.app.commands.{name}")

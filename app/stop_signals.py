@@ -84,8 +84,8 @@ def stopping_on_signals(restore: bool = True) -> Iterator[None]:
     ----------
     restore : bool
         Put the previous handlers back at the end (a caller that goes on). The program
-        itself passes False: a signal arriving while it exits is then only acknowledged,
-        not a KeyboardInterrupt at shutdown or a kill with the default action.
+        itself passes False: a signal arriving while it exits is then ignored, not a
+        KeyboardInterrupt at shutdown or a kill with the default action.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -97,6 +97,7 @@ def stopping_on_signals(restore: bool = True) -> Iterator[None]:
     finally:
         if _state["signum"] is None:
             _state.update(signum=0, raised=True)  # from here on: acknowledge only
-        if restore:
-            for signum, action in previous.items():
-                signal.signal(signum, action)
+        for signum, action in previous.items():
+            # Python puts its own handlers back to the default action while it shuts down, so
+            # the program ignores stop signals from here: its command has ended.
+            signal.signal(signum, action if restore else signal.SIG_IGN)

@@ -311,8 +311,13 @@ def disk_full_trials(sim, rig, cup, work, reference, n, rng, env) -> KindResult:
         proc = start_sweep(rig, cup, out, env, fsize=int(rng.uniform(base, size - 1024)))
         code, err = finish(proc)
         if code is not None and not out.exists():
+            # Point storage is allocated when the file is created: a disk too full for the
+            # run refuses it there, and the sweep stops before its first point.
             res.injections += 1
-            res.notes.add("some refused before the first point (file not creatable)")
+            res.fired += 1
+            res.notes.add(f"run file not creatable, sweep stopped, exit {code}")
+            if sim.generator.output_on:
+                res.notes.add("output left ON")
             continue
         res.injections += 1
         res.runs += 1
@@ -426,7 +431,37 @@ def table(results: list[KindResult], n: int, wall_s: float, seed: int) -> str:
         worst = f"{max(times) * 1000:.0f} ms" if times else "n/a"
         lines.append(f"| {r.kind} | {r.injections} | {r.fired} | {r.points_lost} | {r.completed_files}/{r.files} | "
                      f"{worst} | {r.hangs} | {r.z_max:.1f} {r.z_where} | {'; '.join(sorted(r.notes))} |")
+    lines += ["", *READING]
     return "\n".join(lines) + "\n"
+
+
+READING = [
+    "## Reading the table",
+    "",
+    "- *fired* < *injections*: the fault was scheduled at a step the segment never reached "
+    "(it ended first), or on a request that does not occur in every step.",
+    "- The time to output off is bounded by when the controller can notice the fault. A fault "
+    "seen at once (garbled reply, reset, a signal) is followed by the safe path in tens of ms. "
+    "A fault seen only by a timeout (late or truncated reply, a dropped digitizer link during "
+    "`*OPC?`) waits the digitizer timeout first: 1 s in this campaign, 5 s in the simulator's "
+    "default rig config; the 1 s target holds only for timeouts below about 0.9 s.",
+    "- Connection refused: nobody can switch a generator off while it refuses connections; the "
+    "safe path retries for up to 3 s and the output goes off when it accepts again (2 s here). "
+    "A longer refusal ends with the final line saying the output is NOT verified off.",
+    "- ADC overload is absorbed (range up and measure again); an error-queue entry injected "
+    "during the steps is not noticed, because the queue is read only after checked settings "
+    "(the frequency steps are unchecked single writes).",
+    "- Disk full: the run file allocates the storage of every point when it is created, so "
+    "an RLIMIT_FSIZE between an empty and a complete file makes the creation fail: the sweep "
+    "stops before its first point with exit 2 and the output off; no run runs out of space "
+    "later.",
+    "- SIGKILL: the watchdog process switches the output off after the controller dies; the "
+    "run file stays `running` and resumes.",
+    "- Emulator process killed: the generator dies with it (no output to switch off); the "
+    "sweep ends with exit 2 naming the lost or unreachable instrument or control port.",
+    "- |z| max: the baseline row (fault-free sweeps against the reference) shows the scale; the "
+    "largest deviations sit at the same few points with or without faults and not after a resume.",
+]
 
 
 def run(n: int, seed: int, out_md: Path) -> str:
@@ -449,6 +484,13 @@ def run(n: int, seed: int, out_md: Path) -> str:
             ref_path = work / "reference.h5"
             run_cli(sweep_argv(rig, cup, ref_path))
             reference = read_run(ref_path)
+            # What two fault-free sweeps of the same plan differ by: the scale of |z| max.
+            baseline = KindResult("none (a second fault-free sweep)")
+            for i in range(3):
+                again = work / f"baseline_{i}.h5"
+                run_cli(sweep_argv(rig, cup, again))
+                compare(again, reference, baseline)
+            results.append(baseline)
             for kind in INSTRUMENT_FAULTS:
                 results.append(instrument_trials(kind, sim, rig, cup, work, reference, n, rng))
                 print(f"{kind}: done at {time.monotonic() - t_start:.0f} s", flush=True)
