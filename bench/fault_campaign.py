@@ -448,9 +448,8 @@ READING = [
     "- Connection refused: nobody can switch a generator off while it refuses connections; the "
     "safe path retries for up to 3 s and the output goes off when it accepts again (2 s here). "
     "A longer refusal ends with the final line saying the output is NOT verified off.",
-    "- ADC overload is absorbed (range up and measure again); an error-queue entry injected "
-    "during the steps is not noticed, because the queue is read only after checked settings "
-    "(the frequency steps are unchecked single writes).",
+    "- ADC overload is absorbed (range up and measure again); an error-queue entry stops the "
+    "sweep when the queue is next read (the frequency steps themselves are unchecked writes).",
     "- Disk full: the run file allocates the storage of every point when it is created, so "
     "an RLIMIT_FSIZE between an empty and a complete file makes the creation fail: the sweep "
     "stops before its first point with exit 2 and the output off; no run runs out of space "
@@ -459,8 +458,9 @@ READING = [
     "run file stays `running` and resumes.",
     "- Emulator process killed: the generator dies with it (no output to switch off); the "
     "sweep ends with exit 2 naming the lost or unreachable instrument or control port.",
-    "- |z| max: the baseline row (fault-free sweeps against the reference) shows the scale; the "
-    "largest deviations sit at the same few points with or without faults and not after a resume.",
+    "- |z| max: the baseline row (fault-free sweeps against the reference) shows the scale; no "
+    "faulted row exceeds it by much, and the largest deviations sit at the same few points with "
+    "or without faults (the std of those points underestimates the sweep-to-sweep scatter).",
 ]
 
 
