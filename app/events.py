@@ -77,20 +77,6 @@ class PointMeasured:
 
 
 @dataclass(frozen=True)
-class StepRecord:
-    """The raw record point ``index`` was measured from (published right after its point).
-
-    ``volts`` maps each recorded signal role to its samples in V at the scope (conditioner
-    output), ``dt`` is the sample interval in s. For views of the raw channels; the run file
-    stores the record only when asked to.
-    """
-
-    index: int
-    dt: float
-    volts: Mapping[str, object]
-
-
-@dataclass(frozen=True)
 class RunPaused:
     """The operator paused the run; the shaker is ramped down while paused."""
 
@@ -121,7 +107,7 @@ class LogMessage:
     text: str
 
 
-Event = RunStart | PointMeasured | StepRecord | RunPaused | RunResumed | RunStop | LogMessage
+Event = RunStart | PointMeasured | RunPaused | RunResumed | RunStop | LogMessage
 
 
 @dataclass

@@ -51,7 +51,6 @@ from effmass.app.events import (
     RunResumed,
     RunStart,
     RunStop,
-    StepRecord,
 )
 from effmass.app.level_control import level_step
 from effmass.app.plan import FrequencyPlan, SweepSettings, check_plan
@@ -347,15 +346,15 @@ class SweepRunner:
         self._steady_s = steady_after(wait, moved, signal)
         point, seen = self._evaluate(step, f, f_next, moved, t_record - self._t0_run, capture,
                                      self._roles, wait.steady_s)
-        decision = self._decide(step, point, seen, bus, count, capture)
+        decision = self._decide(step, point, seen, bus, count)
         if decision.drive is not None:
             self._drive(*decision.drive)
         self._set_ranges(step.ranges, decision.step.ranges)
         return decision.step
 
     def _decide(self, step: StepState, point: PointMeasured, seen: Observation, bus: EventBus,
-                count: _Counter, capture):
-        """Judge a record, publish its warnings and, if kept, the point and its raw record."""
+                count: _Counter):
+        """Judge a record, publish its warnings and, if kept, the point."""
         decision = judge(self.settings, step, seen)
         for text in decision.warnings:
             bus.publish(LogMessage("warning", text))
@@ -363,8 +362,6 @@ class SweepRunner:
             raise LevelAlarm(decision.reason)
         if decision.action is Action.ADVANCE:
             bus.publish(point)
-            bus.publish(StepRecord(step.index, capture.dt,
-                                   {r: capture.volts[self.rig.channels[r]] for r in self._roles}))
             count.n += 1
             if bus.failures:
                 raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run was "
@@ -423,7 +420,7 @@ class SweepRunner:
             settled = block.settle_s + (LIST_START_DELAY_S if i == 0 else 0.0)
             point, seen = self._evaluate(taken, f, f_next, True, t_first + i * block.dwell_s,
                                          segment, self._roles, settled)
-            decision = self._decide(taken, point, seen, bus, count, segment)
+            decision = self._decide(taken, point, seen, bus, count)
             current = decision.step
             if decision.action is not Action.ADVANCE:
                 self._set_ranges(ranges, current.ranges)

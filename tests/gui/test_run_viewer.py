@@ -32,8 +32,7 @@ def _store(writer, indices):
 
 
 def _xy(window, name):
-    curve = window.plots.curves[name]    # the data given, before clipping and downsampling
-    return curve.xData, curve.yData
+    return window.plots.curves[name].getData()
 
 
 def test_viewer_shows_a_run_measured_on_the_simulated_rig(qtbot, sim, tmp_path):
