@@ -17,7 +17,7 @@ import importlib
 import logging
 import sys
 
-from effmass.app.commands.arguments import gui_argument, plan_arguments
+from effmass.app.commands.arguments import gui_argument, mode_arguments, plan_arguments
 
 EXIT_OPERATOR_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -112,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "both are stored with the point where they change")
     gui_argument(p)
     plan_arguments(p)
+    mode_arguments(p)
 
     p = sub.add_parser("campaign", help="a stress series, one sweep per cap turn")
     csub = p.add_subparsers(dest="action", required=True, metavar="ACTION")

@@ -61,6 +61,46 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
                        help="hard maximum generator amplitude (V peak-to-peak)")
 
 
+MODES = ("standard", "adaptive")
+
+
+def mode_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("sweep mode")
+    group.add_argument("--mode", choices=MODES, default="standard",
+                       help="standard: every point of the plan; adaptive: a coarse pass, then "
+                            "the points that shrink the uncertainty of omega* fastest, until "
+                            "--target-uncertainty or --time-budget-s (default: %(default)s)")
+    group.add_argument("--target-uncertainty", type=float, default=None,
+                       help="adaptive: stop at this relative std of |omega*| (e.g. 0.001)")
+    group.add_argument("--time-budget-s", type=float, default=None,
+                       help="adaptive: most sweep time (instrument clock) to spend, s")
+
+
+def adaptive_options_from_args(args):
+    """The adaptive design the operator asked for (``--mode adaptive``); None for the
+    standard plan, which refuses the adaptive options.
+
+    Raises
+    ------
+    UsageError
+        An adaptive option given with the standard mode.
+    """
+    # Imported here: the parser starts without the acquisition and instrument layers.
+    from effmass.app.adaptive_sweep import AdaptiveOptions
+
+    mode = getattr(args, "mode", "standard")
+    given = [name for name in ("target_uncertainty", "time_budget_s")
+             if getattr(args, name, None) is not None]
+    if mode == "standard":
+        if given:
+            options = ", ".join("--" + n.replace("_", "-") for n in given)
+            raise UsageError(f"{options}: only the adaptive mode uses them; add --mode adaptive "
+                             "or leave them out")
+        return None
+    return AdaptiveOptions(target_rel_std=args.target_uncertainty or 0.0,
+                           time_budget_s=args.time_budget_s)
+
+
 def gui_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gui", action="store_true",
                         help="show the sweep live (M1, M2, quality) with Pause/Resume/Abort; "

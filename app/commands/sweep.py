@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from effmass.app.commands.arguments import plan_option_names, refuse_given, sweep_from_args
+from effmass.app.commands import adaptive
+from effmass.app.commands.arguments import (
+    adaptive_options_from_args,
+    plan_option_names,
+    refuse_given,
+    sweep_from_args,
+)
 from effmass.app.commands.common import cup_mass_record, plan_and_settings_of, sweep_executor, writable_new_file
 from effmass.app.commands.wiring import open_rig
 from effmass.app.errors import UsageError
@@ -30,6 +36,14 @@ def _changed_cup(stored, cup, allowed: bool) -> tuple:
 
 def run(args) -> int:
     cup = cup_mass_record(args.cup_mass)
+    options = adaptive_options_from_args(args) if not args.resume else None
+    if args.mode == "adaptive":
+        if args.resume:
+            refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
+                         "--resume continues with what the adaptive sweep stored beside its "
+                         "stages")
+            return adaptive.run(args, cup, None, None, None)
+        return adaptive.run(args, cup, *sweep_from_args(args), options)
     if args.resume:
         refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
                      "--resume continues with the plan, settings and sample stored in the run file")

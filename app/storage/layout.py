@@ -10,11 +10,13 @@ from dataclasses import dataclass
 
 from effmass.app.channels import SIGNAL_ROLES
 
-LAYOUT_VERSION = "1.1"
-#: Versions the reader and the resume read: 1.1 added the ``from_point`` attribute of an
+LAYOUT_VERSION = "1.2"
+#: Versions the reader and the resume read: 1.2 added the sweep mode (``mode`` in the plan
+#: group and the run metadata of an adaptive run, whose frequency axis is the non-uniform
+#: grid it measured; a file without it is a standard run); 1.1 added the ``from_point`` attribute of an
 #: embedded calibration (a resume with another calibration) and the campaign identity in the
 #: run metadata (``docs/runfile.md``); a 1.0 file reads as one whose records all apply from 0.
-READABLE_VERSIONS = ("1.0", "1.1")
+READABLE_VERSIONS = ("1.0", "1.1", "1.2")
 FROM_POINT = "from_point"
 
 ENTRY = "entry"

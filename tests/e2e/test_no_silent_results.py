@@ -15,6 +15,7 @@ from effmass.app.calibration.cup_mass import calibrate_cup_mass
 from effmass.app.cli import EXIT_OPERATOR_ERROR, main
 from effmass.app.events import RunStop
 from effmass.app.recording import IMPLAUSIBLE_POINTS, RunRecorder
+from effmass.app.storage import layout
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from tests.e2e.test_bad_input import Listener, refused, write_rig
@@ -97,7 +98,7 @@ def test_resume_with_an_allowed_calibration_change_records_both(capsys, simulate
     assert code == 0, err
     stored = read_run(run)
     assert stored.status == "completed" and stored.completed_points == N_PLAN
-    assert stored.run["layout_version"] == "1.1"
+    assert stored.run["layout_version"] == layout.LAYOUT_VERSION
     cups = {r.id: r for r in stored.calibrations if r.kind == "cup_mass"}
     assert len(cups) == 2
     new = stored.calibration_in_force("cup_mass")

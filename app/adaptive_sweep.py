@@ -1,0 +1,547 @@
+"""The adaptive stepped sine: a coarse pass, a fit, then the points that shrink var(omega*)
+fastest per second of sweep, until a target uncertainty or a time budget.
+
+Every stage is a :class:`~app.point_plan.PointPlan` executed by the same runner into its own
+run file (``<out>.stages/stage_XX.h5``), so pause, abort, crash safety and resume are those of
+any sweep; a crash resumes the stage it hit and then designs on. What each stage measures is
+decided from the stages before it (pure functions of the stored points), so a resumed
+adaptive sweep takes the decisions it would have taken. When it ends, the points of every
+stage go, sorted by frequency, into the run file ``<out>`` (the non-uniform grid as
+such, same layout, ``mode`` and the achieved uncertainty in the run metadata), which
+``effmass analyze`` reads like any other.
+
+Stages (``metadata["stage"]`` of each stage file):
+
+1. ``coarse``: the minimum point density everywhere (every ``coarse_every``-th point of the
+   standard grid), so no mode the standard plan would resolve is missed entirely;
+2. ``design``: :func:`analysis.design.design_stage` on the fit of everything measured
+   (the same ``fit_poles`` as ``effmass analyze``), with the per-point cost of
+   :func:`point_cost_s` (the instrument timing of ``app.blocks``), until the fit's own
+   ``std|omega*| / |omega*|`` reaches the target or the budget is spent;
+3. ``fill``: the final check: every measured point must be explained by the fitted model
+   within its noise (``|remainder| / sigma`` below :func:`z_limit`); the standard-grid
+   points around the ones that are not are measured, and the fit repeated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from effmass.analysis.design import Design, design_stage, pole_model
+from effmass.analysis.errors import AnalysisError
+from effmass.analysis.pole_fit import fit_poles
+from effmass.analysis.spectrum import Spectrum
+from effmass.app.blocks import BLOCK_OVERHEAD_S, DWELL_MARGIN, MAX_BLOCK_POINTS, MAX_SPAN, STEP_OVERHEAD_S
+from effmass.app.errors import PlanError, StorageError
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.point_plan import PointPlan
+from effmass.app.recording import sweep_to_file
+from effmass.app.spectra import spectrum_of
+from effmass.app.storage import layout
+from effmass.app.storage.builder import RunHeader, write_complete_run
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import LoadState, Sample
+
+MODE = "adaptive"
+STAGE_GLOB = "stage_*.h5"
+FALSE_ALARM = 0.01
+"""Probability that noise alone fails the final check somewhere in a sweep."""
+
+
+@dataclass(frozen=True)
+class AdaptiveOptions:
+    """How an adaptive sweep chooses its points.
+
+    Parameters
+    ----------
+    target_rel_std : float
+        Stop once the fit's ``std|omega*| / |omega*|`` is at or below it (0: the budget
+        alone ends the sweep).
+    time_budget_s : float or None
+        Most sweep time (instrument clock) the stages may take, s; None: no limit (then a
+        target is needed).
+    coarse_every : int
+        The coarse pass takes every ``coarse_every``-th standard grid point (the minimum
+        density: 60 Hz on the 10 Hz grid by default, still two points across a mode of the
+        paper's damping law from 1.7 kHz up).
+    coarse_cycles : float or None
+        Measure cycles of the coarse pass (None: those of the settings).
+    cycle_options : tuple of float
+        Measure cycles a designed stage may use.
+    max_stages : int
+        Designed stages at most (the fill stages come on top).
+    stage_share : float
+        Largest share of the remaining budget one designed stage may take (the fit after it
+        corrects the coarse model before the rest is spent).
+    max_fill_rounds : int
+        Fill stages of the final check at most.
+    fill_neighbours : int
+        Grid points on each side of an unexplained point that a fill stage measures.
+    """
+
+    target_rel_std: float = 0.0
+    time_budget_s: float | None = None
+    coarse_every: int = 6
+    coarse_cycles: float | None = None
+    cycle_options: tuple = (10.0, 20.0, 40.0, 80.0)
+    max_stages: int = 6
+    stage_share: float = 0.6
+    max_fill_rounds: int = 1
+    fill_neighbours: int = 1
+
+    def __post_init__(self):
+        if not (isinstance(self.target_rel_std, int | float) and 0 <= self.target_rel_std < 1):
+            raise PlanError(f"target uncertainty {self.target_rel_std!r} must be a relative "
+                            "std of |omega*| between 0 and 1 (e.g. 0.002 for 0.2 %)")
+        budget = self.time_budget_s
+        if budget is not None and not (isinstance(budget, int | float) and budget > 0
+                                       and math.isfinite(budget)):
+            raise PlanError(f"time budget {budget!r} s must be a positive number of seconds")
+        if self.target_rel_std == 0 and budget is None:
+            raise PlanError("an adaptive sweep needs a target uncertainty "
+                            "(--target-uncertainty) or a time budget (--time-budget-s)")
+        if not (isinstance(self.coarse_every, int) and self.coarse_every >= 1):
+            raise PlanError(f"coarse_every = {self.coarse_every!r} must be a whole number >= 1")
+        if not self.cycle_options or min(self.cycle_options) <= 0:
+            raise PlanError("cycle_options must list positive measure cycles")
+
+
+@dataclass(frozen=True)
+class StageRecord:
+    """One stage as stored: its file, role and dwell, and the clock time it took."""
+
+    path: Path
+    role: str
+    measure_cycles: float
+    sweep_s: float
+    status: str
+    n_points: int
+
+
+@dataclass(frozen=True)
+class AdaptiveResult:
+    """How an adaptive sweep ended.
+
+    ``status``: "completed" (run file written), "aborted" (the stages stay for a resume);
+    ``reason`` says why it stopped designing (target, budget, no gain, ...);
+    ``rel_std``: the final fit's ``std|omega*| / |omega*|`` (NaN without a fit);
+    ``sweep_s``: clock time of all stages, s; ``check``: the final check's verdict.
+    """
+
+    status: str
+    reason: str
+    n_points: int
+    sweep_s: float
+    rel_std: float
+    f_star_hz: float
+    stages: tuple
+    check: str
+    path: Path | None
+
+
+REQUEST_FILE = "adaptive.json"
+
+
+def save_request(folder: Path, grid: FrequencyPlan, settings: SweepSettings,
+                 options: AdaptiveOptions) -> None:
+    """Store what an adaptive sweep was asked for beside its stages (for a resume)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    data = {"mode": MODE, "grid": dataclasses.asdict(grid),
+            "settings": dataclasses.asdict(settings), "options": dataclasses.asdict(options)}
+    (folder / REQUEST_FILE).write_text(json.dumps(data, indent=1))
+
+
+def load_request(folder: Path) -> tuple[FrequencyPlan, SweepSettings, AdaptiveOptions]:
+    """The grid, settings and options an interrupted adaptive sweep was started with.
+
+    Raises
+    ------
+    StorageError
+        No adaptive sweep was started there.
+    """
+    path = Path(folder) / REQUEST_FILE
+    if not path.is_file():
+        raise StorageError(f"{folder} holds no interrupted adaptive sweep ({REQUEST_FILE} is "
+                           "missing); start a new one without --resume")
+    data = json.loads(path.read_text())
+    options = dict(data["options"])
+    options["cycle_options"] = tuple(options["cycle_options"])
+    return (FrequencyPlan(**data["grid"]), SweepSettings(**data["settings"]),
+            AdaptiveOptions(**options))
+
+
+def stage_folder(out: Path) -> Path:
+    """Where an adaptive sweep keeps its stage run files: ``<out>.stages``."""
+    out = Path(out)
+    return out.with_name(out.name + ".stages")
+
+
+def coarse_frequencies(grid_hz, every: int) -> np.ndarray:
+    """The minimum-density subset of a grid: every ``every``-th point from the lowest, and
+    the highest, ascending."""
+    f = np.unique(np.asarray(grid_hz, float))
+    return np.unique(np.append(f[::every], f[-1]))
+
+
+def point_cost_s(f_hz, measure_cycles: float, settings: SweepSettings, grid_step_hz: float):
+    """Predicted sweep time of one point, s: settle and record with the block dwell margin,
+    plus its share of the instrument overhead (``app.blocks``): a block's overhead shared by
+    the grid points one block can span at ``f`` in block acquisition, a step's own in
+    per-step acquisition."""
+    f = np.asarray(f_hz, float)
+    physics = (np.asarray(settings.settle_s(f), float) + float(measure_cycles) / f) * (1 + DWELL_MARGIN)
+    if settings.acquisition == "block":
+        shared = np.clip((MAX_SPAN - 1) * f / grid_step_hz, 1, MAX_BLOCK_POINTS)
+        return physics + BLOCK_OVERHEAD_S / shared
+    return physics + STEP_OVERHEAD_S
+
+
+def z_limit(n_points: int, false_alarm: float = FALSE_ALARM) -> float:
+    """``|remainder| / sigma`` that noise alone exceeds at one of ``n_points`` with
+    probability ``false_alarm``: for complex Gaussian noise ``P(|z| > t) = exp(-t^2)``, so
+    ``t = sqrt(ln(n / false_alarm))``."""
+    return float(np.sqrt(np.log(max(n_points, 1) / false_alarm)))
+
+
+@dataclass(frozen=True)
+class Measured:
+    """Every point of the stages so far (sorted by frequency) as the analysis takes it."""
+
+    f_hz: np.ndarray
+    mass: np.ndarray
+    mass_std: np.ndarray
+    record_s: np.ndarray
+    drive_vpp: np.ndarray
+    runs: tuple
+
+
+def gather(runs, settings_of: Callable) -> Measured:
+    """The points of ``runs`` (RunData) merged and sorted by frequency; ``settings_of(run)``
+    gives the settings a stage was measured with (its record lengths)."""
+    f, mass, std, rec, drive = [], [], [], [], []
+    for run in runs:
+        s = settings_of(run)
+        f.append(run.f_hz)
+        mass.append(run.mass)
+        std.append(run.mass_std)
+        rec.append(np.asarray(s.measure_s(run.f_hz), float))
+        drive.append(run.quality["drive_vpp"])
+    f = np.concatenate(f)
+    order = np.argsort(f, kind="stable")
+    return Measured(f[order], np.concatenate(mass)[order], np.concatenate(std)[order],
+                    np.concatenate(rec)[order], np.concatenate(drive)[order], tuple(runs))
+
+
+def fit_measured(measured: Measured, static_mass_kg, source: str):
+    """The pole fit of everything measured: ``fit_poles`` of the merged spectrum (the
+    analysis ``effmass analyze`` runs); None if it finds no resonance."""
+    spectrum = Spectrum(measured.f_hz, measured.mass, mass_std=measured.mass_std,
+                        static_mass_kg=static_mass_kg, source=source)
+    try:
+        return fit_poles(spectrum)
+    except AnalysisError:
+        return None
+
+
+def rel_std_of(fit) -> float:
+    return float("nan") if fit is None else fit.abs_omega_star_std / fit.abs_omega_star
+
+
+def unexplained(fit, measured: Measured) -> np.ndarray:
+    """Frequencies (Hz) of the points the fit does not explain within their noise."""
+    if fit is None:
+        return measured.f_hz.copy()
+    z = np.abs(fit.remainder) / np.interp(fit.f_hz, measured.f_hz, measured.mass_std)
+    return np.asarray(fit.f_hz)[z > z_limit(measured.f_hz.size)]
+
+
+def fill_frequencies(bad_hz, grid_hz, measured_hz, neighbours: int) -> np.ndarray:
+    """Standard-grid points within ``neighbours`` grid steps of each unexplained point, not
+    yet measured."""
+    grid = np.unique(np.asarray(grid_hz, float))
+    near = set()
+    for f in np.asarray(bad_hz, float):
+        k = int(np.argmin(np.abs(grid - f)))
+        near.update(range(max(0, k - neighbours), min(grid.size, k + neighbours + 1)))
+    fill = grid[sorted(near)]
+    return fill[~np.isin(fill, np.asarray(measured_hz, float))]
+
+
+class AdaptiveSweep:
+    """An adaptive stepped sine on an opened rig, into ``out``.
+
+    Parameters
+    ----------
+    rig : app.rig.Rig
+        Its clock times the stages (virtual time on the fast simulated rig).
+    out : path-like
+        The run file to write at the end (its stages go to :func:`stage_folder`).
+    grid : FrequencyPlan
+        The standard grid the stages draw from (its band is the sweep's).
+    settings : SweepSettings
+        Per-step settings; each stage changes only the measure cycles and the first drive.
+    options : AdaptiveOptions
+    sample, load : Sample, LoadState
+        What is in the cup (``sample.static_mass_kg`` is ``M0`` of the fits).
+    cup_mass, calibrations, metadata, progress, execute
+        As for :func:`app.recording.sweep_to_file`.
+    """
+
+    def __init__(self, rig, out, grid: FrequencyPlan, settings: SweepSettings,
+                 options: AdaptiveOptions, *, sample: Sample, load: LoadState = LoadState(),
+                 cup_mass=0.0, calibrations=(), metadata=None, progress=None, execute=None):
+        self.rig = rig
+        self.out = Path(out)
+        self.folder = stage_folder(self.out)
+        self.grid = grid
+        self.grid_hz = np.sort(grid.frequencies())
+        self.settings = settings
+        self.options = options
+        self.sample = sample
+        self.load = load
+        self.cup_mass = cup_mass
+        self.calibrations = tuple(calibrations)
+        self.metadata = dict(metadata or {})
+        self.progress = progress
+        self.execute = execute
+        self.grid_step_hz = (float(np.median(np.diff(self.grid_hz)))
+                             if self.grid_hz.size > 1 else 1.0)
+
+    # -- stage files ----------------------------------------------------------------------
+    def _stage_path(self, k: int) -> Path:
+        return self.folder / f"stage_{k:02d}.h5"
+
+    def _settings_of(self, run) -> SweepSettings:
+        names = {f.name for f in dataclasses.fields(SweepSettings)}
+        return SweepSettings(**{k: v for k, v in run.settings.items() if k in names})
+
+    def _run_stage(self, k: int, frequencies, role: str, cycles: float, stages: list,
+                   measured: Measured | None, note: dict) -> str:
+        """Measure (or finish) stage ``k``; append its record; its status."""
+        path = self._stage_path(k)
+        timing = path.with_suffix(".json")
+        before = json.loads(timing.read_text())["sweep_s"] if timing.is_file() else 0.0
+        t0 = self.rig.clock.now()
+        if path.exists():
+            stored = read_run(path)
+            if stored.status != "completed":
+                plan = PointPlan(tuple(np.asarray(stored.plan["frequencies_hz"], float)))
+                settings = self._settings_of(stored)
+                writer = RunFileWriter.resume(path, plan.frequencies())
+                summary = sweep_to_file(self.rig, writer, plan, settings,
+                                        cup_mass=self.cup_mass, start_index=writer.resume_index,
+                                        calibrations=self.calibrations,
+                                        metadata=stored.run["metadata"],
+                                        progress=self.progress, execute=self.execute)
+                status = summary.status
+            else:
+                status = "completed"
+            stored = read_run(path)
+            role = stored.run["metadata"].get("stage", role)
+            cycles = self._settings_of(stored).measure_cycles
+        else:
+            plan = PointPlan(tuple(float(x) for x in frequencies))
+            drive = self.settings.initial_drive_vpp
+            if measured is not None and measured.f_hz.size:
+                near = int(np.argmin(np.abs(measured.f_hz - plan.frequencies_hz[0])))
+                if np.isfinite(measured.drive_vpp[near]):
+                    drive = float(min(measured.drive_vpp[near], self.settings.max_drive_vpp))
+            settings = replace(self.settings, measure_cycles=float(cycles),
+                               initial_drive_vpp=drive)
+            self.folder.mkdir(parents=True, exist_ok=True)
+            writer = RunFileWriter(path, self.sample, self.load, calibrations=self.calibrations)
+            meta = {**self.metadata, "mode": MODE, "stage": role, "stage_index": k, **note}
+            summary = sweep_to_file(self.rig, writer, plan, settings, cup_mass=self.cup_mass,
+                                    calibrations=self.calibrations, metadata=meta,
+                                    progress=self.progress, execute=self.execute)
+            status = summary.status
+            stored = read_run(path)
+        sweep_s = before + self.rig.clock.now() - t0
+        # The clock time of a stage, for the budget of a resumed sweep (a crash loses the
+        # time of the interrupted part since its last call).
+        timing.write_text(json.dumps({"sweep_s": sweep_s}))
+        stages.append(StageRecord(path, role, float(cycles), sweep_s, status,
+                                  stored.completed_points))
+        return status
+
+    def _existing(self) -> int:
+        return len(sorted(self.folder.glob(STAGE_GLOB))) if self.folder.is_dir() else 0
+
+    def _measured(self, stages) -> Measured:
+        return gather([read_run(s.path) for s in stages], self._settings_of)
+
+    # -- the sweep -------------------------------------------------------------------------
+    def run(self) -> AdaptiveResult:
+        """Measure stage after stage, then write the run file (see the module docstring).
+
+        Returns
+        -------
+        AdaptiveResult
+            "aborted" if a stage was aborted (no run file yet: resume with the same call).
+
+        Raises
+        ------
+        StorageError
+            ``out`` exists already.
+        InstrumentError, EffmassError
+            From a stage's sweep (its points are on disk; resume with the same call).
+        """
+        if self.out.exists():
+            raise StorageError(f"{self.out} exists already; give a new file name")
+        opts = self.options
+        budget = math.inf if opts.time_budget_s is None else float(opts.time_budget_s)
+        existing = self._existing()
+        if not existing:
+            save_request(self.folder, self.grid, self.settings, self.options)
+        stages: list[StageRecord] = []
+        m0 = self.sample.static_mass_kg
+        source = str(self.out)
+
+        def spent() -> float:
+            return sum(s.sweep_s for s in stages)
+
+        def stage(frequencies, role, cycles, measured, note) -> str:
+            k = len(stages)
+            if k >= existing and len(frequencies) == 0:
+                return "empty"
+            return self._run_stage(k, frequencies, role, cycles, stages, measured, note)
+
+        coarse = coarse_frequencies(self.grid_hz, opts.coarse_every)
+        cycles0 = opts.coarse_cycles or self.settings.measure_cycles
+        if stage(coarse, "coarse", cycles0, None, {}) != "completed":
+            return self._aborted(stages)
+        measured = self._measured(stages)
+        fit = fit_measured(measured, m0, source)
+        reason = "the design found no further gain"
+        for _ in range(opts.max_stages):
+            rel = rel_std_of(fit)
+            if fit is not None and rel <= opts.target_rel_std:
+                reason = f"target reached ({rel:.3g} <= {opts.target_rel_std:.3g})"
+                break
+            left = budget - spent()
+            if left <= 0:
+                reason = "time budget spent"
+                break
+            candidates = self.grid_hz[~np.isin(self.grid_hz, measured.f_hz)]
+            if fit is None:
+                # No resonance seen: the remaining grid fills in (the standard plan's view).
+                chosen, cycles, note = candidates, self.settings.measure_cycles, {}
+                role = "fill"
+            else:
+                design = self._design(fit, measured, candidates, left)
+                chosen, cycles, role = design.f_hz, design.measure_cycles, "design"
+                note = {"predicted_rel_std": design.rel_std_after,
+                        "rel_std_before": rel}
+            if len(chosen) == 0 and len(stages) >= existing:
+                break
+            if stage(chosen, role, cycles, measured, note) != "completed":
+                return self._aborted(stages)
+            measured = self._measured(stages)
+            fit = fit_measured(measured, m0, source)
+        else:
+            reason = f"{opts.max_stages} designed stages done"
+        check = "passed"
+        for _ in range(opts.max_fill_rounds):
+            bad = unexplained(fit, measured)
+            if bad.size == 0:
+                break
+            fill = fill_frequencies(bad, self.grid_hz, measured.f_hz, opts.fill_neighbours)
+            check = f"{bad.size} points unexplained; filled in {fill.size} grid points"
+            if fill.size == 0 and len(stages) >= existing:
+                break
+            if stage(fill, "fill", self.settings.measure_cycles, measured,
+                     {"unexplained_hz": [float(x) for x in bad]}) != "completed":
+                return self._aborted(stages)
+            measured = self._measured(stages)
+            fit = fit_measured(measured, m0, source)
+        else:
+            if unexplained(fit, measured).size:
+                check = f"{unexplained(fit, measured).size} points still unexplained after filling in"
+        while len(stages) < existing:  # stages a resumed sweep had measured beyond
+            self._run_stage(len(stages), [], "fill", self.settings.measure_cycles, stages,
+                            measured, {})
+            measured = self._measured(stages)
+            fit = fit_measured(measured, m0, source)
+        return self._finish(stages, measured, fit, reason, check)
+
+    def _design(self, fit, measured: Measured, candidates, left_s: float):
+        opts = self.options
+        model = pole_model(fit, (self.grid_hz[0], self.grid_hz[-1]))
+        share = opts.stage_share * left_s if math.isfinite(left_s) else math.inf
+        sigma0 = (float(np.median(measured.mass_std)) if self.sample.static_mass_kg is not None
+                  else None)
+        try:
+            return design_stage(
+                model, measured.f_hz, measured.mass_std, measured.record_s, candidates,
+                lambda f, m: point_cost_s(f, m, self.settings, self.grid_step_hz),
+                cycle_options=opts.cycle_options, budget_s=share,
+                target_rel_std=opts.target_rel_std, static_mass_sigma=sigma0,
+                achieved_rel_std=rel_std_of(fit))
+        except AnalysisError:
+            # The coarse points do not pin the fitted model: fill in the grid instead.
+            return Design(candidates, self.settings.measure_cycles, 0.0, np.nan, np.nan,
+                          np.nan, np.nan)
+
+    def _aborted(self, stages) -> AdaptiveResult:
+        n = sum(s.n_points for s in stages)
+        return AdaptiveResult("aborted", "a stage was aborted; resume to continue", n,
+                              sum(s.sweep_s for s in stages), float("nan"), float("nan"),
+                              tuple(stages), "not done", None)
+
+    def _finish(self, stages, measured: Measured, fit, reason: str, check: str) -> AdaptiveResult:
+        """Write the run file of all the stages' points, sorted by frequency."""
+        runs = measured.runs
+        f = np.concatenate([r.f_hz for r in runs])
+        order = np.argsort(f, kind="stable")
+        offsets, t = [], 0.0
+        for s in stages:
+            offsets.append(t)
+            t += s.sweep_s
+        points = {}
+        for field in (layout.FREQUENCY, layout.M_STD, layout.TIME, layout.FORCE, layout.ACCEL1,
+                      layout.ACCEL2, layout.DRIVE):
+            attr = {layout.FREQUENCY: "f_hz", layout.M_STD: "mass_std", layout.TIME: "time_s",
+                    layout.FORCE: "force", layout.ACCEL1: "accel1", layout.ACCEL2: "accel2",
+                    layout.DRIVE: "drive"}[field]
+            values = [getattr(r, attr) + (offsets[i] if field is layout.TIME else 0)
+                      for i, r in enumerate(runs)]
+            points[field.path] = np.concatenate(values)[order]
+        mass = np.concatenate([r.mass for r in runs])[order]
+        points[layout.M1.path], points[layout.M2.path] = mass.real, mass.imag
+        for name in runs[0].quality:
+            points[f"{layout.QUALITY}/{name}"] = np.concatenate(
+                [r.quality[name] for r in runs])[order]
+        rel = rel_std_of(fit)
+        sweep_s = sum(s.sweep_s for s in stages)
+        design = {
+            "mode": MODE, "target_rel_std": self.options.target_rel_std,
+            "time_budget_s": self.options.time_budget_s,
+            "achieved_rel_std": rel, "sweep_time_s": sweep_s, "stop_reason": reason,
+            "final_check": check,
+            "stages": [{"file": s.path.name, "role": s.role, "measure_cycles": s.measure_cycles,
+                        "points": s.n_points, "sweep_s": s.sweep_s} for s in stages],
+        }
+        first = runs[0]
+        plan = {**dataclasses.asdict(self.grid), "mode": MODE}
+        header = RunHeader(
+            run_id=str(first.run.get("run_id", "")), frequencies_hz=points[layout.FREQUENCY.path],
+            plan=plan, settings=dict(first.settings), level_kind=self.settings.level_kind,
+            instruments=dict(first.instruments),
+            metadata={**self.metadata, **design}, records=list(self.calibrations))
+        write_complete_run(self.out, header, self.sample, self.load, points)
+        return AdaptiveResult("completed", reason, int(f.size), sweep_s, rel,
+                              float("nan") if fit is None else fit.f_star_hz, tuple(stages),
+                              check, self.out)
+
+
+def analyse_file(path):
+    """The fit of an adaptive run file, as ``effmass analyze`` makes it (for reports)."""
+    return fit_poles(spectrum_of(read_run(path)))

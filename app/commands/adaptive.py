@@ -1,0 +1,41 @@
+"""``effmass sweep --mode adaptive``: the adaptive stepped sine into a run file (or finish an
+interrupted one from its stages)."""
+
+from __future__ import annotations
+
+from effmass.app.adaptive_sweep import AdaptiveSweep, load_request, stage_folder
+from effmass.app.commands.common import sweep_executor, writable_new_file
+from effmass.app.commands.wiring import open_rig
+from effmass.app.errors import UsageError
+from effmass.app.progress import ProgressBar
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.sample import LoadState, Sample
+
+
+def run(args, cup, plan, settings, options) -> int:
+    """``plan``/``settings``/``options`` from the command line, or None with ``--resume``
+    (then those stored beside the stages)."""
+    folder = stage_folder(args.out)
+    if args.resume:
+        plan, settings, options = load_request(folder)
+        first = read_run(sorted(folder.glob("stage_*.h5"))[0])
+        sample = Sample(**{k: v for k, v in first.sample.items()
+                           if k in ("material", "static_mass_kg")})
+        load = LoadState(stress_pa=first.sample.get("stress_pa"))
+    else:
+        if folder.exists():
+            raise UsageError(f"{folder} holds the stages of an earlier adaptive sweep; resume "
+                             "it with --resume or choose another --out")
+        writable_new_file(args.out)
+        sample = Sample(material=args.material, static_mass_kg=args.static_mass_kg)
+        load = LoadState(stress_pa=args.stress_pa)
+    with open_rig(args.rig, watchdog=True) as rig:
+        result = AdaptiveSweep(rig, args.out, plan, settings, options, sample=sample,
+                               load=load, cup_mass=cup.mass_at, calibrations=(cup.record,),
+                               progress=ProgressBar(), execute=sweep_executor(args)).run()
+    std = (f", |f*| {result.f_star_hz:.1f} Hz, std(|omega*|)/|omega*| {result.rel_std:.3g}"
+           if result.status == "completed" else "")
+    print(f"{args.out}: adaptive {result.status}, {result.n_points} points in "
+          f"{len(result.stages)} stages, {result.sweep_s:.1f} s of sweep{std} "
+          f"({result.reason}; final check: {result.check})")
+    return 0 if result.status == "completed" else 1

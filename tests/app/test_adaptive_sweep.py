@@ -1,0 +1,73 @@
+"""The adaptive sweep's parts: its point plans, minimum density, final check and options."""
+
+import numpy as np
+import pytest
+
+from effmass.app.adaptive_sweep import (
+    AdaptiveOptions,
+    coarse_frequencies,
+    fill_frequencies,
+    point_cost_s,
+    z_limit,
+)
+from effmass.app.blocks import plan_blocks
+from effmass.app.errors import PlanError
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.point_plan import PointPlan
+
+GRID = FrequencyPlan().frequencies()
+
+
+def test_a_point_plan_keeps_its_order_and_splits_into_blocks():
+    plan = PointPlan((3000.0, 3010.0, 3020.0, 120.0))
+    assert plan.n_points == 4 and list(plan.frequencies()) == [3000.0, 3010.0, 3020.0, 120.0]
+    blocks = plan_blocks(plan.frequencies(), SweepSettings())
+    assert blocks[0].start == 0 and blocks[-1].stop == 4
+    assert hash(plan) == hash(PointPlan((3000, 3010, 3020, 120)))
+
+
+@pytest.mark.parametrize("frequencies, words", [((), "at least one"), ((100.0, 100.0), "twice"),
+                                                ((100.0, -5.0), "positive"),
+                                                ((float("nan"),), "positive")])
+def test_a_bad_point_plan_is_refused(frequencies, words):
+    with pytest.raises(PlanError, match=words):
+        PointPlan(frequencies)
+
+
+def test_the_coarse_pass_covers_the_band_at_the_minimum_density():
+    coarse = coarse_frequencies(GRID, 6)
+    assert coarse[0] == GRID[0] and coarse[-1] == GRID[-1]
+    assert np.all(np.isin(coarse, GRID)) and np.max(np.diff(coarse)) <= 60.0 + 1e-9
+    assert coarse.size == len(GRID[::6]) + 1
+
+
+def test_points_cost_their_settle_and_record_and_a_share_of_the_overhead():
+    block, step = SweepSettings(), SweepSettings(acquisition="step")
+    f = np.array([100.0, 5000.0])
+    cost = point_cost_s(f, 20.0, block, 10.0)
+    assert cost[0] == pytest.approx(30.0 / 100.0 * 1.02 + 0.1 / 1, rel=1e-9)
+    assert cost[1] < point_cost_s(f, 20.0, step, 10.0)[1]
+    assert np.all(point_cost_s(f, 40.0, block, 10.0) > cost)
+
+
+def test_noise_alone_rarely_fails_the_final_check():
+    n = 500
+    rng = np.random.default_rng(1)
+    z = np.abs(rng.standard_normal((2000, n)) + 1j * rng.standard_normal((2000, n))) / np.sqrt(2)
+    failed = np.mean(np.any(z > z_limit(n), axis=1))
+    assert failed == pytest.approx(0.01, abs=0.01)
+
+
+def test_the_fill_in_measures_the_grid_around_an_unexplained_point():
+    fill = fill_frequencies([3005.0], GRID, measured_hz=[3000.0], neighbours=1)
+    assert list(fill) == [2990.0, 3010.0]
+
+
+@pytest.mark.parametrize("options, words", [
+    ({}, "needs a target"), ({"target_rel_std": 2.0}, "between 0 and 1"),
+    ({"time_budget_s": -1.0}, "positive"), ({"time_budget_s": 5.0, "coarse_every": 0}, ">= 1"),
+    ({"time_budget_s": 5.0, "cycle_options": ()}, "positive measure cycles"),
+])
+def test_bad_adaptive_options_are_refused(options, words):
+    with pytest.raises(PlanError, match=words):
+        AdaptiveOptions(**options)

@@ -1,0 +1,75 @@
+"""``effmass sweep --mode adaptive`` on the simulated rig: stages, one run file of the
+non-uniform grid with its mode and uncertainty, read by ``effmass analyze`` unchanged, and a
+resume of an interrupted adaptive sweep."""
+
+import json
+
+import numpy as np
+import pytest
+
+from effmass.analysis.pole_fit import fit_poles
+from effmass.app.adaptive_sweep import stage_folder
+from effmass.app.calibration.cup_mass import calibrate_cup_mass
+from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.spectra import spectrum_of
+from effmass.app.storage.reader import read_run
+
+BAND = ["--start-hz", "2800", "--stop-hz", "4600", "--step-hz", "20"]
+
+
+def _effmass(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def cup(simulated_rig, tmp_path):
+    f = np.linspace(100.0, 15000.0, 20)
+    path = tmp_path / "cup.json"
+    mass = np.full(20, simulated_rig.plant.cup_mass_kg + 0j)
+    calibrate_cup_mass(f, mass, np.full(20, 1e-6), np.ones(20)).record.save(path)
+    return path
+
+
+def test_an_adaptive_sweep_stores_its_grid_mode_and_uncertainty(capsys, simulated_rig,
+                                                                simulated_rig_config, cup,
+                                                                tmp_path):
+    out = tmp_path / "adaptive.h5"
+    m0 = simulated_rig.plant.sample.static_mass_kg
+    code, text, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                               "--out", out, "--static-mass-kg", m0, "--mode", "adaptive",
+                               "--time-budget-s", "3", "--target-uncertainty", "0.001", *BAND)
+    assert code == 0, err
+    assert "adaptive completed" in text
+    run = read_run(out)
+    meta = run.run["metadata"]
+    assert meta["mode"] == "adaptive" and run.plan["mode"] == "adaptive"
+    stages = meta["stages"]
+    assert stages[0]["role"] == "coarse" and len(stages) >= 2
+    assert sum(s["points"] for s in stages) == run.completed_points
+    # The non-uniform grid as measured: ascending, distinct, on the standard grid of the band.
+    grid = np.arange(2800.0, 4601.0, 20.0)
+    assert np.all(np.diff(run.f_hz) > 0) and np.all(np.isin(run.f_hz, grid))
+    assert np.unique(np.diff(run.f_hz)).size > 1
+    fit = fit_poles(spectrum_of(run))
+    assert meta["achieved_rel_std"] == pytest.approx(fit.abs_omega_star_std / fit.abs_omega_star)
+    truth = abs(simulated_rig.plant.sample.omega_star(simulated_rig.plant.sample_stress_pa))
+    assert abs(fit.abs_omega_star - truth) < 5 * fit.abs_omega_star_std
+    for s in stages:
+        assert read_run(stage_folder(out) / s["file"]).status == "completed"
+    code, _, err = _effmass(capsys, "analyze", out, "--json", tmp_path / "a.json")
+    assert code == 0, err
+    result = json.loads((tmp_path / "a.json").read_text())
+    assert result["runs"][0]["f_star_hz"] == pytest.approx(fit.f_star_hz)
+
+
+def test_adaptive_options_need_the_adaptive_mode_and_a_stop(capsys, simulated_rig_config, cup,
+                                                           tmp_path):
+    code, _, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                            "--out", tmp_path / "a.h5", "--time-budget-s", "3", *BAND)
+    assert code == EXIT_OPERATOR_ERROR and "--mode adaptive" in err
+    code, _, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                            "--out", tmp_path / "a.h5", "--mode", "adaptive", *BAND)
+    assert code == EXIT_OPERATOR_ERROR and "--target-uncertainty" in err
+    assert not (tmp_path / "a.h5").exists() and not stage_folder(tmp_path / "a.h5").exists()
