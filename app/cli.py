@@ -156,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="run file to write (HDF5)")
     p.add_argument("--seed", type=_seed, default=1, help="seed of the fresh noise")
     p.add_argument("--realtime", action="store_true")
+    p.add_argument("--rig-process", action="store_true",
+                   help="run the simulated rig in a process of its own (default: in this one, "
+                        "which is faster on a 2-core machine; docs/bench/sweep.md)")
 
     p = sub.add_parser("analyze", help="normal modes from run files, campaign folders or text")
     p.add_argument("inputs", nargs="+", metavar="INPUT")
@@ -176,6 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--realtime", action="store_true")
     p.add_argument("--stresses", type=int, default=13, help="number of stresses (default 13)")
+    p.add_argument("--rig-process", action="store_true",
+                   help="run the simulated rig in a process of its own (default: in this one, "
+                        "which is faster on a 2-core machine; docs/bench/sweep.md)")
     plan_arguments(p)
     # The drive monitor is not needed for M = F/a - M_c; the demo skips it for speed.
     p.set_defaults(monitor_drive=False)

@@ -11,6 +11,7 @@ picks free ports; ``ports={"generator": 5025, ...}`` asks for fixed ones.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import numbers
 import time
@@ -72,6 +73,26 @@ def _sample(preset: str, seed: int, replay):
     if isinstance(replay, (str, Path)):
         return ReplaySample.from_csv(replay)
     return ReplaySample.from_spectrum(replay)
+
+
+@dataclasses.dataclass(frozen=True)
+class RigFacts:
+    """What a program driving the simulated rig may know of it without asking an instrument:
+    the sample in the cup at start (its description and static mass, what an operator writes
+    down), the cup mass and the press's loaded area. The same for a rig in this process and
+    one in its own (`simulators.rig_process`), where they travel as JSON."""
+
+    preset: str
+    material: str
+    static_mass_kg: float | None
+    size_m: float | None
+    shape: str | None
+    coating: str | None
+    cup_mass_kg: float
+    press_area_m2: float
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
 
 
 class SimulatedRig:
@@ -166,6 +187,16 @@ class SimulatedRig:
         self.stop()
 
     @property
+    def facts(self) -> RigFacts:
+        sample = self.plant.sample
+        return RigFacts(
+            preset=self.preset, material=str(sample.material),
+            static_mass_kg=_number(getattr(sample, "static_mass_kg", None)),
+            size_m=_number(getattr(sample, "size_m", None)),
+            shape=getattr(sample, "shape", None), coating=getattr(sample, "coating", None),
+            cup_mass_kg=float(self.plant.cup_mass_kg), press_area_m2=float(self.plant.press.area_m2))
+
+    @property
     def resources(self) -> dict[str, str]:
         """Resource strings/URLs by server name, for the drivers and the runner's clock."""
         ports = {name: server.port for name, server in self.servers.items()}
@@ -213,6 +244,10 @@ class SimulatedRig:
                                        f"({exc.strerror or exc}); choose a writable "
                                        "--config-dir") from None
         return path
+
+
+def _number(value) -> float | None:
+    return None if value is None else float(value)
 
 
 def _toml(tables: dict[str, dict], comment: str) -> str:

@@ -1,11 +1,12 @@
 """``effmass demo``: a full simulated campaign, from the calibrations to the analysis.
 
-The simulated rig runs in this process; everything else goes the way it goes on the real
-rig, through the real drivers over localhost sockets: the cup-mass sweep of the empty cup,
-a known-mass check, the press load/unload cycle, then one sweep per cap turn at 13 stresses
-from 44.8 kPa to 6.39 MPa (the paper's range), each stored as a run file of the campaign,
-and the normal-mode analysis of the campaign. The simulator's control port plays the
-operator's hands (emptying the cup, putting in a mass, turning the cap).
+The simulated rig runs in this process (``--rig-process``: in one of its own); everything
+else goes the way it goes on the real rig, through the real drivers over localhost sockets:
+the cup-mass sweep of the empty cup, a known-mass check, the press load/unload cycle, then
+one sweep per cap turn at 13 stresses from 44.8 kPa to 6.39 MPa (the paper's range), each
+stored as a run file of the campaign, and the normal-mode analysis of the campaign. The
+simulator's control port plays the operator's hands (emptying the cup, putting in a mass,
+turning the cap).
 
 Output folder::
 
@@ -94,14 +95,15 @@ def run(args) -> int:
                                      step_hz=CALIBRATION_STEP_HZ)
     cal = out / "calibrations"
     started = time.perf_counter()
-    with simulated_session(out / "rig", preset=args.preset, fast=not args.realtime,
-                           seed=args.seed) as (sim, hands, rig):
-        truth = sim.plant.sample
+    with simulated_session(out / "rig", process=args.rig_process, preset=args.preset,
+                           fast=not args.realtime, seed=args.seed) as (sim, hands, rig):
+        truth = sim.facts
         if args.preset.startswith("packing:"):
             hands.sample_change_wait_s = PACKING_CHANGE_WAIT_S
         # The campaign's plan is dry-checked now, not after the calibrations have run.
         check_plan(plan, settings, replace(rig.limits(), moving_mass_kg=truth.static_mass_kg))
-        _say(f"simulated rig ({args.preset}) up; config {rig.config.path}")
+        where = f"process {sim.pid}" if args.rig_process else "this process"
+        _say(f"simulated rig ({args.preset}, {where}) up; config {rig.config.path}")
 
         _say("1/4 cup mass: sweep of the empty cup")
         hands.load_empty_cup()
@@ -123,7 +125,7 @@ def run(args) -> int:
         _say("3/4 press: load/unload cycle of plug + sample in the cup")
         hands.load_preset_sample()
         curve = record_press_cycle(rig.press, rig.clock, PressProcedure(
-            force_limit_n=_press_force_limit_n(sim), **PRESS_RESOLUTION))
+            force_limit_n=_press_force_limit_n(truth), **PRESS_RESOLUTION))
         press = calibrate_press(curve)
         press.record.save(cal / "press.json")
         _say(f"    alpha = {press.alpha:.4f} +- {press.alpha_std:.4f}")
@@ -151,6 +153,6 @@ def run(args) -> int:
     return 0
 
 
-def _press_force_limit_n(sim) -> float:
+def _press_force_limit_n(facts) -> float:
     # Load a little past the campaign's top stress so every cap setting lies in the map.
-    return 1.1 * PAPER_STRESSES_PA[1] * sim.plant.press.area_m2
+    return 1.1 * PAPER_STRESSES_PA[1] * facts.press_area_m2

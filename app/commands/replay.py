@@ -50,8 +50,8 @@ def run(args) -> int:
     sample = Sample(material=str(metadata.get("material", "replay")),
                     static_mass_kg=spectrum.static_mass_kg)
     with tempfile.TemporaryDirectory() as scratch, \
-            simulated_session(scratch, replay=spectrum, fast=not args.realtime,
-                              seed=args.seed) as (sim, hands, rig):
+            simulated_session(scratch, process=args.rig_process, replay=spectrum,
+                              fast=not args.realtime, seed=args.seed) as (sim, hands, rig):
         print("replay: calibrating the simulated cup", file=sys.stderr)
         hands.load_empty_cup()
         cup = calibrate_cup(rig, Path(scratch) / "cup.h5",
