@@ -14,6 +14,7 @@ so the benchmarks can be re-run one at a time. Not part of the test suite.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import platform
 import tempfile
@@ -27,7 +28,9 @@ from effmass.app.commands.wiring import open_rig
 from effmass.app.events import PointMeasured
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import SweepRunner
+from effmass.simulators.control import ControlClient
 from effmass.simulators.launcher import SimulatedRig
+from effmass.simulators.rig_process import RigProcess
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
 RESULTS = OUT / "sweep_results.json"
@@ -104,8 +107,10 @@ MODES_NOTES = """- `before`: the per-step runner and drivers as they were when t
   about 5); with `--acquisition step` "total 211.2 s" (load average about 9). Profiled
   (cProfile of one standard sweep): half of the runner thread's wall time is spent in
   `select` waiting for replies, i.e. for the emulators' threads in the same interpreter
-  (plant synthesis, SCPI handling); running the simulated rig in its own process would move
-  that to the second core (not done)."""
+  (plant synthesis, SCPI handling). That wait is the emulators' work, not the GIL: the
+  runner and the emulators take turns (each waits for the other's reply), so a rig in its
+  own process runs no faster; on this 2-core VM it is slower, a reply to another process
+  costing more than one to a thread of this process (section 5)."""
 
 
 class _Points:
@@ -129,8 +134,44 @@ def _sweep(sim, rig, plan, settings):
     return got.points, summary, trips, sim.clock.now() - t_virtual
 
 
+#: Where `_open` starts the simulated rig: in this process, or in its own
+#: (simulators/rig_process.py); `rig_placement` sets it for the runs of a block.
+RIG_PROCESS = False
+
+
+@contextlib.contextmanager
+def rig_placement(process: bool):
+    """Run the benchmarks of the block with the simulated rig in its own process (True)."""
+    global RIG_PROCESS
+    before, RIG_PROCESS = RIG_PROCESS, bool(process)
+    try:
+        yield
+    finally:
+        RIG_PROCESS = before
+
+
+class _RigInItsProcess:
+    """A `RigProcess` as the benchmarks see a `SimulatedRig`: ``plant`` is one built from the
+    same preset and seed (its truth and cup mass are the child's: the cap stays loose here
+    and ``true_mass`` draws no noise), ``clock`` the child's virtual time over its control
+    port."""
+
+    def __init__(self, directory: str, **options) -> None:
+        self.process = RigProcess(config_dir=directory, **options).start()
+        self.plant = SimulatedRig(**options).plant
+        self.clock = ControlClient.from_address(self.process.resources["control"])
+
+    def stop(self) -> None:
+        self.clock.close()
+        self.process.stop()
+
+
 def _open(fast: bool, directory: str, seed: int = 0, timing: str = "realistic"):
-    sim = SimulatedRig(preset="tungsten", fast=fast, seed=seed, timing=timing).start()
+    options = {"preset": "tungsten", "fast": fast, "seed": seed, "timing": timing}
+    if RIG_PROCESS:
+        sim = _RigInItsProcess(directory, **options)
+        return sim, open_rig(sim.process.config_path)
+    sim = SimulatedRig(**options).start()
     rig = open_rig(sim.write_config(directory))
     return sim, rig
 
@@ -439,6 +480,9 @@ def _report(results: dict) -> str:
                              f"{r['rms_error_g']:.3f} | {r['rms_std_g']:.3f} | "
                              f"{r['software_ms']:.2f} | {r['wall_s']:.1f} |")
         lines += ["", MODES_NOTES, ""]
+    from bench.placement_bench import report_section  # it imports this module
+
+    lines += report_section()
     lines += ["## Notes", "", NOTES, ""]
     return "\n".join(lines)
 
