@@ -27,6 +27,7 @@ Choices made here (documented for the operator):
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -255,7 +256,7 @@ def _apply(spectrum, overrides):
 
 
 def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default", fit_options=None,
-            shear_modulus_pa=None):
+            shear_modulus_pa=None, mapper=map):
     """Analyse a campaign: pole fit and damping per run, stress scaling across runs.
 
     Parameters
@@ -271,6 +272,12 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
         Options of the extraction method.
     shear_modulus_pa : float, optional
         ``G_g`` to normalise the stress in the power law.
+    mapper : callable, optional
+        ``mapper(func, spectra)``: the results of ``func`` on each spectrum, in order. The
+        built-in ``map`` (default) fits the runs one after the other; ``effmass analyze
+        --scheduler`` passes one that runs them as tasks on a Dask cluster
+        (``app.task_map``). The per-run work is a pure function of the spectrum, so the
+        result does not depend on where it ran.
 
     Returns
     -------
@@ -294,14 +301,13 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
         positive(press_alpha, "press alpha", AnalysisError, hint=hint)
         non_negative(press_alpha_std, "press alpha_std", AnalysisError, hint=hint)
     runs, failed, errors = [], [], []
-    for spectrum in spectra:
-        try:
-            fit = fit_poles(spectrum, method=method, **dict(fit_options or {}))
-        except FitError as exc:
-            failed.append((spectrum.source, str(exc)))
-            errors.append(exc)
-            continue
-        runs.append(_run_analysis(spectrum, fit))
+    per_run = functools.partial(analyse_run, method=method, fit_options=dict(fit_options or {}))
+    for spectrum, outcome in zip(spectra, mapper(per_run, spectra)):
+        if isinstance(outcome, FitError):
+            failed.append((spectrum.source, str(outcome)))
+            errors.append(outcome)
+        else:
+            runs.append(outcome)
     if not runs:
         raise errors[0]
     notes = [f"{src}: fit failed ({why})" for src, why in failed]
@@ -323,6 +329,21 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
         press_alpha_std=None if press_alpha_std is None else float(press_alpha_std),
         notes=tuple(notes),
     )
+
+
+def analyse_run(spectrum, *, method, fit_options):
+    """One run's share of :func:`analyze`: its pole fit and damping, or the FitError saying why
+    it has none (returned, not raised, so that a task on another machine reports it alike).
+
+    Returns
+    -------
+    RunAnalysis or FitError
+    """
+    try:
+        fit = fit_poles(spectrum, method=method, **fit_options)
+    except FitError as exc:
+        return exc
+    return _run_analysis(spectrum, fit)
 
 
 def _run_analysis(spectrum, fit):

@@ -170,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="press calibration record (JSON) giving alpha for Omega and delta")
     p.add_argument("--allow-incomplete", action="store_true",
                    help="analyse interrupted run files too (flagged in the table and the JSON)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
+                   help="fit the runs as tasks on a Dask cluster: a scheduler's address "
+                        "(tcp://host:port) or 'local' for one started for this command")
 
     p = sub.add_parser("demo", help="a full simulated campaign, calibrations to analysis")
     p.add_argument("--out", required=True, help="output folder")

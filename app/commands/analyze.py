@@ -1,17 +1,20 @@
 """``effmass analyze``: normal modes from run files, campaign folders or text spectra.
 
 alpha (for Omega and delta) comes from ``--press``, else from the press calibration the run
-files carry when they all carry the same one.
+files carry when they all carry the same one. ``--scheduler ADDRESS|local`` fits the runs as
+tasks on a Dask cluster (``app.task_map``); the output is the same as without it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
 from effmass.analysis.command import analyze, load_inputs
 from effmass.analysis.report import incompleteness, summary_table, to_json
 from effmass.app.errors import StorageError, UsageError
+from effmass.app.task_map import dask_map
 
 
 class _RunFiles:
@@ -68,7 +71,10 @@ def run(args) -> int:
     if not args.allow_incomplete:
         _refuse_incomplete(spectra)
     alpha, alpha_std = _press_alpha(args.press, runs.press_records)
-    result = analyze(spectra, press_alpha=alpha, press_alpha_std=alpha_std, method=args.method)
+    with contextlib.ExitStack() as stack:
+        mapper = map if args.scheduler is None else stack.enter_context(dask_map(args.scheduler))
+        result = analyze(spectra, press_alpha=alpha, press_alpha_std=alpha_std, method=args.method,
+                         mapper=mapper)
     print(summary_table(result))
     if args.json:
         out = Path(args.json)
