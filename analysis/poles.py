@@ -58,7 +58,7 @@ from effmass.analysis.errors import DegenerateModelError, FitError
 from effmass.analysis.model import pole_expansion
 from effmass.analysis.prepare import noise_level
 from effmass.analysis.refine import degenerate_pole, refine
-from effmass.analysis.result import PARAMS_PER_POLE, assemble_fit, characteristic_index
+from effmass.analysis.result import PARAMS_PER_POLE, assemble_fit, characteristic_index, peak_candidates
 
 FAR = 4.0
 """Background candidates beyond ``FAR`` times the top of the band are dropped: in the band
@@ -88,6 +88,11 @@ standard errors; above it the resonance tests use the scatter (``scatter_excess`
 SMALL_RESIDUE = 0.1
 """Residue ratio to ``omega*``'s below which a pole next to it counts as small structure
 (``_without_small_neighbours``)."""
+
+RIVAL_SHARE = 0.6
+"""Residue share of ``omega*``'s from which another mode at the main peak is its rival
+(``_rival_distance``): calibrated on a training set of packings (docs/bench/packing.md),
+and below the 0.53 of the close-pair benchmark case, whose two modes the fit resolves."""
 
 QUICK_ITERATIONS = 5
 """Iterations of the first refinement, enough to tell spurious AAA poles from modes."""
@@ -175,10 +180,17 @@ def _significance(prepared, refined, sigma):
 
 
 def _star(prepared, refined):
-    """The characteristic pole of a refinement (rad/s), as ``assemble_fit`` will choose it."""
+    """The characteristic pole of a refinement (rad/s), as ``assemble_fit`` will choose it
+    (among the in-band modes, given their statistical std)."""
     w = prepared.omega_pos
     model = pole_expansion(w, refined.poles, refined.residues) + refined.constant
-    return refined.poles[characteristic_index(refined.poles, refined.residues, w, model.imag)]
+    modes = np.flatnonzero(~_is_background(prepared, refined.poles))
+    if modes.size == 0:
+        return refined.poles[characteristic_index(refined.poles, refined.residues, w, model.imag)]
+    sd = np.sqrt(np.clip(np.diag(refined.covariance), 0.0, None))[: PARAMS_PER_POLE * refined.poles.size]
+    sd = sd.reshape(-1, PARAMS_PER_POLE)[modes]
+    k = characteristic_index(refined.poles[modes], refined.residues[modes], w, model.imag, sd[:, 0] + 1j * sd[:, 1])
+    return refined.poles[modes[k]]
 
 
 def _star_resolved(prepared, refined, min_z, previous):
@@ -453,7 +465,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     # Whether noise can make the main residue is judged on the statistical std, before the
     # model-order term (which measures the model, not the noise) joins it.
     _vouch(prepared, finished, sigma, min_snr, min_z, ratio)
-    return _order_spread(finished, accepted)
+    return _order_spread(finished, accepted, _rival_distance(finished))
 
 
 def _misfit(prepared, refined, sigma, notes):
@@ -546,7 +558,23 @@ def _without_small_neighbours(fit, prepared, refined):
     return models
 
 
-def _order_spread(fit, accepted):
+def _rival_distance(fit):
+    """How far the farthest rival of ``omega*`` lies from it, rad/s (0 without one).
+
+    A rival is a candidate for ``omega*`` (``result.peak_candidates``: a resonant mode at the
+    main peak, not broadened) whose residue reaches ``RIVAL_SHARE`` of ``omega*``'s. On a
+    sample of many modes the residues of the fitted poles at the peak are those of the modes
+    plus the unresolved ones they absorbed, so which of two such poles holds the largest
+    residue, and is ``omega*``, the data do not decide (packings: docs/bench/packing.md).
+    """
+    w = 2.0 * np.pi * fit.f_hz
+    rivals = peak_candidates(fit.poles, fit.residues, w, fit.reconstructed.imag, fit.pole_std)
+    rivals &= np.abs(fit.residues) >= RIVAL_SHARE * abs(fit.residues[fit.star_index])
+    rivals[fit.star_index] = False
+    return float(np.max(np.abs(fit.poles[rivals] - fit.omega_star))) if np.any(rivals) else 0.0
+
+
+def _order_spread(fit, accepted, rival=0.0):
     """Add the model-order error of every pole and residue to the covariance.
 
     On a sample with many modes the model is always truncated: tiny modes under a peak, with
@@ -562,7 +590,10 @@ def _order_spread(fit, accepted):
     move that the noise cannot make) is added to the variance of both ``Re`` and ``Im``; the
     residue is treated alike. Where the models agree to within the noise (spectra of a few
     resolved modes) the statistical std stands. It is an upper estimate: on the plant's
-    packings the std of ``omega*`` so obtained is about twice the actual error.
+    packings the std of ``omega*`` so obtained is about twice the actual error. The distance
+    ``rival`` to the farthest rival of ``omega*`` (``_rival_distance``) is added, squared,
+    to the variance of its ``Re`` and ``Im``: which of them is the characteristic mode the
+    data do not decide.
     """
     cov = np.array(fit.covariance)
     pole_std, residue_std = np.array(fit.pole_std), np.array(fit.residue_std)
@@ -587,9 +618,16 @@ def _order_spread(fit, accepted):
         residue_std[k] = np.sqrt(cov[i + 2, i + 2]) + 1j * np.sqrt(cov[i + 3, i + 3])
         if k == fit.star_index and d_pole**2 > (SPREAD_ALLOWANCE * abs(fit.omega_star_std)) ** 2:
             star_move = d_pole
+    notes = fit.notes
+    if rival:
+        i = PARAMS_PER_POLE * fit.star_index
+        cov[i, i] += rival**2
+        cov[i + 1, i + 1] += rival**2
+        pole_std[fit.star_index] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
+        notes += (f"a mode {rival / (2 * np.pi):.3g} Hz from omega* holds a residue as large, within "
+                  f"{1 - RIVAL_SHARE:.0%}: added to its std",)
     for arr in (cov, pole_std, residue_std):
         arr.setflags(write=False)
-    notes = fit.notes
     if star_move:
         notes += (f"omega* moved by up to {star_move / (2 * np.pi):.3g} Hz across the model orders: added to its std",)
     return dataclasses.replace(fit, covariance=cov, pole_std=pole_std, residue_std=residue_std,

@@ -113,7 +113,79 @@ def _readonly(values, dtype):
     return arr
 
 
-def characteristic_index(poles, residues, omega_pos, m2):
+BROAD_RATIO = 1.15
+"""Width over the damping parabola's beyond which a fitted pole counts as broadened
+(``broadened_poles``): the resolved modes of packings scatter about it by a few percent, the
+clusters a fit merged were 1.15-2.2 times broader (docs/bench/packing.md)."""
+
+BROAD_SIGNIFICANCE = 3.0
+"""How many std of ``Im`` the excess width of a broadened pole must reach (a poorly
+determined pole is not taken for a cluster on its width alone)."""
+
+BROAD_REPLACEMENT_SHARE = 0.3
+"""Least residue share of the largest candidate that a mode on the parabola must hold to
+stand for ``omega*`` in place of a broadened pole: a main mode broadened by tiny hidden
+modes (residues below a tenth of its own) stays ``omega*``."""
+
+
+def peak_interval(omega_pos, m2):
+    """``(lo, hi)``, rad/s: the half-maximum interval of the main peak of ``m2`` on ``omega_pos``."""
+    peak = int(np.argmax(m2))
+    half = m2[peak] / 2.0
+    lo, hi = peak, peak
+    while lo > 0 and m2[lo - 1] > half:
+        lo -= 1
+    while hi < m2.size - 1 and m2[hi + 1] > half:
+        hi += 1
+    return float(omega_pos[lo]), float(omega_pos[hi])
+
+
+def broadened_poles(poles, pole_std):
+    """Which poles are markedly broader than the damping parabola the others follow.
+
+    With one damping law for all modes (paper Eq. quadratic, ``B = xi K``) every normal mode
+    lies on ``|Im omega| = (xi/2) |omega|^2``; ``xi`` is taken as the median of ``2 |Im
+    omega_n| / |omega_n|^2`` over the poles (which the few broadened ones do not move). A pole
+    more than ``BROAD_RATIO`` times as broad, by ``BROAD_SIGNIFICANCE`` std of its ``Im`` or
+    more, is a cluster of modes the fit did not resolve, its residue their sum. None flagged
+    with fewer than three poles.
+
+    Parameters
+    ----------
+    poles : ndarray of complex
+        Poles, rad/s.
+    pole_std : ndarray of complex
+        Their statistical std (``Im`` part: std of ``Im omega_n``), rad/s.
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    poles = np.asarray(poles)
+    if poles.size < 3:
+        return np.zeros(poles.size, dtype=bool)
+    width = np.abs(poles.imag)
+    parabola = 0.5 * float(np.median(2.0 * width / np.abs(poles) ** 2)) * np.abs(poles) ** 2
+    significant = width - parabola > BROAD_SIGNIFICANCE * np.abs(np.asarray(pole_std).imag)
+    return (width > BROAD_RATIO * parabola) & significant
+
+
+def peak_candidates(poles, residues, omega_pos, m2, pole_std=None):
+    """Which poles may be the characteristic pole (see :func:`characteristic_index`)."""
+    lo, hi = peak_interval(omega_pos, m2)
+    inside = (poles.real >= lo) & (poles.real <= hi)
+    if not np.any(inside):
+        return inside
+    resonant = inside & (poles.real >= 2.0 * np.abs(poles.imag))
+    if pole_std is not None and np.any(resonant):
+        clean = resonant & ~broadened_poles(poles, pole_std)
+        if np.any(clean) and (np.max(np.abs(residues[clean]))
+                              >= BROAD_REPLACEMENT_SHARE * np.max(np.abs(residues[resonant]))):
+            resonant = clean
+    return resonant if np.any(resonant) else inside
+
+
+def characteristic_index(poles, residues, omega_pos, m2, pole_std=None):
     """Index of the characteristic pole ``omega*``.
 
     The paper's "pole with the largest residue contributing to the resonance frequency at
@@ -121,8 +193,12 @@ def characteristic_index(poles, residues, omega_pos, m2):
     whose ``Re`` lies inside the half-maximum interval of the main peak of ``m2`` (the
     model's ``Im M`` on ``omega_pos``), the one with the largest ``|A_n|``. Without the
     quality-factor condition a broad, nearly overdamped background pole that happens to lie
-    under the peak, with a large residue, would be taken for the resonance. If no resonant
-    pole lies inside, any pole inside; if none, the pole nearest the peak.
+    under the peak, with a large residue, would be taken for the resonance. Given the fitted
+    poles' std, poles broadened beyond the damping parabola (``broadened_poles``: unresolved
+    clusters, whose residue is the sum of several modes') are passed over when a mode on the
+    parabola holds ``BROAD_REPLACEMENT_SHARE`` of the largest residue there (on packings the
+    clusters outweighed the dominant mode in most misidentified fits, docs/bench/packing.md).
+    If no resonant pole lies inside, any pole inside; if none, the pole nearest the peak.
 
     Parameters
     ----------
@@ -132,23 +208,17 @@ def characteristic_index(poles, residues, omega_pos, m2):
         Ascending positive angular frequencies, rad/s.
     m2 : ndarray of float
         ``Im M`` on ``omega_pos``, kg.
+    pole_std : ndarray of complex, optional
+        Statistical std of the poles (fits); None for exact modes, which lie on their
+        parabola.
 
     Returns
     -------
     int
     """
-    peak = int(np.argmax(m2))
-    half = m2[peak] / 2.0
-    lo, hi = peak, peak
-    while lo > 0 and m2[lo - 1] > half:
-        lo -= 1
-    while hi < m2.size - 1 and m2[hi + 1] > half:
-        hi += 1
-    inside = (poles.real >= omega_pos[lo]) & (poles.real <= omega_pos[hi])
-    if not np.any(inside):
-        return int(np.argmin(np.abs(poles.real - omega_pos[peak])))
-    resonant = inside & (poles.real >= 2.0 * np.abs(poles.imag))
-    candidates = np.flatnonzero(resonant if np.any(resonant) else inside)
+    candidates = np.flatnonzero(peak_candidates(poles, residues, omega_pos, m2, pole_std))
+    if candidates.size == 0:
+        return int(np.argmin(np.abs(poles.real - omega_pos[int(np.argmax(m2))])))
     return int(candidates[np.argmax(np.abs(residues[candidates]))])
 
 
@@ -237,7 +307,7 @@ def assemble_fit(
     w = prepared.omega_pos
     model = pole_expansion(w, np.concatenate([p, bp]), np.concatenate([a, ba])) + float(background_constant)
     remainder = prepared.mass_pos - model
-    star = characteristic_index(p, a, w, model.imag)
+    star = characteristic_index(p, a, w, model.imag, pole_std if covariance is not None else None)
 
     fit_notes = list(prepared.notes) + list(notes)
     n_par = PARAMS_PER_POLE * (n + bp.size) if n_params is None else int(n_params)

@@ -1,14 +1,20 @@
 """Coverage of the analysis' stated uncertainty on packing ensembles, run as tasks on Dask.
 
-Cases: packings (N grains, several seeds) x stresses x noise levels x noise seeds; each case
+Two sets of cases, each packings (N grains, several structure seeds) x stresses x noise levels
+x noise seeds: the *training* set, on which the analysis' constants for packings were chosen
+(``analysis.poles.RIVAL_SHARE``, ``analysis.result.BROAD_RATIO``; docs/bench/packing.md), and
+a *test* set of other packings and other noise draws, which says whether they hold. Each case
 (``simulators.plant.packing.ensemble.coverage_case``) fits a noisy M(f) of the packing's
-Krylov model on the standard 1490-point grid and scores omega* (and the secondary poles with
-|A| >= 0.1 |A*|, against the nearest exact mode) in units of the stated std. Results are
-gathered into one table: the fraction of errors (Re and Im separately) within 1, 2 and 3
-stated std, and rms(error) / rms(std). Writes the "coverage" section of
-``docs/bench/packing.md`` and ``docs/bench/packing_coverage.json``.
+Krylov model on the standard 1490-point grid and scores omega* against the simulator's omega*
+(the analysis' own rule on the exact modes: the largest residue among the resonant modes at
+the main peak), and the secondary poles (|A| >= 0.1 |A*|) against the nearest exact mode, in
+units of the stated std. Results are gathered into one table per set: the fraction of errors
+(Re and Im pooled) within 1, 2 and 3 stated std with its binomial std (counted over fits: the
+Re and Im errors of one fit are not independent), rms(error) / rms(std), how often the fit's
+omega* is the simulator's mode, and the stated std against the Cramer-Rao bound. Writes the
+"coverage" section of ``docs/bench/packing.md`` and ``docs/bench/packing_coverage.json``.
 
-Run: ``python -m bench.packing_coverage [--scheduler ADDRESS] [--grains 100] [--seeds 6]``.
+Run: ``python -m bench.packing_coverage [--scheduler ADDRESS] [--grains 100]``.
 Without ``--scheduler`` a LocalCluster of 2 single-threaded worker processes runs the tasks
 and is closed at the end; the whole run is bounded by ``--timeout-s``.
 """
@@ -31,22 +37,47 @@ from dask.distributed import Client, LocalCluster, wait
 from bench.packing_bench import DOCS, _write_section
 from effmass.simulators.plant.packing.ensemble import coverage_case
 
+SETS = ("train", "test")
 
-def _coverage(scored) -> dict:
+
+def _coverage(scored, n_fits=None) -> dict:
     if not scored:
         return {"n": 0}
     errors = np.array([[s["re_error"], s["im_error"]] for s in scored]).ravel()
     stds = np.array([[s["re_std"], s["im_std"]] for s in scored]).ravel()
     ok = np.isfinite(stds) & (stds > 0)
     z = np.abs(errors[ok] / stds[ok])
-    return {"n": int(z.size), "within_1": float(np.mean(z <= 1)), "within_2": float(np.mean(z <= 2)),
-            "within_3": float(np.mean(z <= 3)), "max_z": float(z.max()),
-            "rms_error_over_rms_std": float(np.sqrt(np.mean(errors[ok] ** 2)) / np.sqrt(np.mean(stds[ok] ** 2))),
-            "no_std": int((~ok).sum())}
+    n_fits = len(scored) if n_fits is None else n_fits
+    out = {"n": int(z.size), "fits": n_fits, "max_z": float(z.max()), "no_std": int((~ok).sum()),
+           "rms_error_over_rms_std": float(np.sqrt(np.mean(errors[ok] ** 2)) / np.sqrt(np.mean(stds[ok] ** 2)))}
+    for k in (1, 2, 3):
+        p = float(np.mean(z <= k))
+        out[f"within_{k}"] = p
+        out[f"within_{k}_std"] = float(np.sqrt(max(p * (1 - p), 1.0 / n_fits) / n_fits))
+    return out
+
+
+def _against_bound(fits) -> dict:
+    """Median stated std and |error| over the Cramer-Rao bound of omega* alone free, on the
+    identified fits, and how many bounds with the comparable modes free were singular."""
+    rows = [r for r in fits if r["star_identified"] and r["crb_star_alone"]]
+    singular = sum(r["crb_star"] is None for r in fits)
+    if not rows:
+        return {"n": 0, "singular_with_neighbours_free": singular}
+    std = [np.hypot(r["star"]["re_std"], r["star"]["im_std"]) / np.hypot(*r["crb_star_alone"].values()) for r in rows]
+    err = [np.hypot(r["star"]["re_error"], r["star"]["im_error"]) / np.hypot(*r["crb_star_alone"].values())
+           for r in rows]
+    return {"n": len(rows), "median_std_over_crb": float(np.median(std)), "median_error_over_crb": float(np.median(err)),
+            "singular_with_neighbours_free": singular, "cases": len(fits)}
+
+
+def _cases(seeds, stresses, noise, noise_seeds):
+    return list(itertools.product(seeds, stresses, noise, noise_seeds))
 
 
 def run(args) -> dict:
-    cases = list(itertools.product(range(args.seeds), args.stresses, args.noise, range(args.noise_seeds)))
+    sets = {"train": _cases(args.train_seeds, args.stresses, args.noise, args.train_noise_seeds),
+            "test": _cases(args.test_seeds, args.stresses, args.noise, args.test_noise_seeds)}
     cluster = None
     started = time.perf_counter()
     if args.scheduler:
@@ -55,67 +86,93 @@ def run(args) -> dict:
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = [client.submit(coverage_case, args.grains, args.material, seed, stress, noise, nseed,
-                                 args.cache, pure=False)
-                   for seed, stress, noise, nseed in cases]
-        done, not_done = wait(futures, timeout=args.timeout_s)
-        for f in not_done:
-            f.cancel()
-        results = [f.result() for f in futures if f in done and f.status == "finished"]
-        task_errors = [str(f.exception()) for f in futures if f in done and f.status == "error"]
+        futures = {name: [client.submit(coverage_case, args.grains, args.material, seed, stress, noise, nseed,
+                                        args.cache, pure=False) for seed, stress, noise, nseed in cases]
+                   for name, cases in sets.items()}
+        everything = [f for fs in futures.values() for f in fs]
+        done, _ = wait(everything, timeout=args.timeout_s)
+        for f in everything:
+            if f not in done:
+                f.cancel()
+        gathered = {name: ([f.result() for f in fs if f in done and f.status == "finished"],
+                           [str(f.exception()) for f in fs if f in done and f.status == "error"])
+                    for name, fs in futures.items()}
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    return summarise(args, cases, results, task_errors, time.perf_counter() - started)
+    elapsed = time.perf_counter() - started
+    return {"elapsed_s": elapsed, "grains": args.grains, "material": args.material, "stresses": args.stresses,
+            "noise": args.noise,
+            "sets": {name: summarise(sets[name], *gathered[name], {
+                "seeds": getattr(args, f"{name}_seeds"), "noise_seeds": getattr(args, f"{name}_noise_seeds")})
+                for name in SETS}}
 
 
-def summarise(args, cases, results, task_errors, elapsed_s) -> dict:
-    """The table's numbers from the gathered case results."""
+def summarise(cases, results, task_errors, spec) -> dict:
+    """The table's numbers of one set from its gathered case results."""
     fits = [r for r in results if "star" in r]
     by_noise = {}
-    for noise in args.noise:
+    for noise in sorted({r["noise_rel"] for r in fits}):
         rows = [r for r in fits if r["noise_rel"] == noise]
         by_noise[str(noise)] = {"star": _coverage([r["star"] for r in rows]),
-                                "secondary": _coverage([s for r in rows for s in r["secondary"]])}
-    return {"cases": len(cases), "finished": len(results), "failed_fits": [r for r in results if "error" in r],
+                                "secondary": _coverage([s for r in rows for s in r["secondary"]], len(rows)),
+                                "identified": float(np.mean([r["star_identified"] for r in rows]))}
+    return {**spec, "cases": len(cases), "finished": len(results), "failed_fits": [r for r in results if "error" in r],
             "task_errors": task_errors, "unfinished": len(cases) - len(results) - len(task_errors),
-            "elapsed_s": elapsed_s, "grains": args.grains, "material": args.material,
-            "seeds": args.seeds, "stresses": args.stresses, "noise": args.noise, "noise_seeds": args.noise_seeds,
             "identified": float(np.mean([r["star_identified"] for r in fits])) if fits else None,
             "identified_star": _coverage([r["star"] for r in fits if r["star_identified"]]),
             "all": {"star": _coverage([r["star"] for r in fits]),
-                    "secondary": _coverage([s for r in fits for s in r["secondary"]])},
-            "by_noise": by_noise, "results": results}
+                    "secondary": _coverage([s for r in fits for s in r["secondary"]], len(fits))},
+            "bound": _against_bound(fits), "by_noise": by_noise, "results": results}
+
+
+def _cell(c, k):
+    return f"{c[f'within_{k}']:.2f} ± {c[f'within_{k}_std']:.2f}"
 
 
 def markdown(s: dict) -> str:
     lines = ["## Coverage of the stated std on packing ensembles (Dask)", "",
-             f"Command: `python -m bench.packing_coverage --grains {s['grains']} --seeds {s['seeds']}` "
-             f"({s['material']}, N = {s['grains']}, {s['seeds']} packings x stresses "
-             f"{', '.join(f'{x / 1e3:g} kPa' for x in s['stresses'])} x noise {s['noise']} x {s['noise_seeds']} "
-             f"noise seeds = {s['cases']} cases on a 2-worker LocalCluster, {s['elapsed_s']:.0f} s; "
-             f"{s['finished']} finished, {len(s['failed_fits'])} fits refused, {len(s['task_errors'])} task errors, "
-             f"{s['unfinished']} not finished in time).", "",
-             "Errors of Re and Im counted separately, in units of the analysis' stated std. Target: >= 90 % "
-             "within 2, >= 99 % within 3, rms error / rms std between 0.5 and 1.", "",
-             "| noise | poles | n | within 1 | within 2 | within 3 | max |err|/std | rms err / rms std |",
-             "|---|---|---|---|---|---|---|---|"]
-    groups = [("all", s["all"])] + list(s["by_noise"].items())
-    for name, group in groups:
-        for kind in ("star", "secondary"):
-            c = group[kind]
-            if not c["n"]:
-                lines.append(f"| {name} | {kind} | 0 | | | | | |")
-                continue
-            lines.append(f"| {name} | {kind} | {c['n']} | {c['within_1']:.2f} | {c['within_2']:.2f} "
-                         f"| {c['within_3']:.3f} | {c['max_z']:.1f} | {c['rms_error_over_rms_std']:.2f} |")
-    c = s["identified_star"]
-    if c["n"]:
-        lines += ["", f"The fit took the same mode as the simulator's omega* (same rule, exact modes) in "
-                  f"{s['identified'] * 100:.0f} % of the fits; on those alone omega* is within 1/2/3 std in "
-                  f"{c['within_1']:.2f}/{c['within_2']:.2f}/{c['within_3']:.3f} (max {c['max_z']:.1f} std, "
-                  f"rms err / rms std {c['rms_error_over_rms_std']:.2f})."]
+             f"Command: `python -m bench.packing_coverage --grains {s['grains']}` ({s['material']}, N = {s['grains']}, "
+             f"stresses {', '.join(f'{x / 1e3:g} kPa' for x in s['stresses'])}, noise {s['noise']} of max |M|, "
+             f"on a 2-worker LocalCluster, {s['elapsed_s']:.0f} s).", ""]
+    for name in SETS:
+        t = s["sets"][name]
+        lines += [f"**{name} set**: packing seeds {t['seeds']}, noise seeds {t['noise_seeds']}: {t['cases']} cases, "
+                  f"{t['finished']} finished, {len(t['failed_fits'])} fits refused (no resonance vouched for), "
+                  f"{len(t['task_errors'])} task errors, {t['unfinished']} not finished in time.", ""]
+    lines += ["Errors of Re and Im pooled, in units of the analysis' stated std; ± is the binomial std of the "
+              "fraction over the fits (n fits). A Gaussian error gives 0.68 / 0.95 / 0.997. Target: >= 0.90 within 2, "
+              ">= 0.99 within 3, rms error / rms std between 0.5 and 1.", "",
+              "| set | noise | poles | n fits | within 1 | within 2 | within 3 | max |err|/std | rms err / rms std "
+              "| fit's omega* is the simulator's mode |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for name in SETS:
+        t = s["sets"][name]
+        groups = [("all", t["all"], t["identified"])] + [(k, v, v["identified"]) for k, v in t["by_noise"].items()]
+        for noise, group, identified in groups:
+            for kind in ("star", "secondary"):
+                c = group[kind]
+                ident = f"{identified:.0%}" if kind == "star" and identified is not None else ""
+                if not c["n"]:
+                    lines.append(f"| {name} | {noise} | {kind} | 0 | | | | | | {ident} |")
+                    continue
+                lines.append(f"| {name} | {noise} | {kind} | {c['fits']} | {_cell(c, 1)} | {_cell(c, 2)} | "
+                             f"{_cell(c, 3)} | {c['max_z']:.1f} | {c['rms_error_over_rms_std']:.2f} | {ident} |")
+    lines.append("")
+    for name in SETS:
+        t = s["sets"][name]
+        c, b = t["identified_star"], t["bound"]
+        if c["n"]:
+            lines.append(f"- {name}: on the {c['fits']} fits whose omega* is the simulator's mode, omega* is within "
+                         f"1/2/3 std in {_cell(c, 1)} / {_cell(c, 2)} / {_cell(c, 3)} (max {c['max_z']:.1f} std, "
+                         f"rms err / rms std {c['rms_error_over_rms_std']:.2f}).")
+        if b["n"]:
+            lines.append(f"- {name}: Cramér–Rao bound of omega* (|std| of Re and Im, exact modes): with the modes "
+                         f"holding a tenth of its residue or more free, singular in {b['singular_with_neighbours_free']} "
+                         f"of {b['cases']} cases (modes closer than the data separate); with omega* alone free (the "
+                         f"floor), the stated std is {b['median_std_over_crb']:.3g} times it and the error "
+                         f"{b['median_error_over_crb']:.3g} times it (medians over the {b['n']} identified fits).")
     return "\n".join(lines) + "\n"
 
 
@@ -124,24 +181,23 @@ def main(argv=None) -> None:
     parser.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     parser.add_argument("--grains", type=int, default=100)
     parser.add_argument("--material", default="tungsten")
-    parser.add_argument("--seeds", type=int, default=6)
+    parser.add_argument("--train-seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5])
+    parser.add_argument("--train-noise-seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--test-seeds", type=int, nargs="+", default=list(range(10, 18)))
+    parser.add_argument("--test-noise-seeds", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--stresses", type=float, nargs="+", default=[44.8e3, 400e3])
     parser.add_argument("--noise", type=float, nargs="+", default=[1e-4, 1e-3, 3e-3])
-    parser.add_argument("--noise-seeds", type=int, default=2)
     parser.add_argument("--cache", default=None, help="packing cache folder (default: the user cache)")
-    parser.add_argument("--timeout-s", type=float, default=1500.0)
+    parser.add_argument("--timeout-s", type=float, default=2400.0)
     parser.add_argument("--render", action="store_true",
                         help="only rewrite the table from docs/bench/packing_coverage.json")
     args = parser.parse_args(argv)
+    out = pathlib.Path(DOCS)
     if args.render:
-        old = json.loads((pathlib.Path(DOCS) / "packing_coverage.json").read_text())
-        for key in ("grains", "material", "seeds", "stresses", "noise", "noise_seeds"):
-            setattr(args, key.replace("-", "_"), old[key])
-        s = summarise(args, [None] * old["cases"], old["results"], old["task_errors"], old["elapsed_s"])
+        s = json.loads((out / "packing_coverage.json").read_text())
     else:
         s = run(args)
-    out = pathlib.Path(DOCS)
-    (out / "packing_coverage.json").write_text(json.dumps(s, indent=1) + "\n")
+        (out / "packing_coverage.json").write_text(json.dumps(s, indent=1) + "\n")
     _write_section("coverage", markdown(s))
 
 

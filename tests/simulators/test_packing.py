@@ -193,3 +193,8 @@ def test_an_ensemble_case_scores_the_fit_against_the_exact_modes(tmp_path):
     assert star["re_std"] > 0 and star["im_std"] > 0 and np.isfinite(star["re_error"])
     assert isinstance(case["star_identified"], bool)
     assert all(s["re_std"] > 0 for s in case["secondary"])
+    # No estimator's std beats the bound with omega* alone free; with its neighbours free it
+    # is larger still, or singular (None).
+    floor = case["crb_star_alone"]
+    assert 0 < floor["re"] <= star["re_std"] and 0 < floor["im"] <= star["im_std"]
+    assert case["crb_star"] is None or case["crb_star"]["re"] >= floor["re"] * (1 - 1e-9)

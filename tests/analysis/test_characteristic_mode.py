@@ -1,0 +1,66 @@
+"""Which fitted pole is omega*, and how sure: broadened clusters and rivals at the main peak."""
+
+import numpy as np
+
+from effmass.analysis.model import oscillator_pole, pole_expansion
+from effmass.analysis.pole_fit import fit_poles
+from effmass.analysis.result import broadened_poles, characteristic_index
+from effmass.analysis.synthetic import noisy_spectrum, standard_grid_hz
+
+W = 2 * np.pi * np.linspace(100.0, 15000.0, 1490)
+
+
+def _on_parabola(mass_kg, f0_hz, q_at_5khz=8.0, scale=1.0):
+    """A mode on one damping parabola (Q proportional to 1/f0), ``scale`` times as broad."""
+    return oscillator_pole(mass_kg, f0_hz, q_at_5khz * 5000.0 / f0_hz / scale)
+
+
+def _pick(modes, pole_std=None):
+    poles = np.array([p for p, _ in modes])
+    residues = np.array([a for _, a in modes])
+    m2 = pole_expansion(W, poles, residues).imag
+    return characteristic_index(poles, residues, W, m2, pole_std)
+
+
+def test_a_pole_broader_than_the_damping_parabola_is_passed_over_for_omega_star():
+    # A merged cluster (1.6 times the parabola's width, the largest residue) next to a mode on
+    # the parabola holding about half of it, and modes elsewhere on the parabola.
+    modes = [_on_parabola(0.03, 5500.0), _on_parabola(0.06, 5900.0, scale=1.6),
+             _on_parabola(0.01, 9000.0), _on_parabola(0.01, 12000.0)]
+    small_std = np.full(4, 1.0 + 1.0j)
+    assert broadened_poles(np.array([p for p, _ in modes]), small_std).tolist() == [False, True, False, False]
+    assert _pick(modes, small_std) == 0
+    # Exact modes (no std) and poorly determined widths: the paper's rule as it stands.
+    assert _pick(modes) == 1
+    assert _pick(modes, np.full(4, 1e4 + 1e4j)) == 1
+
+
+def test_a_main_mode_broadened_by_tiny_hidden_modes_stays_omega_star():
+    modes = [_on_parabola(0.06, 5800.0, scale=1.5), _on_parabola(0.002, 5600.0), _on_parabola(0.003, 6100.0),
+             _on_parabola(0.01, 11000.0)]
+    assert _pick(modes, np.full(4, 1.0 + 1.0j)) == 0
+
+
+def _fit(modes, noise_rel=1e-4):
+    spectrum, _ = noisy_spectrum(standard_grid_hz(), [p for p, _ in modes], [a for _, a in modes], noise_rel, seed=3)
+    return fit_poles(spectrum)
+
+
+def test_a_rival_of_omega_star_at_the_main_peak_enters_its_std():
+    # Two resolved modes at the main peak whose residues differ by 15 %: which one is omega*
+    # the rule decides, not the data; the std spans both.
+    modes = [_on_parabola(0.05, 5600.0), _on_parabola(0.043, 6200.0), _on_parabola(0.01, 10000.0)]
+    fit = _fit(modes)
+    others = fit.poles[np.arange(fit.poles.size) != fit.star_index]
+    rival = others[np.argmin(np.abs(others - fit.omega_star))]
+    assert abs(rival.real - fit.omega_star.real) > 2 * np.pi * 400
+    assert min(fit.omega_star_std.real, fit.omega_star_std.imag) >= abs(rival - fit.omega_star)
+    assert any("holds a residue as large" in note for note in fit.notes)
+
+
+def test_a_clearly_weaker_neighbour_is_no_rival():
+    # The close pair of the analysis benchmark (residue ratio 0.53): the statistical std stands.
+    modes = [oscillator_pole(0.06, 5780.0, 7.9), oscillator_pole(0.03, 6100.0, 7.9)]
+    fit = _fit(modes, 1e-3)
+    assert not any("holds a residue as large" in note for note in fit.notes)
+    assert abs(fit.omega_star - modes[0][0]) < 5 * abs(fit.omega_star_std)
