@@ -10,12 +10,15 @@ A subscriber is any callable taking one event. The runner calls it on a dispatch
 
 from __future__ import annotations
 
+import logging
 import queue
 import threading
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 from effmass.app.plan import FrequencyPlan, SweepSettings
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,8 @@ class EventBus:
     """
 
     subscribers: Iterable[Callable[[Event], None]] = ()
+    #: How long :meth:`close` waits for the subscribers to take the queued events, s.
+    close_timeout_s: float = 60.0
     _queue: queue.SimpleQueue = field(default_factory=queue.SimpleQueue, init=False)
     _thread: threading.Thread | None = field(default=None, init=False)
     _failed: dict = field(default_factory=dict, init=False)
@@ -143,11 +148,21 @@ class EventBus:
         self._queue.put(event)
 
     def close(self) -> None:
-        """Drain every queued event to the subscribers, then stop the thread."""
+        """Drain every queued event to the subscribers, then stop the thread.
+
+        Bounded by ``close_timeout_s``: a subscriber still busy then (a writer stuck on a
+        dead disk) is left to its daemon thread and reported in :attr:`failures`; the
+        events it had not taken are lost to it, as they would be to a crash.
+        """
         if self._thread is not None:
+            thread, self._thread = self._thread, None
             self._queue.put(None)
-            self._thread.join()
-            self._thread = None
+            thread.join(self.close_timeout_s)
+            if thread.is_alive():
+                self._failed[-1] = TimeoutError(
+                    f"the run's listeners did not take their last events within "
+                    f"{self.close_timeout_s:g} s (a writer stuck on its disk?)")
+                log.error("%s", self._failed[-1])
 
     @property
     def failures(self) -> list[Exception]:
