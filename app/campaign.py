@@ -339,7 +339,8 @@ class Campaign:
         try:
             sweep_to_file(rig, writer, self.plan, self.settings, cup_mass=self.cup_mass.mass_at,
                           start_index=start, calibrations=self.records, metadata=metadata,
-                          progress=progress, execute=execute)
+                          progress=progress, execute=execute,
+                          sample_mass_kg=self.sample.static_mass_kg)
         finally:
             if (self.folder / entry.file).exists():
                 self._record(entry, self.folder / entry.file)

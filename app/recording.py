@@ -129,7 +129,8 @@ class SensorPlausibility:
 
 def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: SweepSettings,
                   cup_mass=0.0, start_index: int = 0, calibrations=(), metadata=None,
-                  progress: Callable | None = None, execute: Callable | None = None):
+                  progress: Callable | None = None, execute: Callable | None = None,
+                  sample_mass_kg: float | None = None):
     """Measure one sweep on ``rig`` into ``writer``'s run file (also for calibration runs).
 
     Parameters
@@ -155,6 +156,9 @@ def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: Swe
     execute : callable, optional
         ``execute(runner, start_index, metadata) -> RunSummary`` runs the sweep, e.g. under
         a live window (``app.gui.live_view.run_with_live_view``); default ``runner.run``.
+    sample_mass_kg : float, optional
+        Static mass of the sample, kg, for the dry check's force; default the new
+        writer's sample (a resumed writer's sample is in its file: pass it).
 
     Returns
     -------
@@ -163,8 +167,11 @@ def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: Swe
     """
     subscribers = ([RunRecorder(writer), SensorPlausibility(cup_mass, settings)]
                    + ([progress] if progress is not None else []))
+    if sample_mass_kg is None and writer.sample is not None:
+        sample_mass_kg = writer.sample.static_mass_kg
     runner = SweepRunner(rig, plan, settings, cup_mass=cup_mass, clock=rig.clock,
-                         subscribers=subscribers, calibrations={r.kind: r for r in calibrations})
+                         subscribers=subscribers, calibrations={r.kind: r for r in calibrations},
+                         sample_mass_kg=sample_mass_kg)
     try:
         if execute is not None:
             return execute(runner, start_index, metadata)

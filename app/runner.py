@@ -149,10 +149,14 @@ class SweepRunner:
         Receive every event, on the dispatch thread.
     calibrations : mapping
         Calibration records for the run metadata (cup mass, sensors, press).
+    sample_mass_kg : float, optional
+        Static mass of the sample in the cup, kg: the dry check counts it with the cup in
+        the force the level target needs (None: the cup alone).
     """
 
     def __init__(self, rig, plan: FrequencyPlan, settings: SweepSettings, *, cup_mass,
-                 clock, subscribers: Iterable[Callable] = (), calibrations: Mapping | None = None):
+                 clock, subscribers: Iterable[Callable] = (), calibrations: Mapping | None = None,
+                 sample_mass_kg: float | None = None):
         self.rig = rig
         self.plan = plan
         self.settings = settings
@@ -161,6 +165,7 @@ class SweepRunner:
         self.calibrations = dict(calibrations or {})
         self._f = plan.frequencies()
         self._cup_mass = cup_mass_table(cup_mass, self._f)
+        self._sample_mass_kg = float(sample_mass_kg or 0.0)
         self._control = RunControl()
         self._changed_at = None
         self._steady_s = 0.0
@@ -229,8 +234,9 @@ class SweepRunner:
             raise PlanError(f"start_index {start_index} is outside the plan's 0..{n - 1}; "
                             "resume at the first point not yet stored")
         limits = self.rig.limits()
-        if limits.moving_mass_kg is None:  # the cup alone bounds the force from below
-            limits = replace(limits, moving_mass_kg=float(self._cup_mass.max()))
+        if limits.moving_mass_kg is None:  # the cup and the sample move with the table
+            limits = replace(limits, moving_mass_kg=float(self._cup_mass.max())
+                             + self._sample_mass_kg)
         check_plan(self.plan, self.settings, limits)
         self._control.request(Request.START)
         run_id = uuid.uuid4().hex

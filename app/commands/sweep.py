@@ -50,12 +50,14 @@ def run(args) -> int:
         stored = read_run(args.out)
         plan, settings = plan_and_settings_of(stored)
         changed = _changed_cup(stored, cup, args.allow_calibration_change)
+        sample_mass = stored.sample.get("static_mass_kg")
     else:
         if args.allow_calibration_change:
             raise UsageError("--allow-calibration-change: only a resumed run can change its "
                              "calibration; give it with --resume")
         plan, settings = sweep_from_args(args)
         out = writable_new_file(args.out)
+        sample_mass = args.static_mass_kg
     # The instruments answer first, so a wrong address leaves no empty run file behind.
     with open_rig(args.rig, watchdog=True) as rig:
         if args.resume:
@@ -67,6 +69,6 @@ def run(args) -> int:
         summary = sweep_to_file(rig, writer, plan, settings, cup_mass=cup.mass_at,
                                 start_index=writer.resume_index if args.resume else 0,
                                 calibrations=(cup.record,), progress=ProgressBar(),
-                                execute=sweep_executor(args))
+                                execute=sweep_executor(args), sample_mass_kg=sample_mass)
     print(f"{args.out}: {summary.status}, {summary.n_points} points measured ({summary.reason})")
     return 0 if summary.status == "completed" else 1

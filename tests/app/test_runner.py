@@ -462,3 +462,16 @@ def test_a_silent_instrument_times_out_into_a_failed_run(simulated_rig, simulate
     stop = rec.events[-1]
     assert stop.status == "failed" and "InstrumentTimeout" in stop.reason
     assert stop.n_points == len(rec.of(PointMeasured)) >= 3
+
+
+def test_dry_check_counts_the_sample_with_the_cup(sim):
+    simulated, rig = sim
+    limits = rig.limits()
+    accel = float(np.max(SETTINGS.target_acceleration(PLAN.frequencies())))
+    cup = simulated.plant.cup_mass_kg
+    assert accel * cup < limits.shaker.max_force_n   # the cup alone passes
+    heavy = 2 * limits.shaker.max_force_n / accel
+    rec = Recorder()
+    with pytest.raises(PlanError, match=f"about .* N .* for {cup + heavy:g} kg"):
+        _runner(sim, rec, sample_mass_kg=heavy).run()
+    assert rec.events == [] and not _output_on(simulated)
