@@ -22,6 +22,7 @@ from effmass.app.rig_lock import RigLock
 from effmass.app.stop_signals import shielded
 from effmass.app.watchdog import Watchdog
 from effmass.drivers.digitizer import POINTS, Digitizer
+from effmass.drivers.reply_guard import ReplyGuard
 from effmass.drivers.sensors import load_sensor_file
 from effmass.drivers.shaker import Shaker
 from effmass.drivers.waveform_generator import WaveformGenerator
@@ -33,6 +34,13 @@ SAFE_TIMEOUT_S = 0.5
 
 #: How long the safe path keeps trying to switch off a generator that does not answer, s.
 SAFE_RETRY_S = 3.0
+
+#: The digitizer's replies are due this long after what each exchange is expected to take
+#: (drivers.digitizer's estimates); an overdue reply switches the drive off at once, while
+#: the link waits on for its own timeout (see drivers.reply_guard). Short enough that the
+#: output is off within a second of a silent fault, long enough that a loaded computer only
+#: rarely costs a record measured again.
+REPLY_MARGIN_S = 0.5
 
 #: Highest sample rate of the InfiniiVision 3000T/4000X scopes, Sa/s (the driver does not
 #: read it back; the dry check only needs an upper bound).
@@ -102,6 +110,8 @@ class Rig:
         self.traffic = {"generator": Traffic(), "digitizer": Traffic()}
         generator.transport = _CountedLink(generator.transport, self.traffic["generator"])
         digitizer.transport = _CountedLink(digitizer.transport, self.traffic["digitizer"])
+        self._reply_guard = ReplyGuard(self._cut_drive, REPLY_MARGIN_S, "effmass-reply-guard")
+        digitizer.transport.guard = self._reply_guard
         self.shaker = Shaker(generator, config.shaker.limits, config.shaker.amplifier_gain,
                              sleep=clock.sleep)
         d = config.digitizer
@@ -227,6 +237,15 @@ class Rig:
         """Queries (request + reply) sent to the generator and digitizer so far."""
         return sum(t.queries for t in self.traffic.values())
 
+    def _cut_drive(self) -> bool:
+        """A digitizer reply is overdue: the drive off now, unramped (the reply guard's
+        action, on its thread while the runner waits for the reply). True if a drive was on."""
+        if not self.shaker.output_on:
+            return False
+        log.warning("a digitizer reply is overdue: switching the shaker drive off")
+        self.shaker.switch_off(attempts=1)
+        return True
+
     def safe(self) -> bool:
         """Ramp the shaker down, switch the output off and read it back (never raises).
 
@@ -293,6 +312,7 @@ class Rig:
                         instrument.__exit__(None, None, None)  # its own safe(), then close
                     except Exception:
                         log.exception("closing the %s failed", instrument.NAME)
+            self._reply_guard.close()
             try:
                 if self._own_clock:
                     self.clock.close()

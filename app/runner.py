@@ -68,8 +68,13 @@ from effmass.app.step_policy import (
     steady_after,
 )
 from effmass.app.stop_signals import shielded
+from effmass.drivers.reply_guard import ReplyOverdue
 
 _perf = time.perf_counter
+
+#: Records in a row lost to an overdue digitizer reply before the run fails (each costs the
+#: step measured again; a digitizer that is always late is slower than the rig expects).
+LATE_REPLIES = 3
 
 
 @dataclass
@@ -312,13 +317,27 @@ class SweepRunner:
         self._drive(float(self._f[start]), step.drive_vpp)
         self._t0_run = self._now()
         self._record = None
+        late = 0
         while step.index < len(self._f):
             step = self._between_points(step, bus)
             block = self._block_at(step)
-            if block is not None:
-                step = self._measure_block(step, block, bus, count)
-            else:
-                step = self._measure_point(step, bus, count)
+            self._kept = step
+            try:
+                if block is not None:
+                    step = self._measure_block(step, block, bus, count)
+                else:
+                    step = self._measure_point(step, bus, count)
+                late = 0
+            except ReplyOverdue as exc:
+                # The drive went off while the digitizer was late (rig.REPLY_MARGIN_S): measure
+                # again from the first point not kept, driven and settled afresh.
+                late = late + 1 if self._kept.index == step.index else 1
+                if late >= LATE_REPLIES:
+                    raise
+                step = self._kept
+                bus.publish(LogMessage("warning", f"{exc}; measuring again from point {step.index}"))
+                self._record = None
+                self._drive(float(self._f[step.index]), step.drive_vpp)
 
     def _measure_point(self, step: StepState, bus: EventBus, count: _Counter) -> StepState:
         """One record at ``step``'s point on its own; the state after its decision."""
@@ -368,6 +387,7 @@ class SweepRunner:
             raise LevelAlarm(decision.reason)
         if decision.action is Action.ADVANCE:
             bus.publish(point)
+            self._kept = decision.step
             count.n += 1
             if bus.failures:
                 raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run was "

@@ -50,6 +50,12 @@ RECORD_S = (2e-8, 500.0)
 #: Segments of one segmented acquisition (DSOX3024T: 1000; the 4000X has more).
 MAX_SEGMENTS = 1000
 _RANGE_STEPS = (1.0, 2.0, 5.0)
+#: What an exchange is expected to take beyond the signal itself, for the link's reply guard
+#: (estimates, docs instrument-timing.md: arm to complete 20-60 ms; a transfer 2-5 ms plus
+#: the bytes at 2-8 MB/s, taken here at a slower 1 MB/s).
+DIGITIZE_OVERHEAD_S = 0.06
+TRANSFER_FIXED_S = 0.005
+TRANSFER_BYTES_PER_S = 1e6
 #: Command prefixes that may change a preamble (upper case; :WAVeform:SOURce does not).
 _SCALING_COMMANDS = (":TIM", ":CHAN", ":ACQ", ":WAV:POIN", ":WAVEFORM:POIN", ":WAV:FORM",
                      ":WAVEFORM:FORM", "*RST")
@@ -339,7 +345,8 @@ class Digitizer(ScpiInstrument):
         self.transport.timeout_s = wait_s
         command = f":DIGitize {sources};*OPC?"
         try:
-            reply = self.query(command)
+            with self.transport.expecting(2.0 * record_s + float(extra_wait_s) + DIGITIZE_OVERHEAD_S):
+                reply = self.query(command)
             if reply.lstrip("+") != "1":
                 raise self.malformed(command, reply, "is not 1")
         except InstrumentTimeout as exc:
@@ -362,7 +369,10 @@ class Digitizer(ScpiInstrument):
             data = ":WAVeform:DATA?"
         else:
             data = f"{source};DATA?"
-        codes = self.transport.query_binary(data, "H" if self.format == FORMAT_WORD else "B", True)
+        width = 2 if self.format == FORMAT_WORD else 1
+        size = width * self.segments * self._settings.get("points", preamble.points)
+        with self.transport.expecting(TRANSFER_FIXED_S + size / TRANSFER_BYTES_PER_S):
+            codes = self.transport.query_binary(data, "H" if width == 2 else "B", True)
         if len(codes) != preamble.points * self.segments and n in self._preambles:
             # The record changed behind the cached preamble: ask again, once.
             preamble = Preamble.parse(self.query(":WAVeform:PREamble?"))

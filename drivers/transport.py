@@ -9,7 +9,9 @@ resource with the same methods (``tests/drivers/protocol.py``).
 
 from __future__ import annotations
 
+import select
 import socket
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -21,6 +23,7 @@ import pyvisa.rname
 import serial
 
 from effmass.drivers.errors import ConnectionFailed, InstrumentError, InstrumentTimeout, MalformedReply
+from effmass.drivers.reply_guard import ReplyGuard, ReplyOverdue
 
 _resource_manager: pyvisa.ResourceManager | None = None
 
@@ -72,6 +75,12 @@ def _peer_closed(resource) -> bool:
         return False
     except OSError:
         return True
+
+
+def _buffered(resource) -> bool:
+    """Has pyvisa-py already received bytes of a reply it has not handed out?"""
+    sessions = getattr(getattr(resource, "visalib", None), "sessions", {})
+    return bool(getattr(sessions.get(getattr(resource, "session", None)), "_pending_buffer", b""))
 
 
 class _Link:
@@ -142,6 +151,9 @@ class VisaTransport(_Link):
         # connection the peer has closed). A late reply then cannot answer another query.
         self._stale = False
         self._reopen_with: dict | None = None
+        #: Acts when a reply is overdue (see :mod:`drivers.reply_guard`); None: no guard.
+        self.guard: ReplyGuard | None = None
+        self._expected_s = 0.0
 
     @classmethod
     def open(cls, resource_name: str, *, instrument: str, timeout_s: float,
@@ -215,12 +227,39 @@ class VisaTransport(_Link):
         except UnicodeDecodeError as exc:
             raise self._malformed(command, exc.object, "is not ASCII text") from exc
 
+    @contextmanager
+    def expecting(self, seconds: float) -> Iterator[None]:
+        """The exchanges inside the block are expected to take ``seconds`` (a record to
+        fill, a block to transfer): the guard's due time is that plus its margin."""
+        before, self._expected_s = self._expected_s, float(seconds)
+        try:
+            yield
+        finally:
+            self._expected_s = before
+
     @property
     def stale(self) -> bool:
         """The last exchange did not complete: the next one opens a new connection."""
         return self._stale
 
     def _exchange(self, command: str, call):
+        guard = self.guard
+        if guard is None:
+            return self._exchange_now(command, call)
+        t0 = time.monotonic()
+        with guard.armed(self._expected_s):
+            result = self._exchange_now(command, call)
+        if guard.acted:
+            took = time.monotonic() - t0
+            raise ReplyOverdue(
+                self.instrument,
+                f"the {self.instrument} at {self.resource_name} answered {command!r} after "
+                f"{took:.2f} s, more than {guard.margin_s:g} s after it was due: the shaker "
+                "drive was switched off meanwhile, so that record is not used",
+                command=command, late_s=took - self._expected_s - guard.margin_s)
+        return result
+
+    def _exchange_now(self, command: str, call):
         if self._resource is None:
             raise self._connection_failed("the link was closed", command)
         reconnected = False
@@ -246,17 +285,38 @@ class VisaTransport(_Link):
     def write(self, command: str) -> None:
         self._exchange(command, lambda: self._resource.write(command))
 
+    def _ask(self, command: str, query, read):
+        """``query()`` on a resource without a socket (a recorded exchange); on a socket the
+        write, a wait for the reply's first byte that sees a closed connection at once
+        (pyvisa-py's read spins on one until its timeout), then ``read()``."""
+        sock = _socket_of(self._resource)
+        if sock is None:
+            return query()
+        self._resource.write(command)
+        if not _buffered(self._resource):
+            deadline = time.monotonic() + self.timeout_s
+            while not select.select([sock], [], [], max(0.0, deadline - time.monotonic()))[0]:
+                if time.monotonic() >= deadline:
+                    raise self._timed_out(command, self.timeout_s)
+            if _peer_closed(self._resource):
+                raise self._connection_failed("the instrument closed the connection", command)
+        return read()
+
     def query(self, command: str) -> str:
-        reply = self._exchange(command, lambda: self._resource.query(command))
+        reply = self._exchange(command, lambda: self._ask(
+            command, lambda: self._resource.query(command), lambda: self._resource.read()))
         self._answered = True
         return reply.strip()
 
     def query_binary(self, command: str, datatype: str, big_endian: bool) -> np.ndarray:
         """Send ``command`` and read an IEEE 488.2 definite-length block of integers."""
+        options = {"datatype": datatype, "is_big_endian": big_endian, "container": np.array}
+
         def read():
             try:
-                return self._resource.query_binary_values(
-                    command, datatype=datatype, is_big_endian=big_endian, container=np.array)
+                return self._ask(
+                    command, lambda: self._resource.query_binary_values(command, **options),
+                    lambda: self._resource.read_binary_values(**options))
             except (ValueError, pyvisa.errors.InvalidBinaryFormat) as exc:
                 raise self._malformed(command, exc, "is not a definite-length block") from exc
         values = self._exchange(command, read)

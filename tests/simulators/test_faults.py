@@ -13,7 +13,9 @@ from effmass.simulators.faults import Fault
 
 @pytest.fixture
 def generator(simulated_rig):
-    gen = WaveformGenerator.open(simulated_rig.resources["generator"], 0.3)
+    # A long timeout: a dropped or refused connection must be seen as such at once, not
+    # by a timeout racing the emulator's thread on a loaded machine.
+    gen = WaveformGenerator.open(simulated_rig.resources["generator"], 10.0)
     yield gen
     gen.close()
 
@@ -26,6 +28,7 @@ def test_a_dropped_connection_is_a_lost_link_and_the_next_query_reconnects(simul
 
 
 def test_a_late_reply_times_out_and_is_never_taken_for_the_next_answer(simulated_rig, generator):
+    generator.transport.timeout_s = 0.3
     simulated_rig.faults["generator"].add(Fault("delay", match=r"\*OPC", at=1, duration_s=0.5))
     with pytest.raises(InstrumentTimeout):
         generator.wait_complete()
@@ -34,6 +37,7 @@ def test_a_late_reply_times_out_and_is_never_taken_for_the_next_answer(simulated
 
 @pytest.mark.parametrize("kind", ["garble", "truncate"])
 def test_a_garbled_or_truncated_reply_is_refused(simulated_rig, generator, kind):
+    generator.transport.timeout_s = 0.3  # a truncated reply has no end: it times out
     simulated_rig.faults["generator"].add(Fault(kind, match="FREQ", at=1))
     with pytest.raises((MalformedReply, InstrumentTimeout)):
         _ = generator.frequency
