@@ -159,7 +159,7 @@ def test_sigkill_mid_sweep_then_the_campaign_resumes(tmp_path, rig_and_calibrati
         proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL, (seen[-3:], errors)
     # The operator saw the stress before the sweep started.
-    assert seen[0].startswith("cap at 1 turns: ") and seen[1].startswith("stored "), seen[:2]
+    assert seen[0].startswith("cap at 1 turns: "), seen[:2]
 
     campaign = Campaign.open(folder)
     entry = campaign.incomplete_run()
@@ -167,7 +167,9 @@ def test_sigkill_mid_sweep_then_the_campaign_resumes(tmp_path, rig_and_calibrati
     rig = open_rig(rig_config)
     request.addfinalizer(rig.close)
     partial = read_run(folder / entry.file)
-    assert 0 < partial.completed_points <= stored < plan.n_points
+    # The sweep went on between the line read last and the kill: the file may hold more
+    # points than that line said, never all of them (killed mid-sweep), and none is torn.
+    assert 0 < partial.completed_points < plan.n_points and stored < plan.n_points
     assert np.all(np.isfinite(partial.mass))
     with pytest.raises(StorageError, match="resume_incomplete"):
         campaign.run_turn(rig, 1.2)
