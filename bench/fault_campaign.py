@@ -300,7 +300,7 @@ def signal_trials(kind, signums, sim, rig, cup, work, reference, n, rng, env) ->
 
 
 def disk_full_trials(sim, rig, cup, work, reference, n, rng, env) -> KindResult:
-    res = KindResult("disk full (RLIMIT_FSIZE)")
+    res = KindResult("disk too full for the run file (RLIMIT_FSIZE)")
     full, two = work / "full_size.h5", work / "two_points.h5"
     run_cli(sweep_argv(rig, cup, full))
     run_cli(["sweep", "--rig", str(rig), "--cup-mass", str(cup), "--out", str(two),
@@ -334,6 +334,81 @@ def disk_full_trials(sim, rig, cup, work, reference, n, rng, env) -> KindResult:
         res.notes.add(f"exit {code}")
         resume_to_completion(rig, cup, out, res)
         compare(out, reference, res)
+    return res
+
+
+def fill_disk(path: Path) -> int:
+    """Write ``path`` until its file system is full (ENOSPC); bytes written."""
+    written = 0
+    chunk = b"\0" * 65536
+    with open(path, "wb", buffering=0) as f:
+        for size in (65536, 4096, 512, 1):
+            try:
+                while True:
+                    written += f.write(chunk[:size])
+            except OSError:
+                continue
+    return written
+
+
+def disk_full_mid_run_trials(sim, rig, cup, work, reference, n, rng, env) -> KindResult:
+    """The run file's disk fills up while the sweep runs: a small tmpfs (mounted here, as
+    root) holds the run file, and a filler file takes every byte left mid-sweep; every
+    second sweep is then stopped by SIGTERM and resumed once on the full disk. The filler
+    is removed before the file is resumed to completion."""
+    res = KindResult("disk full mid-run (small tmpfs)")
+    full = work / "full_size.h5"
+    if not full.exists():
+        run_cli(sweep_argv(rig, cup, full))
+    disk = work / "small_disk"
+    disk.mkdir()
+    size = 4 * full.stat().st_size + (4 << 20)  # above the free space a run asks at its start
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(disk)],
+                             capture_output=True, text=True, timeout=DEADLINE_S)
+    if mounted.returncode != 0:
+        res.notes.add(f"not run: cannot mount a tmpfs ({mounted.stderr.strip()})")
+        return res
+    try:
+        for i in range(n):
+            out, filler = disk / f"disk_full_{i}.h5", disk / "filler"
+            with OutputWatch(sim) as watch:
+                proc = start_sweep(rig, cup, out, env)
+                started = wait_started(proc)
+                time.sleep(rng.uniform(0.0, 0.5))
+                t_full = time.monotonic()
+                fill_disk(filler)
+                res.injections += 1
+                if started and proc.poll() is None:
+                    res.fired += 1
+                    if i % 2:  # stopped while the disk is full: the abort is written there too
+                        os.kill(proc.pid, signal.SIGTERM)
+                code, err = finish(proc)
+            res.runs += 1
+            if out.exists() and read_run(out).status != "completed":
+                again, why = run_cli(sweep_argv(rig, cup, out, resume=True))  # disk still full
+                why = why.strip().splitlines()[-1] if why.strip() else ""
+                res.notes.add(f"resume on the full disk: exit {again}" + (f" ({why[:90]})" if again else ""))
+            if code is None:
+                res.hangs += 1
+                continue
+            if code != 0:
+                off = watch.off_after(t_full)
+                if off is not None:
+                    res.off_times_s.append(off)
+            if sim.generator.output_on:
+                res.notes.add("output left ON")
+            final = err.strip().splitlines()[-1] if err.strip() else ""
+            res.notes.add(f"exit {code}" + (f" ({final[:90]})" if code else ""))
+            said = reported_points(err)
+            if said is not None and out.exists():
+                res.points_lost += max(0, said - read_run(out).completed_points)
+            filler.unlink()
+            if out.exists():
+                resume_to_completion(rig, cup, out, res)
+                compare(out, reference, res)
+                out.unlink()
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True, timeout=DEADLINE_S)
     return res
 
 
@@ -503,6 +578,7 @@ def run(n: int, seed: int, out_md: Path) -> str:
                 print(f"{kind}: done at {time.monotonic() - t_start:.0f} s", flush=True)
             results.append(second_process_trials(sim, rig, cup, work, reference, n, env))
             results.append(disk_full_trials(sim, rig, cup, work, reference, n, rng, env))
+            results.append(disk_full_mid_run_trials(sim, rig, cup, work, reference, n, rng, env))
             print(f"second process, disk full: done at {time.monotonic() - t_start:.0f} s", flush=True)
         results.append(emulator_killed_trials(work, cup_plan, n, rng, env))
     text = table(results, n, time.monotonic() - t_start, seed)
