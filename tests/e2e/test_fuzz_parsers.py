@@ -96,3 +96,68 @@ def test_spectrum_text_numbers(rows, stress, mass):
     except AnalysisError:
         return
     assert math.isfinite(spectrum.stress_pa) and spectrum.static_mass_kg > 0
+
+
+# -- SCPI replies read through the drivers (recorded-exchange harness, real transports) ------
+
+def _scpi_reply():
+    entry = st.tuples(st.integers(-999, 999), st.text(max_size=30)).map(
+        lambda e: f'{e[0]:+d},"{e[1]}"')
+    return st.one_of(_TEXT.map(str.strip), entry, st.sampled_from(['+0,"No error"', "0", '+0,',
+                     '-350,"Queue overflow"', '"', ",", "+0 ,  \"No error\"", "1e3,\"x\""]))
+
+
+@FUZZ
+@given(st.lists(_scpi_reply(), min_size=1, max_size=40))
+def test_scpi_error_queue_replies(replies):
+    from effmass.drivers.errors import InstrumentReportedError
+    from effmass.drivers.instrument import MAX_ERROR_READS
+    from effmass.drivers.waveform_generator import WaveformGenerator
+    from tests.drivers.protocol import expected_protocol
+
+    replies = [r for r in replies if "\n" not in r and "\r" not in r] or ['+0,"No error"']
+    # As many as the driver may read; it stops earlier at "+0,..." or a malformed entry.
+    exchanges = [("SYST:ERR?", replies[i % len(replies)]) for i in range(MAX_ERROR_READS)]
+    try:
+        with expected_protocol(WaveformGenerator, exchanges) as gen:
+            gen.check_errors("FREQ 1000")
+    except InstrumentReportedError as exc:
+        assert exc.code != 0 or "still not empty" in exc.instrument_message
+    except MalformedReply as exc:
+        assert "SYST:ERR?" in str(exc)
+    except AssertionError as exc:   # the harness: the driver stopped earlier than replayed
+        assert "exchanges never sent" in str(exc)
+
+
+@FUZZ
+@given(_TEXT.map(str.strip).filter(lambda t: "\n" not in t and "\r" not in t),
+       st.sampled_from(["frequency", "output", "load", "function", "amplitude_unit", "sync"]))
+def test_control_replies(reply, name):
+    from effmass.drivers.waveform_generator import WaveformGenerator
+    from tests.drivers.protocol import expected_protocol
+
+    query = getattr(WaveformGenerator, name).get_cmd
+    with expected_protocol(WaveformGenerator, [(query, reply)]) as gen:
+        try:
+            value = getattr(gen, name)
+        except MalformedReply as exc:
+            assert query in str(exc)
+            return
+    if name in ("frequency", "load"):
+        assert isinstance(value, float)
+    else:
+        assert value in getattr(WaveformGenerator, name).map_values
+
+
+@FUZZ
+@given(_TEXT.map(str.strip).filter(lambda t: "\n" not in t and "\r" not in t))
+def test_digitizer_scalar_replies(reply):
+    from effmass.drivers.digitizer import Digitizer
+    from tests.drivers.protocol import expected_protocol
+
+    with expected_protocol(Digitizer, [(":ACQuire:SRATe?", reply)]) as scope:
+        try:
+            value = scope.sample_rate
+        except MalformedReply:
+            return
+    assert isinstance(value, float)
