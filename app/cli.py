@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import math
 import sys
 
 from effmass.app.commands.arguments import gui_argument, mode_arguments, plan_arguments
@@ -33,6 +34,23 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(EXIT_OPERATOR_ERROR, f"{self.prog}: error: {message}; see '{self.prog} --help'\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        """Also refuse, for every option of this (sub)command, what no option can mean: an
+        empty text or one with a NUL byte, a number that is NaN or infinite."""
+        namespace, extras = super().parse_known_args(args, namespace)
+        for action in self._actions:
+            given = getattr(namespace, action.dest, action.default)
+            if given is action.default or action.dest in ("help", "command", "action"):
+                continue
+            name = "/".join(action.option_strings) or action.dest
+            for value in given if isinstance(given, list) else [given]:
+                if isinstance(value, str) and (not value.strip() or "\0" in value):
+                    self.error(f"argument {name}: {value!r} is empty or holds a NUL byte")
+                if isinstance(value, float) and not math.isfinite(value):
+                    self.error(f"argument {name} ({action.dest}): {value} is not finite; give a "
+                               "finite number")
+        return namespace, extras
 
 
 def _seed(text: str) -> int:

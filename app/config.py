@@ -162,10 +162,32 @@ def _values(path: Path, data: dict, name: str, expected, optional: bool = False)
     return values
 
 
+#: Largest plausible values of the numbers positive() alone would let through.
+_PLAUSIBLE_MAX = {("generator", "timeout_s"): (3600.0, "s"), ("digitizer", "timeout_s"): (3600.0, "s"),
+                  ("shaker", "amplifier_gain"): (1e4, "V/V")}
+#: Serial speeds a press link can run at, baud.
+_BAUD_RANGE = (50, 4_000_000)
+_MAX_RESOURCE_CHARS = 256
+
+
 def _check_values(cfg: RigConfig) -> None:
     path = cfg.path
-    for section, key in (("generator", "timeout_s"), ("digitizer", "timeout_s"), ("shaker", "amplifier_gain")):
-        positive(getattr(getattr(cfg, section), key), f"rig config {path}: [{section}] {key}", ConfigError)
+    for (section, key), (top, unit) in _PLAUSIBLE_MAX.items():
+        value = positive(getattr(getattr(cfg, section), key), f"rig config {path}: [{section}] {key}",
+                         ConfigError)
+        if value > top:
+            raise ConfigError(f"rig config {path}: [{section}] {key} = {value:g} {unit} is beyond "
+                              f"{top:g} {unit}; give a real value")
+    sections = {"generator": cfg.generator, "digitizer": cfg.digitizer, "press": cfg.press}
+    for section, part in sections.items():
+        if part is not None and not (0 < len(part.resource.strip()) <= _MAX_RESOURCE_CHARS) \
+                or part is not None and "\0" in part.resource:
+            raise ConfigError(f"rig config {path}: [{section}] resource = {part.resource[:40]!r} is "
+                              f"empty or longer than {_MAX_RESOURCE_CHARS} characters; give the "
+                              "instrument's address (e.g. TCPIP0::host::5025::SOCKET)")
+    if cfg.press is not None and not _BAUD_RANGE[0] <= cfg.press.baudrate <= _BAUD_RANGE[1]:
+        raise ConfigError(f"rig config {path}: [press] baudrate = {cfg.press.baudrate} is not a "
+                          f"serial speed ({_BAUD_RANGE[0]}..{_BAUD_RANGE[1]}); the ESM303 runs at 115200")
     channels = {k: getattr(cfg.digitizer, k) for k in
                 ("force_channel", "accel1_channel", "accel2_channel", "drive_channel")}
     for key, ch in channels.items():
@@ -187,3 +209,6 @@ def _check_values(cfg: RigConfig) -> None:
         if not host or not port.isdigit():
             raise ConfigError(f"rig config {path}: [clock] control = {cfg.clock.control!r} must be "
                               "'HOST:PORT' of the simulator control port when kind = 'simulated'")
+    elif cfg.clock.control:
+        raise ConfigError(f"rig config {path}: [clock] control = {cfg.clock.control[:40]!r} is only "
+                          "for kind = 'simulated'; remove it (the real clock has no control port)")

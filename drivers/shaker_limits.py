@@ -15,6 +15,12 @@ from effmass.drivers.errors import LimitError
 NAME = "shaker"
 
 
+#: No shaker rig driven by a 33500B comes near these (its 20 Vpp EMF and 30 MHz; a metre of
+#: stroke, 1e6 m/s^2, 1 MN): a larger limit is a typing slip, not a rating.
+PLAUSIBLE_MAX = {"max_drive_vpp": 20.0, "max_displacement_m": 1.0, "max_acceleration_ms2": 1e6,
+                 "max_force_n": 1e6, "min_frequency_hz": 30e6, "max_frequency_hz": 30e6}
+
+
 @dataclass(frozen=True)
 class ShakerLimits:
     """Hard limits of the shaker and its drive (amplitudes, not peak-to-peak, unless Vpp).
@@ -45,6 +51,11 @@ class ShakerLimits:
             object.__setattr__(self, field.name, positive(
                 getattr(self, field.name), f"shaker limit {field.name}", lambda m: LimitError(NAME, m),
                 hint="fix the [shaker] section of the rig config"))
+        for name, top in PLAUSIBLE_MAX.items():
+            if getattr(self, name) > top:
+                raise LimitError(NAME, f"shaker limit {name} = {getattr(self, name):g} is beyond "
+                                 f"any rig of this kind ({top:g}); fix the [shaker] section of "
+                                 "the rig config.")
         if self.min_frequency_hz >= self.max_frequency_hz:
             raise LimitError(NAME, f"shaker min_frequency_hz ({self.min_frequency_hz:g}) must "
                              f"be below max_frequency_hz ({self.max_frequency_hz:g}); fix the "

@@ -306,7 +306,7 @@ def test_check_mass_dry_checks_the_force_the_known_mass_needs(capsys, simulated_
     (["analyze", "{tmp}/x.csv", "--press", "{tmp}/none.json"], ["none.json"]),
     (["import", "{tmp}/x.csv", "--out", "{tmp}/i.h5", "--stress-pa", "-5"], ["stress_pa"]),
     (["calibrate-press", "--out", "{tmp}/p.json", "--rig", "{rig}", "--max-force-n", "nan"],
-     ["force_limit_n", "not finite"]),
+     ["--max-force-n", "not finite"]),
 ])
 def test_other_options_are_refused_on_one_line(capsys, files, listener, argv, words):
     (files["tmp"] / "x.csv").write_text(_spectrum_lines(lambda n: [0.1] * n))
