@@ -41,6 +41,9 @@ PLAN = ["--start-hz", "1000", "--stop-hz", "2980", "--step-hz", "20"]  # 100 poi
 N_POINTS = 100
 HANG_S = 90.0          # a command still running after this is a hang
 DEADLINE_S = 90.0
+#: Records measured again after a late digitizer reply (the reply guard), over every command
+#: run so far: read from the warnings each command printed.
+REMEASURED = [0]
 
 
 @dataclass
@@ -58,6 +61,7 @@ class KindResult:
     z_max: float = 0.0
     z_where: str = ""
     boundaries: dict = field(default_factory=dict)  # file -> points stored at each stop
+    remeasured: int = 0
 
 
 class OutputWatch:
@@ -88,6 +92,15 @@ class OutputWatch:
                 return 0.0 if state_at_t0 is False else t - t0
         return 0.0 if state_at_t0 is False else None
 
+    def cut_after(self, t0: float) -> float | None:
+        """Seconds from ``t0`` until the output went off and then on again (the drive cut
+        and restored mid-sweep); None if it did not."""
+        later = [(t, state) for t, state in self.changes if t > t0]
+        for i, (t, state) in enumerate(later):
+            if not state:
+                return t - t0 if any(on for _, on in later[i + 1:]) else None
+        return None
+
     def __enter__(self):
         self._thread.start()
         return self
@@ -112,6 +125,7 @@ def run_cli(argv: list[str]) -> tuple[int | None, str]:
     worker.join(HANG_S)
     if worker.is_alive():
         return None, "hang"
+    REMEASURED[0] += result.get("err", "").count("measuring again")
     return result.get("code"), result.get("err", "")
 
 
@@ -166,6 +180,7 @@ INSTRUMENT_FAULTS = {
     "connection dropped": ("digitizer", ":DIG", {"kind": "drop"}),
     "connection refused 2 s": ("generator", "FREQ", {"kind": "refuse", "duration_s": 2.0}),
     "reply delayed past timeout": ("digitizer", r"\*OPC", {"kind": "delay", "duration_s": 3.0}),
+    "reply late, within the timeout": ("digitizer", r"\*OPC", {"kind": "delay", "duration_s": 0.85}),
     "garbled reply": ("digitizer", "PRE", {"kind": "garble"}),
     "truncated reply": ("digitizer", r"\*OPC", {"kind": "truncate"}),
     "truncated binary block": ("digitizer", "DATA", {"kind": "truncate_block"}),
@@ -189,14 +204,14 @@ def instrument_trials(kind, sim, rig, cup, work, reference, n, rng) -> KindResul
         for _ in range(per_file):
             if res.injections >= n:
                 break
+            resume = target.exists()
+            if resume and read_run(target).status == "completed":
+                break
             plans[server].clear()
             fault = plans[server].add(Fault(match=match, at=rng.randint(2, 12), **extra))
             res.injections += 1
-            resume = target.exists()
             before = read_run(target).completed_points if resume else 0
             res.boundaries.setdefault(str(target), []).append(before)
-            if resume and read_run(target).status == "completed":
-                break
             with OutputWatch(sim) as watch:
                 code, err = run_cli(sweep_argv(rig, cup, target, resume=resume))
             res.runs += 1
@@ -208,7 +223,10 @@ def instrument_trials(kind, sim, rig, cup, work, reference, n, rng) -> KindResul
                 off = watch.off_after(fault.fired[0])
                 if code != 0 and off is not None:
                     res.off_times_s.append(off)
-                if code == 0:
+                if code == 0 and (cut := watch.cut_after(fault.fired[0])) is not None:
+                    res.off_times_s.append(cut)
+                    res.notes.add("sweep continued: drive cut, the step measured again")
+                elif code == 0:
                     res.notes.add("sweep continued (fault absorbed)")
                 elif off is None:
                     res.notes.add("output NOT switched off")
@@ -247,6 +265,7 @@ def finish(proc) -> tuple[int | None, str]:
         proc.kill()
         proc.communicate(timeout=DEADLINE_S)
         return None, ""
+    REMEASURED[0] += err.count("measuring again")
     return proc.returncode, err
 
 
@@ -498,14 +517,14 @@ def table(results: list[KindResult], n: int, wall_s: float, seed: int) -> str:
         "file after it was resumed to completion. |z| max: largest |M - M_ref| / "
         "hypot(std, std_ref) over all points of the resumed files against a fault-free sweep.",
         "",
-        "| fault | injections | fired | points lost | run files resumed to completion | max time to output off | hangs | |z| max | notes |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| fault | injections | fired | points lost | run files resumed to completion | max time to output off | hangs | records measured again (late reply) | |z| max | notes |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in results:
         times = [t for t in r.off_times_s if t == t]
         worst = f"{max(times) * 1000:.0f} ms" if times else "n/a"
         lines.append(f"| {r.kind} | {r.injections} | {r.fired} | {r.points_lost} | {r.completed_files}/{r.files} | "
-                     f"{worst} | {r.hangs} | {r.z_max:.1f} {r.z_where} | {'; '.join(sorted(r.notes))} |")
+                     f"{worst} | {r.hangs} | {r.remeasured} | {r.z_max:.1f} {r.z_where} | {'; '.join(sorted(r.notes))} |")
     lines += ["", *READING]
     return "\n".join(lines) + "\n"
 
@@ -516,19 +535,28 @@ READING = [
     "- *fired* < *injections*: the fault was scheduled at a step the segment never reached "
     "(it ended first), or on a request that does not occur in every step.",
     "- The time to output off is bounded by when the controller can notice the fault. A fault "
-    "seen at once (garbled reply, reset, a signal) is followed by the safe path in tens of ms. "
-    "A fault seen only by a timeout (late or truncated reply, a dropped digitizer link during "
-    "`*OPC?`) waits the digitizer timeout first: 1 s in this campaign, 5 s in the simulator's "
-    "default rig config; the 1 s target holds only for timeouts below about 0.9 s.",
+    "seen at once (garbled reply, reset, a closed connection, a signal) is followed by the safe "
+    "path in milliseconds. A fault seen only as silence (a late or truncated reply, a truncated "
+    "block) switches the drive off when the reply is overdue: what the exchange is expected to "
+    "take (record, block or transfer; the driver's estimates) plus the 0.5 s margin "
+    "(`app.rig.REPLY_MARGIN_S`), measured here from the moment the emulator received the request; "
+    "the link then waits on for its 1 s timeout to name the fault.",
+    "- Records measured again (late reply): a reply that came after it was due but within the "
+    "timeout; the drive had gone off, so the step was measured again. In the fault-free rows a "
+    "count above 0 is a false alarm of the reply guard under the machine's load (it costs a "
+    "record, not the run).",
     "- Connection refused: nobody can switch a generator off while it refuses connections; the "
     "safe path retries for up to 3 s and the output goes off when it accepts again (2 s here). "
     "A longer refusal ends with the final line saying the output is NOT verified off.",
     "- ADC overload is absorbed (range up and measure again); an error-queue entry stops the "
     "sweep when the queue is next read (the frequency steps themselves are unchecked writes).",
-    "- Disk full: the run file allocates the storage of every point when it is created, so "
-    "an RLIMIT_FSIZE between an empty and a complete file makes the creation fail: the sweep "
-    "stops before its first point with exit 2 and the output off; no run runs out of space "
-    "later.",
+    "- Disk too full for the run file: the run file allocates the storage of every point when "
+    "it is created, so an RLIMIT_FSIZE between an empty and a complete file makes the creation "
+    "fail: the sweep stops before its first point with exit 2 and the output off.",
+    "- Disk full mid-run: a small tmpfs holds the run file and a filler takes every byte left "
+    "while the sweep runs; every second sweep is then stopped by SIGTERM and resumed once on "
+    "the still-full disk, and resumed to completion after the filler is removed. Since the "
+    "points' storage was allocated at creation, the sweep goes on writing into it.",
     "- SIGKILL: the watchdog process switches the output off after the controller dies; the "
     "run file stays `running` and resumes.",
     "- Emulator process killed: the generator dies with it (no output to switch off); the "
@@ -537,6 +565,15 @@ READING = [
     "faulted row exceeds it by much, and the largest deviations sit at the same few points with "
     "or without faults (the std of those points underestimates the sweep-to-sweep scatter).",
 ]
+
+
+def counted(trial, *args) -> KindResult:
+    """``trial(*args)``'s result with the records its commands measured again after a late
+    reply."""
+    before = REMEASURED[0]
+    res = trial(*args)
+    res.remeasured = REMEASURED[0] - before
+    return res
 
 
 def run(n: int, seed: int, out_md: Path) -> str:
@@ -560,27 +597,30 @@ def run(n: int, seed: int, out_md: Path) -> str:
             run_cli(sweep_argv(rig, cup, ref_path))
             reference = read_run(ref_path)
             # What two fault-free sweeps of the same plan differ by: the scale of |z| max.
-            baseline = KindResult("none (a second fault-free sweep)")
-            for i in range(3):
-                again = work / f"baseline_{i}.h5"
-                run_cli(sweep_argv(rig, cup, again))
-                compare(again, reference, baseline)
-            results.append(baseline)
+            def baseline():
+                res = KindResult("none (3 more fault-free sweeps)")
+                for i in range(3):
+                    again = work / f"baseline_{i}.h5"
+                    run_cli(sweep_argv(rig, cup, again))
+                    compare(again, reference, res)
+                return res
+            results.append(counted(baseline))
             for kind in INSTRUMENT_FAULTS:
-                results.append(instrument_trials(kind, sim, rig, cup, work, reference, n, rng))
+                results.append(counted(instrument_trials, kind, sim, rig, cup, work, reference,
+                                       n, rng))
                 print(f"{kind}: done at {time.monotonic() - t_start:.0f} s", flush=True)
             for kind, signums in (("SIGTERM", [signal.SIGTERM]), ("SIGHUP", [signal.SIGHUP]),
                                   ("SIGINT", [signal.SIGINT]),
                                   ("double SIGINT", [signal.SIGINT, signal.SIGINT]),
                                   ("SIGKILL (watchdog)", [signal.SIGKILL])):
-                results.append(signal_trials(kind, signums, sim, rig, cup, work, reference, n, rng,
-                                             env))
+                results.append(counted(signal_trials, kind, signums, sim, rig, cup, work,
+                                       reference, n, rng, env))
                 print(f"{kind}: done at {time.monotonic() - t_start:.0f} s", flush=True)
-            results.append(second_process_trials(sim, rig, cup, work, reference, n, env))
-            results.append(disk_full_trials(sim, rig, cup, work, reference, n, rng, env))
-            results.append(disk_full_mid_run_trials(sim, rig, cup, work, reference, n, rng, env))
+            results.append(counted(second_process_trials, sim, rig, cup, work, reference, n, env))
+            for trials in (disk_full_trials, disk_full_mid_run_trials):
+                results.append(counted(trials, sim, rig, cup, work, reference, n, rng, env))
             print(f"second process, disk full: done at {time.monotonic() - t_start:.0f} s", flush=True)
-        results.append(emulator_killed_trials(work, cup_plan, n, rng, env))
+        results.append(counted(emulator_killed_trials, work, cup_plan, n, rng, env))
     text = table(results, n, time.monotonic() - t_start, seed)
     out_md.write_text(text)
     return text
