@@ -204,11 +204,11 @@ def _check_values(cfg: RigConfig) -> None:
                           "(or below it) and name it relative to it")
     if cfg.clock.kind not in ("real", "simulated"):
         raise ConfigError(f"rig config {path}: [clock] kind = {cfg.clock.kind!r}; use 'real' or 'simulated'")
-    if cfg.clock.kind == "simulated":
+    # The control port is written in real-time mode too (the simulated operator turns the
+    # cap through it); only kind = "simulated" makes runs use it as their clock.
+    if cfg.clock.kind == "simulated" or cfg.clock.control:
         host, _, port = cfg.clock.control.rpartition(":")
-        if not host or not port.isdigit():
-            raise ConfigError(f"rig config {path}: [clock] control = {cfg.clock.control!r} must be "
-                              "'HOST:PORT' of the simulator control port when kind = 'simulated'")
-    elif cfg.clock.control:
-        raise ConfigError(f"rig config {path}: [clock] control = {cfg.clock.control[:40]!r} is only "
-                          "for kind = 'simulated'; remove it (the real clock has no control port)")
+        if not host or not port.isdigit() or len(cfg.clock.control) > _MAX_RESOURCE_CHARS:
+            raise ConfigError(f"rig config {path}: [clock] control = {cfg.clock.control[:40]!r} must be "
+                              "'HOST:PORT' of the simulator control port (needed when kind = "
+                              "'simulated')")
