@@ -69,8 +69,17 @@ def _values(action) -> list[str]:
     return _TEXT
 
 
+def _shared(path, option) -> bool:
+    """A plan option of a command other than ``sweep``: the same parser code (one case each
+    there; every value on ``sweep``), which keeps the suite short."""
+    return path != ("sweep",) and option in _PLAN_OPTIONS
+
+
+_PLAN_OPTIONS = {option for path, option, _ in _options() if path == ("calibrate-cup",)
+                 and option not in ("--rig", "--out", "--table")}
 CASES = [pytest.param(path, option, value, id=f"{' '.join(path)} {option or action.dest}={value!r}")
-         for path, option, action in _options() for value in _values(action)]
+         for path, option, action in _options()
+         for value in (_values(action)[-1:] if _shared(path, option) else _values(action))]
 
 
 @pytest.fixture
