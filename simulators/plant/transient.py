@@ -19,11 +19,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from effmass.analysis.model import pole_expansion
 
-BLOCK = 256   # samples per block of the block-exponential evaluation
+BLOCK = 256   # samples between exactly computed exponentials in the synthesis
 
 
 class ModalSystem:
@@ -59,10 +60,29 @@ class ModalSystem:
         """
         if self.poles.size == 0 or x.size == 0:
             return np.zeros(self.poles.size, dtype=complex)
-        p = self.poles[:, None]
-        direct = x * np.exp(-1j * s * tau) / (s - p)
-        mirror = np.conj(x) * np.exp(1j * np.conj(s) * tau) / (-np.conj(s) - p)
-        return self.residues * np.sum(direct + mirror, axis=1)
+        return _particular(self.poles, self.residues, np.asarray(x, dtype=complex),
+                           np.asarray(s, dtype=complex), float(tau))
+
+
+# Both kernels are compiled when this module is imported (signatures given; cached on disk
+# after the first time), not at their first call: that lands inside an emulator's reply,
+# and a compile there outlasts a driver's timeout on a busy machine.
+@numba.njit("complex128[::1](complex128[:], complex128[:], complex128[:], complex128[:], float64)",
+            cache=True)
+def _particular(poles, residues, x, s, tau):  # pragma: no cover - compiled
+    """``A_n sum_j [x_j e^{-i s_j tau}/(s_j - p_n) + x_j* e^{i s_j* tau}/(-s_j* - p_n)]``: one
+    compiled loop (the plant starts three systems of tens of poles at every drive change,
+    where numpy's small-array calls cost more than the arithmetic)."""
+    direct = x * np.exp(-1j * s * tau)
+    mirror = np.conj(x) * np.exp(1j * np.conj(s) * tau)
+    out = np.empty(poles.size, dtype=np.complex128)
+    for n in range(poles.size):
+        p = poles[n]
+        acc = 0j
+        for j in range(s.size):
+            acc += direct[j] / (s[j] - p) + mirror[j] / (-np.conj(s[j]) - p)
+        out[n] = residues[n] * acc
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,24 +156,37 @@ def synthesize(x, s, tau0: float, dt: float, tol, out: np.ndarray) -> np.ndarray
         life = np.log(np.maximum(reach, 1e-300)) / -s.imag[decaying]   # time to reach tol
         alive = np.ceil((life - tau0) / dt) + 1
         lengths[decaying] = np.clip(np.where(life > tau0, alive, 0), 0, n)
-    # Component by component and row by row: numpy's elementwise loops stay on this
-    # thread, while a BLAS matrix product here stalls on a busy machine.
-    for j in np.flatnonzero(lengths):
-        m = int(lengths[j])
-        z = grid_exp(s[j], tau0, dt, m)
-        re, im = z.real, z.imag
-        for c in np.flatnonzero(x[:, j]):
-            out[c, :m] += (2.0 * x[c, j].real) * re
-            out[c, :m] -= (2.0 * x[c, j].imag) * im
+    _accumulate(np.asarray(x, dtype=complex), np.asarray(s, dtype=complex), lengths,
+                float(tau0), float(dt), out)
     return out
 
 
-def grid_exp(rate: complex, tau0: float, dt: float, n: int) -> np.ndarray:
-    """``exp(-i rate (tau0 + k dt))`` for ``k < n`` at a fraction of the cost of ``np.exp``.
+@numba.njit("void(complex128[:, :], complex128[:], int64[:], float64, float64, float64[:, :])",
+            cache=True)
+def _accumulate(x, s, lengths, tau0, dt, out):  # pragma: no cover - compiled
+    """``out[c, k] += 2 Re x[c, j] exp(-i s_j (tau0 + k dt))`` for ``k < lengths[j]``.
 
-    The grid is cut into blocks: one exponential per block start and one per offset inside
-    a block, multiplied as an outer product (rounding stays at a few 1e-16).
+    One compiled pass per component: the exponential is computed exactly at every
+    `BLOCK`-th sample and carried by multiplication in between (rounding stays within a few
+    1e-14), where numpy paid an allocation and a pass over memory per step (the emulators'
+    synthesis was an eighth of the demo's time, docs/bench/notes.md).
     """
-    inner = np.exp(-1j * rate * dt * np.arange(min(BLOCK, n)))
-    starts = np.exp(-1j * rate * (tau0 + dt * BLOCK * np.arange(-(-n // BLOCK))))
-    return np.multiply.outer(starts, inner).ravel()[:n]
+    channels = x.shape[0]
+    for j in range(s.size):
+        m = lengths[j]
+        if m == 0:
+            continue
+        rate = s[j]
+        step = np.exp(-1j * rate * dt)
+        ar = 2.0 * x[:, j].real
+        ai = 2.0 * x[:, j].imag
+        k = 0
+        while k < m:
+            z = np.exp(-1j * rate * (tau0 + k * dt))
+            end = min(k + BLOCK, m)
+            for kk in range(k, end):
+                zr, zi = z.real, z.imag
+                for c in range(channels):
+                    out[c, kk] += ar[c] * zr - ai[c] * zi
+                z *= step
+            k = end
