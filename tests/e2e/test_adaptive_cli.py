@@ -73,3 +73,38 @@ def test_adaptive_options_need_the_adaptive_mode_and_a_stop(capsys, simulated_ri
                             "--out", tmp_path / "a.h5", "--mode", "adaptive", *BAND)
     assert code == EXIT_OPERATOR_ERROR and "--target-uncertainty" in err
     assert not (tmp_path / "a.h5").exists() and not stage_folder(tmp_path / "a.h5").exists()
+
+
+def test_an_interrupted_adaptive_sweep_resumes_at_its_stage(sim, tmp_path):
+    """A stage aborted by the operator leaves the stages for a resume; the resumed sweep
+    keeps the stages measured before and finishes into one run file."""
+    from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep
+    from effmass.app.plan import FrequencyPlan, SweepSettings
+    from effmass.app.storage.sample import Sample
+
+    simulated, rig = sim
+    out = tmp_path / "a.h5"
+    grid = FrequencyPlan(start_hz=2800.0, stop_hz=4600.0, step_hz=20.0)
+    started = []
+
+    def abort_second_stage(runner, start_index, metadata):
+        started.append(metadata["stage_index"])
+        if metadata["stage_index"] == 1:
+            runner.abort("operator test")
+        return runner.run(start_index=start_index, metadata=metadata)
+
+    def sweep(execute=None):
+        return AdaptiveSweep(rig, out, grid, SweepSettings(),
+                             AdaptiveOptions(target_rel_std=1e-4, time_budget_s=2.0),
+                             sample=Sample("tungsten", static_mass_kg=simulated.plant.sample.static_mass_kg),
+                             cup_mass=simulated.plant.cup_mass_kg, execute=execute).run()
+
+    first = sweep(abort_second_stage)
+    assert first.status == "aborted" and started == [0, 1] and not out.exists()
+    coarse = read_run(stage_folder(out) / "stage_00.h5")
+    done = sweep()
+    assert done.status == "completed" and out.exists()
+    again = read_run(stage_folder(out) / "stage_00.h5")
+    assert again.run["run_id"] == coarse.run["run_id"] and again.run["resume_count"] == 0
+    assert read_run(stage_folder(out) / "stage_01.h5").run["resume_count"] == 1
+    assert read_run(out).completed_points == sum(s.n_points for s in done.stages)

@@ -1,0 +1,121 @@
+"""Sweep modes side by side on the simulated rig (fast mode, realistic instrument timing):
+sweep time against the achieved uncertainty and the true error of omega*.
+
+    python -m bench.modes_bench [--presets tungsten glass steel] [--repeats 2]
+
+For each preset and repeat (plant seed), the standard plan runs first; the adaptive plan is
+then asked for the standard run's achieved std(|omega*|)/|omega*| (no budget). Time is the
+instrument clock (virtual seconds); the error is against the plant's exact omega*. Writes
+docs/bench/modes.md and docs/bench/modes_results.json. Not part of the test suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from effmass.analysis.pole_fit import fit_poles
+from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep
+from effmass.app.commands.wiring import simulated_session
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.recording import sweep_to_file
+from effmass.app.spectra import spectrum_of
+from effmass.app.storage.reader import read_run
+from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import LoadState, Sample
+
+OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
+
+
+def _measure(preset: str, seed: int, mode: str, folder: Path, target=None) -> dict:
+    with simulated_session(folder / f"rig-{mode}", preset=preset, fast=True, seed=seed,
+                           timing="realistic") as (sim, _, rig):
+        truth = abs(sim.plant.sample.omega_star(sim.plant.sample_stress_pa))
+        sample = Sample(material=preset, static_mass_kg=sim.plant.sample.static_mass_kg)
+        cup = sim.plant.cup_mass_kg
+        out = folder / f"{mode}.h5"
+        t0, wall = sim.clock.now(), time.perf_counter()
+        extra = {}
+        if mode == "standard":
+            sweep_to_file(rig, RunFileWriter(out, sample, LoadState()), FrequencyPlan(),
+                          SweepSettings(), cup_mass=cup)
+        else:
+            result = AdaptiveSweep(rig, out, FrequencyPlan(), SweepSettings(),
+                                   AdaptiveOptions(target_rel_std=target), sample=sample,
+                                   cup_mass=cup).run()
+            extra = {"stages": [(s.role, s.measure_cycles, s.n_points, round(s.sweep_s, 2))
+                                for s in result.stages],
+                     "reason": result.reason, "check": result.check}
+        sweep_s = sim.clock.now() - t0
+        wall = time.perf_counter() - wall
+    fit = fit_poles(spectrum_of(read_run(out)))
+    return {"preset": preset, "seed": seed, "mode": mode, "points": int(fit.f_hz.size),
+            "sweep_s": sweep_s, "wall_s": wall, "rel_std": fit.abs_omega_star_std / fit.abs_omega_star,
+            "f_star_hz": fit.f_star_hz, "error_hz": (fit.abs_omega_star - truth) / (2 * np.pi),
+            "z": (fit.abs_omega_star - truth) / fit.abs_omega_star_std, **extra}
+
+
+def run(presets, repeats) -> list[dict]:
+    rows = []
+    for preset in presets:
+        for seed in range(repeats):
+            with tempfile.TemporaryDirectory() as d:
+                std = _measure(preset, seed, "standard", Path(d))
+                ada = _measure(preset, seed, "adaptive", Path(d), target=std["rel_std"])
+            rows += [std, ada]
+    return rows
+
+
+def report(rows, command: str) -> str:
+    lines = ["# Sweep modes", "",
+             f"Written by `{command}` (bench/modes_bench.py); machine: {platform.machine()}, "
+             f"CPython {platform.python_version()}, 2 cores shared. Simulated rig in fast mode with "
+             "the realistic timing profile; time = instrument clock (virtual s); error against "
+             "the plant's exact omega*; the adaptive plan is asked for the standard run's "
+             "std(|omega*|)/|omega*| of the same plant and seed.", "",
+             "| preset | seed | mode | points | sweep time (s) | time / standard | std(|w*|)/|w*| | "
+             "error f* (Hz) | error / std | wall (s) | stages (role, cycles, points, s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    base = {}
+    for r in rows:
+        key = (r["preset"], r["seed"])
+        if r["mode"] == "standard":
+            base[key] = r["sweep_s"]
+        stages = "; ".join(f"{a} {b:g} {c} {d}" for a, b, c, d in r.get("stages", []))
+        lines.append(f"| {r['preset']} | {r['seed']} | {r['mode']} | {r['points']} | "
+                     f"{r['sweep_s']:.1f} | {r['sweep_s'] / base[key]:.2f} | {r['rel_std']:.2e} | "
+                     f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} |")
+    ada = [r for r in rows if r["mode"] == "adaptive"]
+    std = [r for r in rows if r["mode"] == "standard"]
+    ratio = [r["sweep_s"] / base[(r["preset"], r["seed"])] for r in ada]
+    reached = [a["rel_std"] <= s["rel_std"] * 1.0001 for a, s in zip(ada, std)]
+    for name, group in (("standard", std), ("adaptive", ada)):
+        z = np.abs([r["z"] for r in group])
+        lines += ["", f"- {name}: |error| within 1 std in {np.mean(z <= 1):.0%}, within 2 std "
+                      f"in {np.mean(z <= 2):.0%} of {len(group)} runs"]
+    lines += [f"- adaptive time / standard time: median {np.median(ratio):.2f}, max "
+              f"{np.max(ratio):.2f} (target <= 0.33); standard's uncertainty reached in "
+              f"{sum(reached)} of {len(reached)} runs"]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--presets", nargs="+", default=["tungsten", "glass", "steel"])
+    parser.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args()
+    rows = run(args.presets, args.repeats)
+    command = ("python -m bench.modes_bench --presets " + " ".join(args.presets)
+               + f" --repeats {args.repeats}")
+    (OUT / "modes_results.json").write_text(json.dumps(rows, indent=1))
+    (OUT / "modes.md").write_text(report(rows, command))
+
+
+if __name__ == "__main__":
+    main()
