@@ -66,12 +66,13 @@ class AdaptiveOptions:
         Stop once the fit's ``std|omega*| / |omega*|`` is at or below it (0: the budget
         alone ends the sweep).
     time_budget_s : float or None
-        Most sweep time (instrument clock) the stages may take, s; None: no limit (then a
-        target is needed).
+        Most sweep time (instrument clock) the designed stages may take, s; None: the
+        predicted time of the standard plan on the grid (:func:`point_cost_s`; then a
+        target is needed). The final check's fill-in may go beyond it.
     coarse_every : int
         The coarse pass takes every ``coarse_every``-th standard grid point (the minimum
-        density: 60 Hz on the 10 Hz grid by default, still two points across a mode of the
-        paper's damping law from 1.7 kHz up).
+        density: 80 Hz on the 10 Hz grid by default, still two points across the half-power
+        width of a mode of the paper's damping law from 1.9 kHz up).
     coarse_cycles : float or None
         Measure cycles of the coarse pass (None: those of the settings).
     cycle_options : tuple of float
@@ -89,11 +90,11 @@ class AdaptiveOptions:
 
     target_rel_std: float = 0.0
     time_budget_s: float | None = None
-    coarse_every: int = 6
+    coarse_every: int = 8
     coarse_cycles: float | None = None
     cycle_options: tuple = (10.0, 20.0, 40.0, 80.0)
     max_stages: int = 6
-    stage_share: float = 0.6
+    stage_share: float = 0.3
     max_fill_rounds: int = 1
     fill_neighbours: int = 1
 
@@ -256,10 +257,16 @@ def rel_std_of(fit) -> float:
 
 
 def unexplained(fit, measured: Measured) -> np.ndarray:
-    """Frequencies (Hz) of the points the fit does not explain within their noise."""
+    """Frequencies (Hz) of the points the fit does not explain within their noise.
+
+    The noise is each point's ``mass_std`` times ``sqrt(chi2_reduced)`` when the fit leaves
+    more than the stated noise everywhere (the many small modes no finite model holds, the
+    transients of the sharp low modes): the check looks for the local misfit an unexpected
+    mode leaves, which the standard plan's fit would not show either."""
     if fit is None:
         return measured.f_hz.copy()
-    z = np.abs(fit.remainder) / np.interp(fit.f_hz, measured.f_hz, measured.mass_std)
+    scale = np.sqrt(max(1.0, float(fit.chi2_reduced)))
+    z = np.abs(fit.remainder) / (scale * np.interp(fit.f_hz, measured.f_hz, measured.mass_std))
     return np.asarray(fit.f_hz)[z > z_limit(measured.f_hz.size)]
 
 
@@ -397,7 +404,11 @@ class AdaptiveSweep:
         if self.out.exists():
             raise StorageError(f"{self.out} exists already; give a new file name")
         opts = self.options
-        budget = math.inf if opts.time_budget_s is None else float(opts.time_budget_s)
+        if opts.time_budget_s is None:
+            budget = float(np.sum(point_cost_s(self.grid_hz, self.settings.measure_cycles,
+                                               self.settings, self.grid_step_hz)))
+        else:
+            budget = float(opts.time_budget_s)
         existing = self._existing()
         if not existing:
             save_request(self.folder, self.grid, self.settings, self.options)
@@ -475,7 +486,7 @@ class AdaptiveSweep:
     def _design(self, fit, measured: Measured, candidates, left_s: float):
         opts = self.options
         model = pole_model(fit, (self.grid_hz[0], self.grid_hz[-1]))
-        share = opts.stage_share * left_s if math.isfinite(left_s) else math.inf
+        share = opts.stage_share * left_s
         sigma0 = (float(np.median(measured.mass_std)) if self.sample.static_mass_kg is not None
                   else None)
         try:

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep, load_request, stage_folder
 from effmass.app.calibration.cap import DEFAULT_PITCH_M, CapCalibration
 from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.calibration.press import PressCalibration
@@ -243,7 +244,8 @@ class Campaign:
         return None
 
     def run_turn(self, rig, turns: float, progress: Callable | None = None,
-                 execute: Callable | None = None) -> RunEntry:
+                 execute: Callable | None = None,
+                 adaptive: AdaptiveOptions | None = None) -> RunEntry:
         """Measure one sweep at ``turns`` cap rotations and store ``run_XX_<stress>Pa.h5``.
 
         Parameters
@@ -256,6 +258,9 @@ class Campaign:
             Extra event subscriber (progress bar, live view).
         execute : callable, optional
             How the sweep runs (see :func:`app.recording.sweep_to_file`).
+        adaptive : AdaptiveOptions, optional
+            Measure the run with the adaptive plan (``app.adaptive_sweep``) on the campaign's
+            plan as its grid, instead of the standard plan.
 
         Returns
         -------
@@ -271,13 +276,34 @@ class Campaign:
         entry = RunEntry(index=index, file=f"run_{index:02d}_{load.stress_pa:.0f}Pa.h5",
                          turns=float(turns), stress_pa=load.stress_pa, branch=load.branch,
                          status="running", completed_points=0, started_utc=utc_now())
-        writer = RunFileWriter(self.folder / entry.file, self.sample, load, self.records)
+        writer = (RunFileWriter(self.folder / entry.file, self.sample, load, self.records)
+                  if adaptive is None else None)
         self.runs.append(entry)
         self.save()
         if progress is not None:
             progress(LogMessage("info", f"cap at {turns:g} turns: {load.stress_pa / 1e3:.1f} kPa "
                                         f"on the {load.branch.value} branch -> {entry.file}"))
+        if adaptive is not None:
+            return self._adaptive(rig, entry, load, adaptive, progress, execute)
         return self._sweep(rig, entry, writer, 0, progress, execute)
+
+    def _metadata(self, entry: RunEntry) -> dict:
+        return {"campaign": str(self.folder), "campaign_id": self.id, "run_index": entry.index,
+                "cap_turns": entry.turns, "direction": stored_branch(entry.branch)}
+
+    def _adaptive(self, rig, entry: RunEntry, load: LoadState, options: AdaptiveOptions,
+                  progress: Callable | None, execute: Callable | None) -> RunEntry:
+        """Measure ``entry`` with the adaptive plan (or finish its stages)."""
+        path = self.folder / entry.file
+        try:
+            AdaptiveSweep(rig, path, self.plan, self.settings, options, sample=self.sample,
+                          load=load, cup_mass=self.cup_mass.mass_at, calibrations=self.records,
+                          metadata=self._metadata(entry), progress=progress,
+                          execute=execute).run()
+        finally:
+            if path.exists():
+                self._record(entry, path)
+        return self.runs[entry.index - 1]
 
     def resume_incomplete(self, rig, progress: Callable | None = None,
                           execute: Callable | None = None) -> RunEntry | None:
@@ -287,6 +313,10 @@ class Campaign:
             return None
         path = self.folder / entry.file
         self.check_run_file(entry)
+        if not path.exists() and stage_folder(path).is_dir():
+            _, _, options = load_request(stage_folder(path))
+            load = LoadState(entry.stress_pa, entry.branch, entry.turns)
+            return self._adaptive(rig, entry, load, options, progress, execute)
         if not path.exists():
             # The sweep died before its file was created: measure it from the start.
             load = LoadState(entry.stress_pa, entry.branch, entry.turns)
@@ -334,12 +364,10 @@ class Campaign:
 
     def _sweep(self, rig, entry: RunEntry, writer: RunFileWriter, start: int,
                progress: Callable | None, execute: Callable | None = None) -> RunEntry:
-        metadata = {"campaign": str(self.folder), "campaign_id": self.id, "run_index": entry.index,
-                    "cap_turns": entry.turns, "direction": stored_branch(entry.branch)}
         try:
             sweep_to_file(rig, writer, self.plan, self.settings, cup_mass=self.cup_mass.mass_at,
-                          start_index=start, calibrations=self.records, metadata=metadata,
-                          progress=progress, execute=execute,
+                          start_index=start, calibrations=self.records,
+                          metadata=self._metadata(entry), progress=progress, execute=execute,
                           sample_mass_kg=self.sample.static_mass_kg)
         finally:
             if (self.folder / entry.file).exists():

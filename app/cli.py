@@ -151,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--turns", type=float, required=True,
                    help="cap turns from first contact, as set on the cup")
     gui_argument(c)
+    mode_arguments(c)
     c = csub.add_parser("status", help="list the runs of a campaign")
     c.add_argument("folder")
     c = csub.add_parser("resume", help="finish the run an interruption left incomplete")
@@ -204,6 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run the simulated rig in a process of its own (default: in this one, "
                         "which is faster on a 2-core machine; docs/bench/sweep.md)")
     plan_arguments(p)
+    mode_arguments(p)
     # The drive monitor is not needed for M = F/a - M_c; the demo skips it for speed.
     p.set_defaults(monitor_drive=False)
     return parser

@@ -39,6 +39,7 @@ def test_the_coarse_pass_covers_the_band_at_the_minimum_density():
     assert coarse[0] == GRID[0] and coarse[-1] == GRID[-1]
     assert np.all(np.isin(coarse, GRID)) and np.max(np.diff(coarse)) <= 60.0 + 1e-9
     assert coarse.size == len(GRID[::6]) + 1
+    assert np.max(np.diff(coarse_frequencies(GRID, 8))) <= 80.0 + 1e-9
 
 
 def test_points_cost_their_settle_and_record_and_a_share_of_the_overhead():

@@ -108,3 +108,30 @@ def test_an_interrupted_adaptive_sweep_resumes_at_its_stage(sim, tmp_path):
     assert again.run["run_id"] == coarse.run["run_id"] and again.run["resume_count"] == 0
     assert read_run(stage_folder(out) / "stage_01.h5").run["resume_count"] == 1
     assert read_run(out).completed_points == sum(s.n_points for s in done.stages)
+
+
+def test_a_campaign_turn_in_adaptive_mode_is_a_run_of_the_campaign(capsys, simulated_rig_config,
+                                                                   cup, tmp_path):
+    rig, camp = simulated_rig_config, tmp_path / "camp"
+    code, _, err = _effmass(capsys, "calibrate-press", "--rig", rig, "--out",
+                            tmp_path / "press.json", "--max-force-n", 3500)
+    assert code == 0, err
+    assert _effmass(capsys, "campaign", "new", camp, "--material", "tungsten",
+                    "--static-mass-kg", 0.1019, "--cup-mass", cup,
+                    "--press", tmp_path / "press.json", *BAND)[0] == 0
+    code, out, err = _effmass(capsys, "campaign", "turn", camp, "--rig", rig, "--turns", 0.3,
+                              "--mode", "adaptive", "--time-budget-s", 2,
+                              "--target-uncertainty", 0.001)
+    assert code == 0, err
+    assert "completed" in out
+    entry = json.loads((camp / "campaign.json").read_text())["runs"][0]
+    run = read_run(camp / entry["file"])
+    assert run.run["metadata"]["mode"] == "adaptive"
+    assert run.run["metadata"]["run_index"] == 1
+    assert entry["completed_points"] == run.completed_points < len(np.arange(2800, 4601, 20))
+    # On this 1.8 kHz band at 0.5 MPa the fit may leave structure (exit 1: analyze's "do not
+    # use these poles" warning, which the run's final check also reports); either way the
+    # file is read and fitted like a standard run's.
+    code, out, err = _effmass(capsys, "analyze", camp / entry["file"])
+    assert code in (0, 1) and entry["file"] in out and "Hz" in out, err
+    assert (code == 1) == ("WARNING" in out)
