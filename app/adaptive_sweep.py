@@ -14,11 +14,15 @@ Stages (``metadata["stage"]`` of each stage file):
 
 1. ``coarse``: the minimum point density everywhere (every ``coarse_every``-th point of the
    standard grid), so no mode the standard plan would resolve is missed entirely;
-2. ``design``: :func:`analysis.design.design_stage` on the fit of everything measured
+2. ``peak``: the standard grid across the main peak of the coarse fit's ``omega*``
+   (``|f - Re f*| <= PEAK_WIDTHS |Im f*|``): the model-order check of the analysis
+   (``analysis.poles._order_spread``) sees the structure under the peak only at that density,
+   and without it the fit's std of ``omega*`` can be too small (docs/bench/modes.md);
+3. ``design``: :func:`analysis.design.design_stage` on the fit of everything measured
    (the same ``fit_poles`` as ``effmass analyze``), with the per-point cost of
    :func:`point_cost_s` (the instrument timing of ``app.blocks``), until the fit's own
    ``std|omega*| / |omega*|`` reaches the target or the budget is spent;
-3. ``fill``: the final check: every measured point must be explained by the fitted model
+4. ``fill``: the final check: every measured point must be explained by the fitted model
    within its noise (``|remainder| / sigma`` below :func:`z_limit`); the standard-grid
    points around the ones that are not are measured, and the fit repeated.
 """
@@ -52,6 +56,8 @@ from effmass.app.storage.sample import LoadState, Sample
 
 MODE = "adaptive"
 STAGE_GLOB = "stage_*.h5"
+PEAK_WIDTHS = 2.0
+"""Half-widths ``|Im f*|`` on each side of ``Re f*`` that the peak stage measures densely."""
 FALSE_ALARM = 0.01
 """Probability that noise alone fails the final check somewhere in a sweep."""
 
@@ -431,6 +437,15 @@ class AdaptiveSweep:
             return self._aborted(stages)
         measured = self._measured(stages)
         fit = fit_measured(measured, m0, source)
+        if fit is not None:
+            f_star = fit.omega_star / (2 * np.pi)
+            peak = self.grid_hz[(np.abs(self.grid_hz - f_star.real) <= PEAK_WIDTHS * abs(f_star.imag))
+                                & ~np.isin(self.grid_hz, measured.f_hz)]
+            if stage(peak, "peak", self.settings.measure_cycles, measured, {}) not in (
+                    "completed", "empty"):
+                return self._aborted(stages)
+            measured = self._measured(stages)
+            fit = fit_measured(measured, m0, source)
         reason = "the design found no further gain"
         for _ in range(opts.max_stages):
             rel = rel_std_of(fit)

@@ -128,7 +128,9 @@ def test_a_campaign_turn_in_adaptive_mode_is_a_run_of_the_campaign(capsys, simul
     run = read_run(camp / entry["file"])
     assert run.run["metadata"]["mode"] == "adaptive"
     assert run.run["metadata"]["run_index"] == 1
-    assert entry["completed_points"] == run.completed_points < len(np.arange(2800, 4601, 20))
+    # (With no fit on the coarse pass of so narrow a band, the rest of the grid is filled in.)
+    assert entry["completed_points"] == run.completed_points <= len(np.arange(2800, 4601, 20))
+    assert sum(s["points"] for s in run.run["metadata"]["stages"]) == run.completed_points
     # On this 1.8 kHz band at 0.5 MPa the fit may leave structure (exit 1: analyze's "do not
     # use these poles" warning, which the run's final check also reports); either way the
     # file is read and fitted like a standard run's.

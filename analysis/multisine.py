@@ -1,0 +1,273 @@
+"""Odd random-phase multisines and the effective mass measured with them, line by line.
+
+Excitation (system-identification practice, Pintelon & Schoukens, *System Identification*,
+ch. 3-4): a periodic signal of period ``T = 1/f0``
+
+    u(t) = sum_{k in K} A_k cos(2 pi k f0 t + phi_k),
+
+with ``K`` odd harmonics only (``f0 = 5 Hz``: lines at 105, 115, ... Hz, a 10 Hz grid), random
+phases ``phi_k`` and, in every group of ``group`` consecutive odd lines, one left out at
+random: those and the even lines are **detection lines**. A nonlinearity of even order
+puts power on the even lines, one of odd order on the odd ones, so the power found at
+detection lines above the noise measures the nonlinear distortion per band; the excited
+lines give the best linear approximation.
+
+Estimation from ``P`` steady-state periods of force ``F`` and acceleration ``a``: the DFT of
+each period at line ``k``, ``F_p(k)``, ``a_p(k)``; averages ``F(k)``, ``a(k)`` over periods, and
+
+    M(k) = F(k) / a(k) - M_c,
+    var M(k) = (var F + |M + M_c|^2 var a - 2 Re[conj(M + M_c) cov(F, a)]) / (P |a|^2)
+
+(first-order propagation; ``var X = sum_p |X_p - X|^2 / (P - 1)``, per period). At a detection
+line ``j`` the distortion level is ``|F(j)|^2`` against its noise ``var F(j) / P``: in a band,
+``D = mean_j |F(j)|^2`` over the noise ``N = mean_j var F(j) / P``; without distortion ``D/N``
+is ``1 +- 1/sqrt(n_j)``, so a band is flagged where ``D/N > 1 + z / sqrt(n_j)``.
+
+Crest factor (peak / rms): minimised by the iterative clipping of Van der Ouderaa, Schoukens and
+Renneboog (1988): clip the time signal at a fraction of its peak, keep the phases of its
+spectrum at the excited lines, restore their amplitudes, repeat.
+
+All functions are pure; the results are immutable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from effmass.analysis.errors import AnalysisError
+
+DEFAULT_F0_HZ = 5.0
+DETECTION_GROUP = 4
+FLAG_Z = 3.0
+"""Standard errors of ``D/N`` above 1 at which a band's distortion is flagged."""
+
+
+@dataclass(frozen=True)
+class Multisine:
+    """One period of an odd random-phase multisine.
+
+    Attributes
+    ----------
+    f0_hz : float
+        Frequency resolution ``1/T``, Hz.
+    lines : ndarray of int
+        Excited harmonics ``k`` (odd), ascending.
+    detection_odd : ndarray of int
+        Odd harmonics in the band left unexcited.
+    amplitudes, phases : ndarray of float
+        ``A_k`` (relative, ``max = 1``) and ``phi_k`` (rad) of the excited lines.
+    """
+
+    f0_hz: float
+    lines: np.ndarray
+    detection_odd: np.ndarray
+    amplitudes: np.ndarray
+    phases: np.ndarray
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.lines * self.f0_hz
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.f0_hz
+
+    def samples(self, n: int) -> np.ndarray:
+        """One period sampled at ``n`` points (``t_i = i T / n``), scaled to peak 1."""
+        if n <= 2 * int(self.lines.max()):
+            raise AnalysisError(f"{n} samples per period do not resolve harmonic "
+                                f"{int(self.lines.max())}; give more than {2 * int(self.lines.max())}")
+        spectrum = np.zeros(n // 2 + 1, complex)
+        spectrum[self.lines] = self.amplitudes * np.exp(1j * self.phases)
+        x = np.fft.irfft(spectrum, n)
+        return x / np.max(np.abs(x))
+
+    def crest_factor(self, n: int | None = None) -> float:
+        """Peak over rms of one period (``n`` samples, default 8 per highest line)."""
+        x = self.samples(n or 8 * int(self.lines.max()))
+        return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
+
+
+def odd_multisine(start_hz: float, stop_hz: float, f0_hz: float = DEFAULT_F0_HZ, *,
+                  group: int = DETECTION_GROUP, seed: int = 0) -> Multisine:
+    """An odd random-phase multisine with flat amplitudes over ``start_hz..stop_hz``.
+
+    Parameters
+    ----------
+    start_hz, stop_hz : float
+        Band, Hz; the odd harmonics of ``f0_hz`` inside it are candidates.
+    f0_hz : float
+        Frequency resolution (1 / period), Hz.
+    group : int
+        One odd line in each group of ``group`` is left out (a detection line); 0: none.
+    seed : int
+        Seeds the phases and the choice of detection lines.
+
+    Returns
+    -------
+    Multisine
+
+    Raises
+    ------
+    AnalysisError
+        An empty band or a non-positive resolution.
+    """
+    if not (f0_hz > 0 and 0 < start_hz < stop_hz):
+        raise AnalysisError(f"multisine band {start_hz}..{stop_hz} Hz at {f0_hz} Hz resolution: "
+                            "give 0 < start < stop and a positive resolution")
+    k = np.arange(int(np.ceil(start_hz / f0_hz)), int(np.floor(stop_hz / f0_hz)) + 1)
+    odd = k[k % 2 == 1]
+    if odd.size < 2:
+        raise AnalysisError(f"no odd harmonic of {f0_hz} Hz lies in {start_hz}..{stop_hz} Hz")
+    rng = np.random.default_rng(seed)
+    keep = np.ones(odd.size, bool)
+    if group:
+        for g in range(0, odd.size, group):
+            members = np.arange(g, min(g + group, odd.size))
+            if members.size == group:
+                keep[rng.choice(members)] = False
+    lines = odd[keep]
+    phases = rng.uniform(0, 2 * np.pi, lines.size)
+    return Multisine(float(f0_hz), lines, odd[~keep], np.ones(lines.size), phases)
+
+
+def minimise_crest_factor(ms: Multisine, n: int | None = None, iterations: int = 60,
+                          clip: float = 0.85) -> Multisine:
+    """Lower the crest factor by iterative clipping (module docstring); the amplitudes and
+    lines stay, the phases change. Returns the best multisine met."""
+    n = n or 8 * int(ms.lines.max())
+    best, best_cf = ms, ms.crest_factor(n)
+    phases = ms.phases
+    for _ in range(iterations):
+        spectrum = np.zeros(n // 2 + 1, complex)
+        spectrum[ms.lines] = ms.amplitudes * np.exp(1j * phases)
+        x = np.fft.irfft(spectrum, n)
+        peak = np.max(np.abs(x))
+        clipped = np.clip(x, -clip * peak, clip * peak)
+        phases = np.angle(np.fft.rfft(clipped)[ms.lines])
+        trial = Multisine(ms.f0_hz, ms.lines, ms.detection_odd, ms.amplitudes, phases)
+        cf = trial.crest_factor(n)
+        if cf < best_cf:
+            best, best_cf = trial, cf
+    return best
+
+
+@dataclass(frozen=True)
+class LineEstimate:
+    """The effective mass per excited line and the distortion per band.
+
+    Attributes
+    ----------
+    f_hz : ndarray
+        Excited line frequencies, Hz.
+    mass, mass_std : ndarray
+        ``M`` (complex kg) and its complex-noise std (kg) per line.
+    force, accel : ndarray of complex
+        Period-averaged force (N) and acceleration (m/s^2) amplitudes per line (phasors in the
+        ``exp(-i omega t)`` convention, amplitude = peak).
+    band_edges_hz : ndarray
+        Edges of the distortion bands, Hz (``n_bands + 1``).
+    distortion_ratio : ndarray
+        ``D/N`` per band (module docstring); NaN where a band has no detection line.
+    distortion_flagged : ndarray of bool
+        Bands whose distortion exceeds the noise (``D/N > 1 + FLAG_Z / sqrt(n_j)``).
+    distortion_rel : ndarray
+        ``sqrt(max(D - N, 0))`` over the band's mean ``|F|`` at the excited lines: the
+        distortion's size relative to the signal, per band.
+    periods : int
+        Periods averaged.
+    """
+
+    f_hz: np.ndarray
+    mass: np.ndarray
+    mass_std: np.ndarray
+    force: np.ndarray
+    accel: np.ndarray
+    band_edges_hz: np.ndarray
+    distortion_ratio: np.ndarray
+    distortion_flagged: np.ndarray
+    distortion_rel: np.ndarray
+    periods: int
+
+
+def _period_spectra(x: np.ndarray, n: int, lines: np.ndarray) -> np.ndarray:
+    """Per-period line phasors of ``x`` (shape (P n,)): ``(P, len(lines))``, peak amplitude,
+    ``exp(-i omega t)`` convention (``X = a - i b`` for ``a cos + b sin`` ... conjugated DFT)."""
+    periods = x.reshape(-1, n)
+    # DFT uses exp(-i w t); the phasor convention exp(-i w t) for x = Re[X e^{-iwt}] gives
+    # X = conj(2 DFT / n).
+    return np.conj(2.0 * np.fft.rfft(periods, axis=1)[:, lines] / n)
+
+
+def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_kg=0.0,
+                   band_edges_hz=None) -> LineEstimate:
+    """``M`` per excited line from whole periods of force and acceleration (module docstring).
+
+    Parameters
+    ----------
+    force, accel : array_like of float
+        ``P * n_per_period`` samples each, N and m/s^2, starting at a period boundary, after
+        the settle.
+    n_per_period : int
+        Samples per period.
+    ms : Multisine
+        The excitation (its lines and detection lines).
+    cup_mass_kg : float or array_like
+        ``M_c`` (kg), constant or per excited line.
+    band_edges_hz : array_like, optional
+        Edges of the distortion bands (default: 8 bands of equal log width over the lines).
+
+    Returns
+    -------
+    LineEstimate
+
+    Raises
+    ------
+    AnalysisError
+        Fewer than two periods, or a length that is not whole periods.
+    """
+    f = np.asarray(force, float)
+    a = np.asarray(accel, float)
+    n = int(n_per_period)
+    if f.shape != a.shape or f.size % n or f.size // n < 2:
+        raise AnalysisError(f"{f.size} force and {a.size} acceleration samples are not two or "
+                            f"more whole periods of {n} samples; record whole periods")
+    p = f.size // n
+    lines = ms.lines
+    det = np.sort(np.concatenate([ms.detection_odd,
+                                  np.arange(lines.min() + 1, lines.max(), 2)]))
+    fp, ap = _period_spectra(f, n, lines), _period_spectra(a, n, lines)
+    fm, am = fp.mean(axis=0), ap.mean(axis=0)
+    var_f = np.sum(np.abs(fp - fm) ** 2, axis=0) / (p - 1)
+    var_a = np.sum(np.abs(ap - am) ** 2, axis=0) / (p - 1)
+    cov = np.sum((fp - fm) * np.conj(ap - am), axis=0) / (p - 1)
+    ratio = fm / am
+    var_m = (var_f + np.abs(ratio) ** 2 * var_a - 2 * np.real(np.conj(ratio) * cov)) / (p * np.abs(am) ** 2)
+    mass = ratio - np.asarray(cup_mass_kg, float)
+    fd = _period_spectra(f, n, det)
+    d_level = np.abs(fd.mean(axis=0)) ** 2
+    d_noise = np.sum(np.abs(fd - fd.mean(axis=0)) ** 2, axis=0) / (p - 1) / p
+    f_lines, f_det = lines * ms.f0_hz, det * ms.f0_hz
+    if band_edges_hz is None:
+        edges = np.geomspace(f_lines[0], f_lines[-1] * (1 + 1e-9), 9)
+    else:
+        edges = np.asarray(band_edges_hz, float)
+    nb = edges.size - 1
+    ratio_b, flagged, rel = np.full(nb, np.nan), np.zeros(nb, bool), np.full(nb, np.nan)
+    for b in range(nb):
+        in_det = (f_det >= edges[b]) & (f_det < edges[b + 1])
+        in_lin = (f_lines >= edges[b]) & (f_lines < edges[b + 1])
+        if not np.any(in_det) or not np.any(in_lin):
+            continue
+        level, noise = float(np.mean(d_level[in_det])), float(np.mean(d_noise[in_det]))
+        ratio_b[b] = level / noise
+        flagged[b] = ratio_b[b] > 1 + FLAG_Z / np.sqrt(np.count_nonzero(in_det))
+        rel[b] = np.sqrt(max(level - noise, 0.0)) / float(np.mean(np.abs(fm[in_lin])))
+    out = LineEstimate(f_lines.astype(float), mass, np.sqrt(np.maximum(var_m, 0.0)), fm, am,
+                       edges, ratio_b, flagged, rel, p)
+    for arr in (out.f_hz, out.mass, out.mass_std, out.force, out.accel, out.band_edges_hz,
+                out.distortion_ratio, out.distortion_flagged, out.distortion_rel):
+        arr.setflags(write=False)
+    return out
