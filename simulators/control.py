@@ -11,6 +11,10 @@ Not an instrument: a line protocol (SCPI syntax, ``\\n`` terminated) on its own 
 ``SAMPle:STRess?``  the true axial stress in Pa (truth for tests only)
 ``SAMPle:PRESet?``  the sample preset name, quoted
 ``SAMPle:POLes?``   the sample's exact poles at the current stress, one JSON line (truth)
+``SAMPle:SETTle?``  the most wall time, s, the preset sample may take to answer a new
+                    stress or to be loaded (a packing computes its equilibrium; 0 for
+                    a pole model): how long clients wait for ``CAP:TURNs`` and
+                    ``SAMPle:LOAD PRESet``
 ``SAMPle:LOAD what`` what is in the cup: ``EMPTY``, ``MASS,<kg>`` (a solid mass) or
                     ``PRESet`` (the preset sample); ``SAMPle:LOAD?`` answers the same
 ``*IDN?``           ``effmass,simulator,<preset>,<fast|real>``
@@ -29,12 +33,6 @@ from effmass.common.checks import finite, non_negative
 from effmass.simulators.clock import SimClock
 from effmass.simulators.errors import SimulatorConnectionError, SimulatorError
 from effmass.simulators.scpi_parser import Call, Command, ScpiDevice, ScpiError, parse_number
-
-# A packing sample finds its equilibrium at a new stress before the plant answers (seconds
-# to minutes at N = 1000 on a busy machine; docs/bench/packing.md): how long a client that
-# drives one waits for CAP:TURNs and SAMPle:LOAD PRESet (ControlClient.sample_change_wait_s).
-PACKING_CHANGE_WAIT_S = 900.0
-
 
 class ControlDevice(ScpiDevice):
     """Control-port commands over a plant and its clock.
@@ -117,6 +115,7 @@ class ControlDevice(ScpiDevice):
     def commands(self) -> list[Command]:
         return [
             Command("SAMPle:POLes?", self._poles),
+            Command("SAMPle:SETTle?", lambda c: repr(float(getattr(self._preset_sample, "change_wait_s", 0.0)))),
             Command("TIME?", lambda c: repr(self.clock.now())),
             Command("TIME:ADVance", self._advance, 1),
             Command("TIME:UNTil", self._until, 1),
@@ -145,8 +144,6 @@ class ControlClient:
     SimulatorConnectionError
         If the port cannot be reached.
     """
-
-    sample_change_wait_s = 0.0   # extra wait on a stress or sample change (PACKING_CHANGE_WAIT_S for a packing)
 
     def __init__(self, host: str, port: int, timeout_s: float = 5.0) -> None:
         self.address = f"{host}:{port}"
@@ -202,6 +199,25 @@ class ControlClient:
         if not error.startswith("+0,"):
             raise SimulatorError(f"simulator refused {command!r}: {error}")
 
+    def settle_wait_s(self) -> float:
+        """The most wall time the sample says it takes to answer a change (``SAMPle:SETTle?``), s."""
+        return float(self.query("SAMPle:SETTle?"))
+
+    def _changed(self, command: str) -> None:
+        """A stress or sample change: waits as long as the sample says it may take (a packing
+        computes its new equilibrium before the simulator answers), and says so if it did not."""
+        wait = self.settle_wait_s()
+        try:
+            self._checked(command, wait)
+        except SimulatorConnectionError as exc:
+            if wait <= 0.0:
+                raise
+            raise SimulatorConnectionError(
+                f"the simulated sample did not reach its new equilibrium for {command!r} within "
+                f"{self.timeout_s + wait:.0f} s, the most its size should take ({exc}). The machine may be "
+                "heavily loaded: restart the simulator and repeat the step (packings already computed are "
+                "cached), or simulate a packing with fewer grains.") from None
+
     def now(self) -> float:
         """Simulated time in s."""
         return float(self.query("TIME?"))
@@ -230,7 +246,7 @@ class ControlClient:
 
     @cap_turns.setter
     def cap_turns(self, turns: float) -> None:
-        self._checked(f"CAP:TURNs {float(turns)!r}", self.sample_change_wait_s)
+        self._changed(f"CAP:TURNs {float(turns)!r}")
 
     def stress_pa(self) -> float:
         """True axial stress of the sample, Pa (for tests)."""
@@ -253,7 +269,7 @@ class ControlClient:
 
     def load_preset_sample(self) -> None:
         """The operator fills the cup with the preset's granular sample."""
-        self._checked("SAMPle:LOAD PRESet", self.sample_change_wait_s)
+        self._changed("SAMPle:LOAD PRESet")
 
     def identify(self) -> str:
         return self.query("*IDN?")

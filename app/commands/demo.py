@@ -42,7 +42,6 @@ from effmass.app.plan import FrequencyPlan, check_plan
 from effmass.app.progress import ProgressBar
 from effmass.app.storage.sample import Sample
 from effmass.app.storage.truth import write_truth
-from effmass.simulators.control import PACKING_CHANGE_WAIT_S
 
 PAPER_STRESSES_PA = (44.8e3, 6.39e6)
 KNOWN_MASS_KG = 0.100
@@ -99,8 +98,6 @@ def run(args) -> int:
     with simulated_session(out / "rig", process=args.rig_process, preset=args.preset,
                            fast=not args.realtime, seed=args.seed) as (sim, hands, rig):
         truth = sim.facts
-        if args.preset.startswith("packing:"):
-            hands.sample_change_wait_s = PACKING_CHANGE_WAIT_S
         # The campaign's plan is dry-checked now, not after the calibrations have run.
         check_plan(plan, settings, replace(rig.limits(), moving_mass_kg=truth.static_mass_kg))
         where = f"process {sim.pid}" if args.rig_process else "this process"

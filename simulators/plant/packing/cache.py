@@ -17,7 +17,7 @@ import numpy as np
 
 from effmass.simulators.plant.packing.geometry import Packing, PackingSpec
 
-PROTOCOL = 1      # bump when compress.py changes what a key produces
+PROTOCOL = 2      # bump when compress.py changes what a key produces
 
 
 def default_folder() -> Path:

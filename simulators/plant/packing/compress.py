@@ -1,10 +1,17 @@
-"""Packings under the cap: random placement, FIRE for the first compression, L-BFGS after.
+"""Packings under the cap: random placement, precompaction, FIRE and Newton at each stress.
 
 The static packing is frictionless (energy minimisation of the Hertz enthalpy, module
 ``contacts``): the tangential Mindlin springs enter only the linear dynamics, which the
 paper linearizes about the static state (Eqs. Hertz, Mindlin); at the measurement's 1 um
 amplitude no contact reaches the Coulomb limit. Gravity is left out (the grains' weight,
 at most 5 kPa at the base of a tungsten column, is not part of the cap's stress).
+
+Every equilibrium is FIRE (compiled, ``ReducedEnthalpy.relax``) to 1e-6 of a mean contact
+force, then Newton on the exact sparse Hessian to 1e-8. A frictionless packing rearranges
+when the stress changes (grains held by few contacts lose them): Newton alone crawls through
+such a rearrangement, and L-BFGS took 57 000 evaluations and 320 s for one step at N = 1000
+without reaching 1e-5 (docs/bench/packing.md); FIRE goes through it as a damped dynamics, and
+Newton converges in one or two steps from where FIRE stops.
 """
 
 from __future__ import annotations
@@ -12,9 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize
 from scipy.sparse import identity
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import splu
 
 from effmass.analysis.blas import single_threaded_blas
 from effmass.simulators.plant.checks import positive
@@ -23,12 +29,14 @@ from effmass.simulators.plant.packing.contacts import Contacts, ReducedEnthalpy,
 from effmass.simulators.plant.packing.geometry import Packing, PackingSpec
 
 LOOSE_FRACTION = 0.6           # random placement (overlapping) before the first compression
-FIRE_TOLERANCE = 1.0           # max force / (sigma pi R^2) where FIRE hands over to L-BFGS
-# max force / (sigma pi R^2) of an equilibrium: the enthalpy's rounding stops L-BFGS near 1e-6
-LBFGS_TOLERANCE = 1e-5
-NEWTON_TOLERANCE = 1e-8        # the same, reached by Newton (the force is exact to rounding)
-FIRE_PRESSURE = 1e-4           # sigma / k_n of FIRE's first compression: overlaps ~0.3 % of R
-STRESS_STEP = 1.5              # largest stress ratio of one Newton continuation step
+# Tolerances: largest force component / (sigma pi R^2), a mean contact force.
+PRECOMPACT_TOLERANCE = 1e-3    # FIRE's precompaction
+FIRE_TOLERANCE = 1e-6          # where FIRE hands over to Newton
+NEWTON_TOLERANCE = 1e-8        # an equilibrium (the force is exact to rounding)
+# sigma / k_n of the precompaction (45 MPa in tungsten-effective, 7x the paper's top stress):
+# a packing first jammed at the target stress of 40 kPa (sigma / k_n ~ 1e-7) stays as loose
+# as it fell (phi 0.576 at N = 1000) and collapses by a third of a radius at the next step.
+FIRE_PRESSURE = 1e-4
 MIN_CONTACTS = 4               # fewer: a rattler, removed from the dynamics
 
 
@@ -51,73 +59,47 @@ def random_placement(spec: PackingSpec) -> tuple[np.ndarray, float]:
     return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z]), height
 
 
-def fire(fun, y, dt=0.5, dt_max=5.0, tolerance=1e-6, max_steps=200000):
-    """FIRE minimiser (Bitzek et al., PRL 97, 170201, 2006) with unit masses.
+def fire(fun, y, dt=0.5, dt_max=5.0, tolerance=1e-6, max_steps=200000, cap_mass=1.0):
+    """FIRE minimiser (Bitzek et al., PRL 97, 170201, 2006) with unit grain masses.
 
     Parameters
     ----------
-    fun : callable
-        ``y -> (energy, gradient)``.
+    fun : ReducedEnthalpy
+        The enthalpy (its compiled ``relax`` runs the steps).
     y : ndarray
-        Start.
+        Start; its last entry is the cap height.
     dt, dt_max : float
         Initial and largest time step.
     tolerance : float
         Stop when the largest force component is below it.
+    cap_mass : float
+        Mass of the cap (the last variable). The cap touches a layer of grains, so with unit
+        mass it is that many times stiffer than a grain and its oscillation would bound the
+        step; a layer's mass keeps its frequency a grain's.
 
     Returns
     -------
     (ndarray, int)
         The minimum found and the number of steps.
     """
+    inv_mass = np.ones_like(y)
+    inv_mass[-1] = 1.0 / cap_mass
+    y = np.array(y, dtype=float)
     v = np.zeros_like(y)
-    alpha, n_pos = 0.1, 0
-    _, g = fun(y)
-    for step in range(1, max_steps + 1):
-        f = -g
-        if np.max(np.abs(f)) < tolerance:
-            return y, step
-        power = np.dot(f, v)
-        if power > 0.0:
-            fn = np.linalg.norm(f)
-            v = (1.0 - alpha) * v + alpha * np.linalg.norm(v) * f / fn
-            n_pos += 1
-            if n_pos > 5:
-                dt = min(1.1 * dt, dt_max)
-                alpha *= 0.99
-        else:
-            v[:] = 0.0
-            alpha, n_pos = 0.1, 0
-            dt *= 0.5
-        # semi-implicit Euler: v from the current force, then positions
-        v += dt * f
-        y = y + dt * v
-        _, g = fun(y)
-    raise PackingError(f"FIRE did not reach equilibrium in {max_steps} steps")
+    converged, steps = fun.relax(y, v, np.array([dt, 0.1, 0.0]), inv_mass, tolerance, dt_max, max_steps)
+    if not converged:
+        raise PackingError(f"FIRE did not reach equilibrium in {max_steps} steps")
+    return y, steps
 
 
-def lbfgs(fun, y, tolerance, max_iterations=50000, strict=True):
-    """scipy's L-BFGS-B to a largest force component below ``tolerance``.
+def newton(fun, y, tolerance, max_iterations=40):
+    """Newton iterations on the enthalpy's exact Hessian, kept descending by a Levenberg shift.
 
-    ``strict``: refuse (PackingError) a result more than 10x above ``tolerance``; otherwise
-    return wherever it stopped (a start for Newton).
-    """
-    res = minimize(fun, y, jac=True, method="L-BFGS-B",
-                   options={"maxiter": max_iterations, "maxfun": 2 * max_iterations, "ftol": 0.0,
-                            "gtol": tolerance, "maxcor": 10})
-    if strict and np.max(np.abs(res.jac)) > 10.0 * tolerance:
-        raise PackingError(f"L-BFGS stopped short of equilibrium ({res.message}); "
-                           f"largest force {np.max(np.abs(res.jac)):.3g} (reduced units)")
-    return res.x, int(res.nfev)
-
-
-def newton(fun, y, tolerance, max_iterations=60):
-    """Newton iterations with the enthalpy's Hessian and a backtracking line search.
-
-    The step solves ``(H + mu I) dy = -g`` with the positive semi-definite Hessian (pairs'
-    prestress term dropped, so the step descends; ``mu`` keeps rattlers' empty rows regular),
-    halved until the enthalpy decreases or, once the decrease is lost in rounding, until the
-    force does.
+    The step solves ``(H + mu I) dy = -g`` (sparse LU); ``mu`` starts at 0 (a floor of 1e-12 of
+    the largest diagonal keeps rattlers' empty rows regular), grows tenfold while a step does
+    not lower the enthalpy (or, once its decrease is lost in rounding, the force) and shrinks
+    after each accepted one: near an equilibrium the steps are Newton's, and where the Hessian
+    is indefinite (a grain on the way out of its cage) they turn towards gradient steps.
 
     Returns
     -------
@@ -126,25 +108,54 @@ def newton(fun, y, tolerance, max_iterations=60):
         reached, the last iterate, and the number of evaluations.
     """
     e, g = fun(y)
-    evals = 1
+    evals, shift = 1, 0.0
     for _ in range(max_iterations):
         if np.max(np.abs(g)) < tolerance:
             return y, y, evals
         hess = fun.hessian(y)
-        mu = 1e-10 * float(np.max(hess.diagonal()))
-        step = spsolve((hess + mu * identity(y.size, format="csr")).tocsc(), -g)
+        scale = float(np.max(hess.diagonal()))
         norm = np.linalg.norm(g)
-        for _ in range(30):
+        for _ in range(14):
+            mu = max(shift, 1e-12) * scale
+            step = splu((hess + mu * identity(y.size, format="csr")).tocsc()).solve(-g)
             et, gt = fun(y + step)
             evals += 1
             rounding = 1e-13 * max(abs(e), abs(et))
             if et < e - rounding or (abs(et - e) <= rounding and np.linalg.norm(gt) < norm):
                 break
-            step *= 0.5
+            shift = max(10.0 * shift, 1e-9)
         else:
             return None, y, evals
+        shift = 0.0 if shift < 1e-8 else 0.1 * shift
         y, e, g = y + step, et, gt
     return None, y, evals
+
+
+def _fire_step(p: float) -> float:
+    """FIRE's largest time step at ``sigma / k_n = p``: a Hertz contact's stiffness goes as
+    ``p^(1/3)``, its period as ``p^(-1/6)``; 6 at 40 kPa in tungsten-effective."""
+    return 6.0 * (p / 1e-7) ** (-1.0 / 6.0)
+
+
+def _equilibrium(fun, y):
+    """FIRE to ``FIRE_TOLERANCE``, then Newton to ``NEWTON_TOLERANCE`` (of a mean contact
+    force at ``fun.p``); if Newton stalls, FIRE 100x tighter and Newton again; PackingError
+    if that stalls too. Returns (y, evaluations)."""
+    mean_force = fun.p * math.pi
+    cap_mass = fun.n ** (2.0 / 3.0)
+    y, evals = fire(fun, y, dt_max=_fire_step(fun.p), tolerance=FIRE_TOLERANCE * mean_force,
+                    cap_mass=cap_mass, max_steps=1_000_000)
+    for fire_tolerance in (1e-2 * FIRE_TOLERANCE, None):
+        found, last, n = newton(fun, y, NEWTON_TOLERANCE * mean_force)
+        evals += n
+        if found is not None:
+            return found, evals
+        if fire_tolerance is not None:
+            y, n = fire(fun, last, dt_max=_fire_step(fun.p), tolerance=fire_tolerance * mean_force,
+                        cap_mass=cap_mass, max_steps=1_000_000)
+            evals += n
+    raise PackingError(f"no equilibrium at sigma/k_n = {fun.p:.3g}: Newton stalled after FIRE; "
+                       "try another seed")
 
 
 def active_grains(contacts: Contacts, n: int) -> np.ndarray:
@@ -178,95 +189,52 @@ def _pressure(spec: PackingSpec, stress_pa: float) -> float:
     return positive(stress_pa, "cap stress", "Pa") / spec.mat.k_n
 
 
-# L-BFGS-B's vectors are small: BLAS threads only contend (its core ran 25x slower with them here).
 @single_threaded_blas()
 def prepare(spec: PackingSpec, stress_pa: float) -> Packing:
-    """The first compression: random placement, FIRE, L-BFGS, then Newton at ``stress_pa``;
+    """The first compression: random placement, precompaction, equilibrium at ``stress_pa``;
     the rattlers at ``stress_pa`` are taken out of the cup.
 
-    FIRE pushes the overlapping random placement apart under a cap pressing with
-    ``1e-4 k_n`` (at the target stress the expanding placement throws the light cap far
-    up and FIRE needs ~100x more steps), until the largest force is about a mean contact
-    force. L-BFGS then relaxes it at the target stress to 1 % of a mean contact force and
-    Newton finishes (``_equilibrium``). Later (higher) stresses follow by ``restress``,
-    as the paper's protocol raises the stress.
+    FIRE pushes the overlapping random placement apart and jams it under a cap pressing with
+    ``FIRE_PRESSURE`` (``1e-4 k_n``, above the whole series) to 1e-3 of a mean contact
+    force, as a sample is compacted before it is measured; the cap is then eased to
+    ``stress_pa`` (``_equilibrium``: FIRE, Newton). Later stresses follow by ``restress``.
     """
     x0, h0 = random_placement(spec)
     p = _pressure(spec, stress_pa)
     rc = spec.cup_radius_m / spec.radius_m
     p_fire = max(p, FIRE_PRESSURE)
     y, steps = fire(ReducedEnthalpy(spec.n_grains, rc, p_fire, h0), np.concatenate([x0.ravel(), [h0]]),
-                    dt_max=3.0, tolerance=FIRE_TOLERANCE * p_fire * math.pi)
-    y, evals = lbfgs(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y, 1e-2 * p * math.pi, strict=False)
-    y, n = _equilibrium(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y, NEWTON_TOLERANCE * p * math.pi)
-    found = _packing(spec, stress_pa, y, steps + evals + n)
+                    dt_max=_fire_step(p_fire), tolerance=PRECOMPACT_TOLERANCE * p_fire * math.pi,
+                    cap_mass=spec.n_grains ** (2.0 / 3.0), max_steps=1_000_000)
+    y, n = _equilibrium(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y)
+    found = _packing(spec, stress_pa, y, steps + n)
     if found.n_active == found.n_grains:
         return found
     # Take the rattlers out of the cup: they carry no load, and the sample's M0 (its
     # load-carrying mass) must stay one number over the stress series that starts here.
     y = np.concatenate([(found.positions_m[found.active] / spec.radius_m).ravel(), [y[-1]]])
-    fun = ReducedEnthalpy(found.n_active, rc, p, y[-1])
-    y, n2 = _equilibrium(fun, y, NEWTON_TOLERANCE * p * math.pi)
+    y, n2 = _equilibrium(ReducedEnthalpy(found.n_active, rc, p, y[-1]), y)
     return _packing(spec, stress_pa, y, found.iterations + n2)
 
 
-def _equilibrium(fun, y, tolerance, max_iterations=60, strict=True):
-    """Newton to ``tolerance``; L-BFGS from where it stopped if it does not get there, and
-    Newton once more from L-BFGS's end. ``strict=False`` (a continuation's intermediate
-    stress) returns the best point reached instead of refusing."""
-    found, last, evals = newton(fun, y, tolerance, max_iterations)
-    if found is not None:
-        return found, evals
-    loose = max(tolerance, LBFGS_TOLERANCE * fun.p * math.pi)
-    y, n = lbfgs(fun, last, loose, strict=False)
-    evals += n
-    found, last, n = newton(fun, y, tolerance, 4 * max_iterations)
-    evals += n
-    if found is not None:
-        return found, evals
-    if strict and np.max(np.abs(fun(last)[1])) > 10.0 * loose:
-        raise PackingError(f"no equilibrium at sigma/k_n = {fun.p:.3g}: Newton and L-BFGS both stalled; "
-                           "try another seed or a smaller stress step")
-    return last, evals
-
-
 @single_threaded_blas()
-def restress(packing: Packing, stress_pa: float, method: str = "newton") -> Packing:
-    """The packing in equilibrium at another cap stress.
+def restress(packing: Packing, stress_pa: float) -> Packing:
+    """The packing in equilibrium at another cap stress, from ``packing`` (``_equilibrium``).
 
     Parameters
     ----------
     packing : Packing
-        Start (usually the prepared packing or the previous stress of a series).
+        Start (the prepared packing or a lower stress of a series).
     stress_pa : float
         New cap stress, Pa.
-    method : {"newton", "lbfgs"}
-        ``"lbfgs"``: one scipy L-BFGS minimisation. ``"newton"`` (default): the stress moves
-        in steps of at most 1.5x, each one a Newton solve (``newton``), with L-BFGS from
-        where it stopped if Newton does not converge. Upward steps of a series take tens of
-        evaluations this way against hundreds to thousands for L-BFGS (docs/bench/packing.md).
 
     Returns
     -------
     Packing
     """
-    if method not in ("newton", "lbfgs"):
-        raise PlantParameterError(f"restress method {method!r} is neither 'newton' nor 'lbfgs'")
     spec = packing.spec
     p1 = _pressure(spec, stress_pa)
     y = _reduced(packing)
-    rc = spec.cup_radius_m / spec.radius_m
-    evals = 0
-    if method == "newton":
-        p0 = packing.stress_pa / spec.mat.k_n
-        n_steps = max(1, math.ceil(abs(math.log(p1 / p0)) / math.log(STRESS_STEP)))
-        for p in p0 * (p1 / p0) ** (np.arange(1, n_steps + 1) / n_steps):
-            last = p == p1
-            fun = ReducedEnthalpy(packing.n_grains, rc, p, y[-1])
-            tol = (NEWTON_TOLERANCE if last else 1e-2) * p * math.pi
-            y, n = _equilibrium(fun, y, tol, strict=last)
-            evals += n
-        return _packing(spec, stress_pa, y, evals)
-    fun = ReducedEnthalpy(packing.n_grains, rc, p1, y[-1])
-    y, evals = lbfgs(fun, y, LBFGS_TOLERANCE * p1 * math.pi)
+    fun = ReducedEnthalpy(packing.n_grains, spec.cup_radius_m / spec.radius_m, p1, y[-1])
+    y, evals = _equilibrium(fun, y)
     return _packing(spec, stress_pa, y, evals)

@@ -10,8 +10,10 @@ contact. Energies ``(8/15) k_n R^(1/2) x^(5/2)`` (grain pair) and ``(4/15) k_n R
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
@@ -123,7 +125,7 @@ class ReducedEnthalpy:
         self.evaluations = 0
 
     def _pair_list(self, x):
-        if self._ref is None or np.max(np.sum((x - self._ref) ** 2, axis=1)) > (0.5 * self.skin) ** 2:
+        if self._ref is None or _moved_beyond(x, self._ref, (0.5 * self.skin) ** 2):
             self._pairs = cKDTree(x).query_pairs(2.0 + self.skin, output_type="ndarray")
             self._ref = x.copy()
         return self._pairs
@@ -141,38 +143,35 @@ class ReducedEnthalpy:
         """Enthalpy and gradient at ``y`` (reduced units)."""
         self.evaluations += 1
         x = y[:-1].reshape(self.n, 3)
-        h = y[-1]
-        g = np.zeros_like(x)
-        ov, d, dist, pi, pj = self._overlaps(x)
-        energy = np.sum(8.0 / 15.0 * ov**2.5)
-        f = (2.0 / 3.0 * ov**1.5 / dist)[:, None] * d     # force on the first grain
-        for k in range(3):
-            g[:, k] += (np.bincount(pj, f[:, k], self.n) - np.bincount(pi, f[:, k], self.n))
-        r = np.hypot(x[:, 0], x[:, 1])
-        s = np.flatnonzero(r + 1.0 > self.rc)
-        ov = r[s] + 1.0 - self.rc
-        energy += np.sum(4.0 / 15.0 * ov**2.5)
-        g[s, :2] += (2.0 / 3.0 * ov**1.5 / r[s])[:, None] * x[s, :2]
-        b = np.flatnonzero(x[:, 2] < 1.0)
-        ov = 1.0 - x[b, 2]
-        energy += np.sum(4.0 / 15.0 * ov**2.5)
-        g[b, 2] -= 2.0 / 3.0 * ov**1.5
-        c = np.flatnonzero(x[:, 2] + 1.0 > h)
-        ov = x[c, 2] + 1.0 - h
-        energy += np.sum(4.0 / 15.0 * ov**2.5)
-        fc = 2.0 / 3.0 * ov**1.5
-        g[c, 2] += fc
-        energy += self.p * self.area * (h - self.h_ref)
-        gh = self.p * self.area - np.sum(fc)
-        return energy, np.concatenate([g.ravel(), [gh]])
+        grad = np.empty_like(y)
+        energy = _enthalpy(x, float(y[-1]), self._pair_list(x), self.rc, self.p * self.area, self.h_ref,
+                           grad)
+        return energy, grad
+
+    def relax(self, y, v, state, inv_mass, tolerance, dt_max, max_steps):
+        """FIRE steps (``compress.fire``) in compiled code until the largest force component
+        is below ``tolerance`` or ``max_steps`` are spent; ``y`` and ``v`` move in place,
+        ``state`` holds ``[dt, alpha, steps with positive power]``. Returns (converged, steps)."""
+        n, done = self.n, 0
+        grad = np.empty_like(y)
+        while True:
+            x = y[:-1].reshape(n, 3)
+            status, steps = _fire_steps(y, v, state, inv_mass, self._pair_list(x), self._ref,
+                                        (0.5 * self.skin) ** 2, self.rc, self.p * self.area, self.h_ref,
+                                        tolerance, dt_max, max_steps - done, grad)
+            done += steps
+            self.evaluations += steps
+            if status != _STALE_PAIRS:
+                return status == _CONVERGED, done
 
     def hessian(self, y):
-        """The positive part of the enthalpy's Hessian at ``y`` (reduced units), sparse (3N+1)^2.
+        """The enthalpy's Hessian at ``y`` (reduced units), sparse (3N+1)^2.
 
-        Pair blocks ``U'' n n`` with ``U'' = x^(1/2) / 2`` (the exact Hessian's negative
-        prestress term ``(U'/r)(I - n n)``, ``U' = -(2/3) x^(3/2)``, is dropped so that a
-        Newton step always descends); walls ``delta^(1/2)`` along the normal plus the side
-        wall's curvature term; the cap couples the grain's ``z`` and the cap height.
+        Pair blocks ``U'' n n + (U'/r) (I - n n)`` with ``U'' = x^(1/2) / 2`` and the prestress
+        term's ``U' = -(2/3) x^(3/2)`` (negative: a loaded contact is softer sideways, which
+        makes a grain held by too few contacts unstable); walls ``delta^(1/2)`` along the normal
+        plus the side wall's curvature term; the cap couples the grain's ``z`` and the cap
+        height.
         """
         n = self.n
         x = y[:-1].reshape(n, 3)
@@ -180,7 +179,8 @@ class ReducedEnthalpy:
         ov, d, dist, pi, pj = self._overlaps(x)
         nn = d / dist[:, None]
         outer = nn[:, :, None] * nn[:, None, :]
-        blocks = (0.5 * np.sqrt(ov))[:, None, None] * outer
+        side = (-2.0 / 3.0 * ov**1.5 / dist)[:, None, None] * (np.eye(3) - outer)
+        blocks = (0.5 * np.sqrt(ov))[:, None, None] * outer + side
         rows, cols, vals = [], [], []
         k3 = np.arange(3)
         for a, b, sign in ((pi, pi, 1.0), (pj, pj, 1.0), (pi, pj, -1.0), (pj, pi, -1.0)):
@@ -211,3 +211,113 @@ class ReducedEnthalpy:
         m = 3 * n + 1
         return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                  shape=(m, m))
+
+
+# One evaluation is a few microseconds of arithmetic per contact; in numpy the ~40 array passes
+# and their temporaries cost 0.7 ms at N = 1000, and the minimisers take thousands of them.
+@numba.njit(cache=True)
+def _enthalpy(x, h, pairs, rc, force, h_ref, grad):  # pragma: no cover - compiled
+    """Reduced Hertz enthalpy at centres ``x`` (n, 3) and cap height ``h``; gradient into
+    ``grad`` (3n + 1,). ``pairs``: candidate pairs; ``force``: ``p A``, the cap's load."""
+    n = x.shape[0]
+    grad[:] = 0.0
+    energy = 0.0
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        d0, d1, d2 = x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2]
+        dist2 = d0 * d0 + d1 * d1 + d2 * d2
+        if dist2 >= 4.0:
+            continue
+        dist = math.sqrt(dist2)
+        ov = 0.5 * (2.0 - dist)
+        root = math.sqrt(ov)
+        energy += 8.0 / 15.0 * ov * ov * root
+        f = 2.0 / 3.0 * ov * root / dist          # the force on i is f (x_i - x_j)
+        grad[3 * i] -= f * d0
+        grad[3 * i + 1] -= f * d1
+        grad[3 * i + 2] -= f * d2
+        grad[3 * j] += f * d0
+        grad[3 * j + 1] += f * d1
+        grad[3 * j + 2] += f * d2
+    on_cap = 0.0
+    for i in range(n):
+        r = math.hypot(x[i, 0], x[i, 1])
+        ov = r + 1.0 - rc
+        if ov > 0.0:
+            root = math.sqrt(ov)
+            energy += 4.0 / 15.0 * ov * ov * root
+            f = 2.0 / 3.0 * ov * root / r
+            grad[3 * i] += f * x[i, 0]
+            grad[3 * i + 1] += f * x[i, 1]
+        ov = 1.0 - x[i, 2]
+        if ov > 0.0:
+            root = math.sqrt(ov)
+            energy += 4.0 / 15.0 * ov * ov * root
+            grad[3 * i + 2] -= 2.0 / 3.0 * ov * root
+        ov = x[i, 2] + 1.0 - h
+        if ov > 0.0:
+            root = math.sqrt(ov)
+            energy += 4.0 / 15.0 * ov * ov * root
+            grad[3 * i + 2] += 2.0 / 3.0 * ov * root
+            on_cap += 2.0 / 3.0 * ov * root
+    grad[3 * n] = force - on_cap
+    return energy + force * (h - h_ref)
+
+
+@numba.njit(cache=True)
+def _moved_beyond(x, ref, limit2):  # pragma: no cover - compiled
+    """Whether a centre of ``x`` lies farther than ``sqrt(limit2)`` from its place in ``ref``."""
+    for i in range(x.shape[0]):
+        d0, d1, d2 = x[i, 0] - ref[i, 0], x[i, 1] - ref[i, 1], x[i, 2] - ref[i, 2]
+        if d0 * d0 + d1 * d1 + d2 * d2 > limit2:
+            return True
+    return False
+
+
+_CONVERGED, _STALE_PAIRS, _OUT_OF_STEPS = 0, 1, 2
+
+
+@numba.njit(cache=True)
+def _fire_steps(y, v, state, inv_mass, pairs, ref, limit2, rc, force, h_ref, tolerance, dt_max,
+                max_steps, grad):  # pragma: no cover - compiled
+    """FIRE (Bitzek et al. 2006) on the enthalpy until converged, out of steps, or a centre
+    has left the pair list's reach (``ref``, ``limit2``); see ``ReducedEnthalpy.relax``."""
+    n = (y.size - 1) // 3
+    x = y[:-1].reshape(n, 3)
+    dt, alpha, n_pos = state[0], state[1], state[2]
+    steps = 0
+    status = _OUT_OF_STEPS
+    while steps < max_steps:
+        _enthalpy(x, y[-1], pairs, rc, force, h_ref, grad)
+        steps += 1
+        fmax, power, fnorm, vnorm = 0.0, 0.0, 0.0, 0.0
+        for k in range(y.size):
+            fk = -grad[k]
+            fmax = max(fmax, abs(fk))
+            power += fk * v[k]
+            fnorm += fk * fk
+            vnorm += v[k] * v[k]
+        if fmax < tolerance:
+            status = _CONVERGED
+            break
+        if power > 0.0:
+            mix = alpha * math.sqrt(vnorm / fnorm)
+            for k in range(y.size):
+                v[k] = (1.0 - alpha) * v[k] - mix * grad[k]
+            n_pos += 1
+            if n_pos > 5:
+                dt = min(1.1 * dt, dt_max)
+                alpha *= 0.99
+        else:
+            v[:] = 0.0
+            alpha, n_pos = 0.1, 0
+            dt *= 0.5
+        # semi-implicit Euler: v from the current force, then positions
+        for k in range(y.size):
+            v[k] -= dt * grad[k] * inv_mass[k]
+            y[k] += dt * v[k]
+        if _moved_beyond(x, ref, limit2):
+            status = _STALE_PAIRS
+            break
+    state[0], state[1], state[2] = dt, alpha, n_pos
+    return status, steps
