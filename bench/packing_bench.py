@@ -1,22 +1,22 @@
 """Benchmark of the packing simulator against N, and a stress series through the simulated rig.
 
-``sizes``: for N grains of tungsten (default 200, 1000, 3000): the first compression at 40 kPa
-(FIRE + L-BFGS + Newton), one stress step of an 8-stress series (40 -> 82.6 kPa, Newton
-continuation; and the same step by L-BFGS alone), assembling K, the Krylov model (steps,
-time), M(omega) on the standard 1490-point grid from it, one direct sparse solve, the band
-modes by ARPACK (N <= 200 only), and the main mode |f*| at 44.8 kPa and 6.39 MPa. Each figure is one timing
-in one run (the machine is shared: compare within a run). Writes ``docs/bench/packing.md``
-(section "sizes") and ``docs/bench/packing_sizes.json``.
+``sizes``: for N grains of tungsten (default 200, 1000, 3000), in one run: the first
+compression at 40 kPa (precompaction, FIRE, Newton), one stress step of an 8-stress series
+(40 -> 82.6 kPa: FIRE, Newton), assembling K, the Krylov model (steps, time), M(omega) on the
+standard 1490-point grid from it, one direct sparse solve (the oracle), the band modes by
+ARPACK (N <= 200 only), and the main mode |f*| at 44.8 kPa and 6.39 MPa. Each figure is one
+timing in one run (the machine is shared: compare within a run); nothing is cached, so the
+first compression is always timed. Writes ``docs/bench/packing.md`` (section
+"sizes") and ``docs/bench/packing_sizes.json``.
 
-``series``: ``effmass demo --sample packing:tungsten --stresses 8`` (8 stresses 44.8 kPa -
-6.39 MPa through the simulated rig, analysis at the end), then the analysed omega* per run
-against the truth sidecars and the analysed Omega' against the exact one. Writes the
+``series``: ``effmass demo --sample packing:tungsten:<grains> --stresses 8`` (8 stresses
+44.8 kPa - 6.39 MPa through the simulated rig, analysis at the end), then the analysed omega*
+per run against the truth sidecars and the analysed Omega' against the exact one. Writes the
 section "series" and ``docs/bench/packing_series.json``.
 
 Run: ``python -m bench.packing_bench sizes [--sizes 200 1000 3000]`` and
-``python -m bench.packing_bench series [--grains 1000]``. Packings are cached
-(``EFFMASS_PACKING_CACHE``, default ``~/.cache/effmass/packings``); timings of the first
-compression are only taken when the packing is not in the cache yet.
+``python -m bench.packing_bench series [--grains 1000]`` (packings of the series are cached:
+``EFFMASS_PACKING_CACHE``, default ``~/.cache/effmass/packings``).
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ import time
 
 import numpy as np
 
-from effmass.simulators.plant.packing.cache import PackingCache
 from effmass.simulators.plant.packing.compress import prepare, restress
 from effmass.simulators.plant.packing.dynamics import direct_effective_mass, packing_system
 from effmass.simulators.plant.packing.geometry import PackingSpec
@@ -58,23 +57,15 @@ def _main_mode_hz(system) -> float:
     return float(modes.frequencies_hz[np.argmax(modes.weight)])
 
 
-def size_row(n: int, material: str, cache: PackingCache) -> dict:
+def size_row(n: int, material: str) -> dict:
     spec = PackingSpec(n, material)
     row = {"n_grains": n, "material": material, "radius_mm": spec.radius_m * 1e3}
-    base = cache.load(spec, BASE_STRESS_PA, BASE_STRESS_PA)
-    if base is None:
-        base, row["prepare_s"] = _timed(prepare, spec, BASE_STRESS_PA)
-        cache.store(base, BASE_STRESS_PA)
+    base, row["prepare_s"] = _timed(prepare, spec, BASE_STRESS_PA)
     row["prepare_evaluations"] = base.iterations
     row["grains_in_cup"] = base.n_grains
     row["packing_fraction"] = base.packing_fraction
-    step, row["step_newton_s"] = _timed(restress, base, BASE_STRESS_PA * SERIES_STEP)
-    row["step_newton_evaluations"] = step.iterations
-    try:
-        lb, row["step_lbfgs_s"] = _timed(restress, base, BASE_STRESS_PA * SERIES_STEP, method="lbfgs")
-        row["step_lbfgs_evaluations"] = lb.iterations
-    except ValueError as exc:
-        row["step_lbfgs_error"] = str(exc)
+    step, row["step_s"] = _timed(restress, base, BASE_STRESS_PA * SERIES_STEP)
+    row["step_evaluations"] = step.iterations
     system, row["assemble_s"] = _timed(packing_system, step)
     row["dofs"] = system.mass.size
     model, row["krylov_s"] = _timed(krylov_model, system)
@@ -84,27 +75,26 @@ def size_row(n: int, material: str, cache: PackingCache) -> dict:
     row["krylov_vs_direct"] = float(abs(model.effective_mass(2 * np.pi * 6000.0) - direct[0]) / np.max(np.abs(mass)))
     if n <= ARPACK_MAX_GRAINS:
         _, row["band_modes_s"] = _timed(band_modes, system, 20e3)
-    row["step_plus_sweep_s"] = row["step_newton_s"] + row["assemble_s"] + row["krylov_s"] + row["sweep_mass_s"]
+    row["step_plus_sweep_s"] = row["step_s"] + row["assemble_s"] + row["krylov_s"] + row["sweep_mass_s"]
     row["f_star_44k8_hz"] = _main_mode_hz(packing_system(restress(base, 44.8e3)))
     row["f_star_6M39_hz"] = _main_mode_hz(packing_system(restress(base, 6.39e6)))
     return row
 
 
-def sizes_markdown(rows) -> str:
+def sizes_markdown(rows, load) -> str:
     lines = ["## Sizes (tungsten preset: effective modulus 0.51 G)", "",
-             "Command: `python -m bench.packing_bench sizes` (one timing per figure, one run).", "",
-             "| N | grains in cup | phi | first compression s (evals) | step 40->82.6 kPa Newton s (evals) "
-             "| same step L-BFGS s (evals) | K s | DOFs | Krylov s (steps) | M on 1490 pts s | one direct solve s "
+             "Command: `python -m bench.packing_bench sizes` (one timing per figure, one run; "
+             f"load average {load[0]:.1f} at the start, {load[1]:.1f} at the end, 2 cores).", "",
+             "| N | grains in cup | phi | first compression s (evals) | step 40->82.6 kPa s (evals) "
+             "| K s | DOFs | Krylov s (steps) | M on 1490 pts s | one direct solve s "
              "| ARPACK modes < 20 kHz s | step + M(omega) s | Krylov vs direct | f* 44.8 kPa | f* 6.39 MPa |",
-             "|" + "---|" * 16]
+             "|" + "---|" * 15]
     for r in rows:
-        lb = (f"{r['step_lbfgs_s']:.2f} ({r['step_lbfgs_evaluations']})" if "step_lbfgs_s" in r
-              else "failed")
-        prep = f"{r['prepare_s']:.1f}" if "prepare_s" in r else "cached"
         arpack = f"{r['band_modes_s']:.2f}" if "band_modes_s" in r else "not run"
         lines.append(
-            f"| {r['n_grains']} | {r['grains_in_cup']} | {r['packing_fraction']:.3f} | {prep} ({r['prepare_evaluations']}) "
-            f"| {r['step_newton_s']:.2f} ({r['step_newton_evaluations']}) | {lb} | {r['assemble_s']:.2f} | {r['dofs']} "
+            f"| {r['n_grains']} | {r['grains_in_cup']} | {r['packing_fraction']:.3f} "
+            f"| {r['prepare_s']:.1f} ({r['prepare_evaluations']}) "
+            f"| {r['step_s']:.2f} ({r['step_evaluations']}) | {r['assemble_s']:.2f} | {r['dofs']} "
             f"| {r['krylov_s']:.2f} ({r['krylov_steps']}) | {r['sweep_mass_s']:.3f} | {r['direct_one_s']:.2f} "
             f"| {arpack} | {r['step_plus_sweep_s']:.2f} | {r['krylov_vs_direct']:.1e} "
             f"| {r['f_star_44k8_hz']:.0f} Hz | {r['f_star_6M39_hz']:.0f} Hz |")
@@ -182,11 +172,13 @@ def main(argv=None) -> None:
     p.add_argument("--material", default="tungsten")
     args = parser.parse_args(argv)
     if args.what == "sizes":
-        rows = []
+        rows, start = [], os.getloadavg()[0]
         for n in args.sizes:
-            rows.append(size_row(n, args.material, PackingCache()))
-            (DOCS / "packing_sizes.json").write_text(json.dumps(rows, indent=1) + "\n")
-            _write_section("sizes", sizes_markdown(rows))
+            rows.append(size_row(n, args.material))
+            load = (start, os.getloadavg()[0])
+            (DOCS / "packing_sizes.json").write_text(json.dumps({"load_average": load, "rows": rows},
+                                                                indent=1) + "\n")
+            _write_section("sizes", sizes_markdown(rows, load))
     else:
         s = run_series(args.grains, args.material)
         (DOCS / "packing_series.json").write_text(json.dumps(s, indent=1) + "\n")

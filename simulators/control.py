@@ -34,6 +34,7 @@ from effmass.simulators.clock import SimClock
 from effmass.simulators.errors import SimulatorConnectionError, SimulatorError
 from effmass.simulators.scpi_parser import Call, Command, ScpiDevice, ScpiError, parse_number
 
+
 class ControlDevice(ScpiDevice):
     """Control-port commands over a plant and its clock.
 

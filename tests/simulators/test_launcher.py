@@ -231,3 +231,31 @@ def test_control_port_gives_the_sample_exact_poles(simulated_rig):
         control.load_empty_cup()
         empty = control.sample_poles()
         assert empty["poles_rad_s"] == [] and empty["omega_star_rad_s"] is None
+
+
+def test_control_port_states_how_long_a_packing_takes_to_settle(start_simulated_rig, tmp_path, monkeypatch):
+    monkeypatch.setenv("EFFMASS_PACKING_CACHE", str(tmp_path / "packings"))
+    rig = start_simulated_rig(preset="packing:steel:30", fast=True, seed=0)
+    with ControlClient.from_address(rig.resources["control"]) as control:
+        assert control.settle_wait_s() == rig.plant.sample.change_wait_s > 5.0
+        control.cap_turns = 0.5                          # a new stress, within that wait
+        assert control.sample_poles()["stress_pa"] == rig.plant.sample_stress_pa
+
+
+def test_a_pole_model_settles_at_once(simulated_rig):
+    with ControlClient.from_address(simulated_rig.resources["control"]) as control:
+        assert control.settle_wait_s() == 0.0
+
+
+def test_a_sample_slower_than_its_stated_bound_gets_a_clear_message():
+    # A control port that states a 0.2 s bound and then never answers the turn.
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        port = server.getsockname()[1]
+        with ControlClient("127.0.0.1", port, timeout_s=0.2) as control:
+            peer, _ = server.accept()
+            with peer:
+                peer.sendall(b"0.2\n")                   # the answer to SAMPle:SETTle?
+                with pytest.raises(SimulatorConnectionError, match="did not reach its new equilibrium"):
+                    control.cap_turns = 1.0

@@ -16,7 +16,7 @@ from effmass.simulators.plant.packing.ensemble import coverage_case
 from effmass.simulators.plant.packing.geometry import PackingSpec
 from effmass.simulators.plant.packing.krylov import krylov_model
 from effmass.simulators.plant.packing.modes import all_modes, band_modes, modal_effective_mass
-from effmass.simulators.plant.packing.sample import PackingSample
+from effmass.simulators.plant.packing.sample import MAX_SETTLE_S, MIN_SETTLE_S, PackingSample
 
 STRESS_PA = 44.8e3
 
@@ -178,6 +178,29 @@ def test_bad_specifications_are_refused(bad):
 def test_bad_stress_is_refused(packing):
     with pytest.raises(PlantParameterError, match="stress"):
         restress(packing, -1.0)
+
+
+def test_sample_reaches_stresses_along_its_ladder_of_cached_rungs(tmp_path):
+    cache = PackingCache(tmp_path)
+    sample = PackingSample(PackingSpec(30, "steel", seed=2), cache=cache)
+    sample.packing(200e3)                       # from the rungs 80 and 160 kPa (base 40 kPa)
+    assert len(list(tmp_path.glob("packing-*.npz"))) == 4
+    for rung in (80e3, 160e3):
+        assert cache.load(sample.spec, 40e3, rung) is not None
+    sample.packing(170e3)                       # one more step, from the 160 kPa rung
+    sample.packing(20e3)                        # below the base: from the base
+    assert len(list(tmp_path.glob("packing-*.npz"))) == 6
+    again = PackingSample(PackingSpec(30, "steel", seed=2), cache=PackingCache(tmp_path / "fresh"))
+    np.testing.assert_array_equal(again.packing(200e3).positions_m, sample.packing(200e3).positions_m)
+
+
+def test_settling_bound_grows_with_the_packing_and_covers_the_first_compression(tmp_path):
+    small = PackingSample(PackingSpec(30, "steel", seed=2), cache=PackingCache(tmp_path))
+    first = small.change_wait_s
+    small.packing(40e3)
+    assert MIN_SETTLE_S <= small.change_wait_s <= first <= MAX_SETTLE_S
+    big = PackingSample(PackingSpec(3000, "steel"), cache=PackingCache(tmp_path))
+    assert small.change_wait_s < big.change_wait_s <= MAX_SETTLE_S
 
 
 def test_static_mass_is_one_number_over_a_series(tmp_path):

@@ -30,7 +30,10 @@ from effmass.simulators.plant.packing.geometry import Packing, PackingSpec
 
 LOOSE_FRACTION = 0.6           # random placement (overlapping) before the first compression
 # Tolerances: largest force component / (sigma pi R^2), a mean contact force.
-PRECOMPACT_TOLERANCE = 1e-3    # FIRE's precompaction
+# FIRE's precompaction, in stages each started at rest (the grains quenched): at N = 1000 this
+# jammed the packing at phi 0.595 (40 kPa) and its first stress step took 17 000 evaluations,
+# where one FIRE run to 1e-3 left phi 0.575 and the step rearranged through 178 000.
+PRECOMPACT_STAGES = (1.0, 0.1, 1e-2, 1e-3)
 FIRE_TOLERANCE = 1e-6          # where FIRE hands over to Newton
 NEWTON_TOLERANCE = 1e-8        # an equilibrium (the force is exact to rounding)
 # sigma / k_n of the precompaction (45 MPa in tungsten-effective, 7x the paper's top stress):
@@ -196,16 +199,19 @@ def prepare(spec: PackingSpec, stress_pa: float) -> Packing:
 
     FIRE pushes the overlapping random placement apart and jams it under a cap pressing with
     ``FIRE_PRESSURE`` (``1e-4 k_n``, above the whole series) to 1e-3 of a mean contact
-    force, as a sample is compacted before it is measured; the cap is then eased to
+    force (``PRECOMPACT_STAGES``), as a sample is compacted before it is measured; the cap is then eased to
     ``stress_pa`` (``_equilibrium``: FIRE, Newton). Later stresses follow by ``restress``.
     """
     x0, h0 = random_placement(spec)
     p = _pressure(spec, stress_pa)
     rc = spec.cup_radius_m / spec.radius_m
     p_fire = max(p, FIRE_PRESSURE)
-    y, steps = fire(ReducedEnthalpy(spec.n_grains, rc, p_fire, h0), np.concatenate([x0.ravel(), [h0]]),
-                    dt_max=_fire_step(p_fire), tolerance=PRECOMPACT_TOLERANCE * p_fire * math.pi,
+    fun = ReducedEnthalpy(spec.n_grains, rc, p_fire, h0)
+    y, steps = np.concatenate([x0.ravel(), [h0]]), 0
+    for tolerance in PRECOMPACT_STAGES:
+        y, n = fire(fun, y, dt_max=3.0, tolerance=tolerance * p_fire * math.pi,
                     cap_mass=spec.n_grains ** (2.0 / 3.0), max_steps=1_000_000)
+        steps += n
     y, n = _equilibrium(ReducedEnthalpy(spec.n_grains, rc, p, y[-1]), y)
     found = _packing(spec, stress_pa, y, steps + n)
     if found.n_active == found.n_grains:

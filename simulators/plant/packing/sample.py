@@ -2,8 +2,9 @@
 
 The sample interface of ``simulators/plant/sample.py`` (``poles_residues``, ``effective_mass``,
 ``flat_mass_kg``, ``omega_star``) over one packing: it is prepared once at ``base_stress_pa``
-(FIRE + L-BFGS) and every stress is reached from that packing by ``compress.restress``
-(deterministic: the same stress gives the same packing whatever was asked before). Packings go
+(``compress.prepare``) and every stress is reached from it by ``compress.restress`` along a
+ladder of stresses (deterministic: the same stress gives the same packing whatever was asked
+before). Packings go
 to the disk cache. ``M(omega)`` and the plant's poles are the Krylov model (Gauss quadrature,
 ``krylov.py``); ``exact_poles_residues`` are its nodes in the band, which are the packing's
 own modes there (within each node's Ritz bound, ``KrylovModel.bound``; 1e-10 for the main mode,
@@ -14,6 +15,7 @@ and grows with the number of modes: docs/bench/packing.md.)
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass
 
@@ -32,6 +34,15 @@ BASE_STRESS_PA = 40e3         # preparation stress: the bottom of the paper's se
 BAND_TOP_HZ = 20e3            # the Krylov model converges up to here; exact modes kept up to here
 DEFAULT_GRAINS = 1000
 STANDARD_BAND_HZ = np.arange(100.0, 14991.0, 10.0)     # the standard plan, where omega* is looked for
+LADDER_RATIO = 2.0            # stress ratio of the ladder's rungs (PackingSample.packing)
+# Wall time per grain of one stress step + Krylov model and of the first compression, on the
+# shared 2-core machine under load (docs/bench/packing.md); the wait a client grants is
+# SETTLE_MARGIN times the cost, between MIN_SETTLE_S and MAX_SETTLE_S.
+STEP_S_PER_GRAIN = 0.01
+PREPARE_S_PER_GRAIN = 0.05
+SETTLE_MARGIN = 5.0
+MIN_SETTLE_S = 30.0
+MAX_SETTLE_S = 1800.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,19 +120,48 @@ class PackingSample:
         return self.base_stress_pa
 
     def packing(self, stress_pa: float) -> Packing:
-        """The packing in equilibrium at ``stress_pa`` (from the cache when it is there)."""
+        """The packing in equilibrium at ``stress_pa`` (from the cache when it is there).
+
+        Stresses are reached along a fixed ladder ``base * 2^k`` (k > 0 above the base,
+        k < 0 below): a stress is restressed from the rung next to it on the base's side, each
+        rung from the one before. So a stress gives the same packing whatever was asked
+        before, and a series reuses the rungs of the stresses under it (one FIRE + Newton
+        per new stress and per new rung).
+        """
         stress = positive(stress_pa, "stress", "Pa")
-        base = self.cache.load(self.spec, self.base_stress_pa, self.base_stress_pa)
-        if base is None:
-            base = prepare(self.spec, self.base_stress_pa)
-            self.cache.store(base, self.base_stress_pa)
         if stress == self.base_stress_pa:
-            return base
+            found = self.cache.load(self.spec, self.base_stress_pa, self.base_stress_pa)
+            if found is None:
+                found = prepare(self.spec, self.base_stress_pa)
+                self.cache.store(found, self.base_stress_pa)
+            return found
         found = self.cache.load(self.spec, self.base_stress_pa, stress)
         if found is None:
-            found = restress(base, stress)
+            found = restress(self.packing(self._rung_before(stress)), stress)
             self.cache.store(found, self.base_stress_pa)
         return found
+
+    def _rung_before(self, stress: float) -> float:
+        """The ladder's rung nearest ``stress`` on the base's side (the base itself if none)."""
+        steps = math.log2(stress / self.base_stress_pa)
+        k = math.ceil(abs(steps)) - 1
+        rung = self.base_stress_pa * LADDER_RATIO ** math.copysign(k, steps)
+        while k > 0 and abs(math.log2(rung / self.base_stress_pa)) >= abs(steps):
+            k -= 1          # rounding put the rung on the stress or beyond it
+            rung = self.base_stress_pa * LADDER_RATIO ** math.copysign(k, steps)
+        return rung
+
+    @property
+    def change_wait_s(self) -> float:
+        """The most wall time a new stress or the first use may take here, s (the simulator's
+        ``SAMPle:SETTle?``): a new stress costs a ladder rung and the stress itself (FIRE,
+        Newton, the Krylov model), the first use the first compression too; measured on 2
+        loaded cores (docs/bench/packing.md), times a margin, bounded."""
+        n = self.spec.n_grains
+        wait = 2.0 * STEP_S_PER_GRAIN * n
+        if self.cache.load(self.spec, self.base_stress_pa, self.base_stress_pa) is None:
+            wait += PREPARE_S_PER_GRAIN * n
+        return float(min(max(SETTLE_MARGIN * wait, MIN_SETTLE_S), MAX_SETTLE_S))
 
     def state(self, stress_pa: float) -> StressState:
         """Packing, linear system, Krylov model and band modes at ``stress_pa`` (kept in memory)."""
