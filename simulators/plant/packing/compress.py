@@ -10,7 +10,7 @@ Every equilibrium is FIRE (compiled, ``ReducedEnthalpy.relax``) to 1e-6 of a mea
 force, then Newton on the exact sparse Hessian to 1e-8. A frictionless packing rearranges
 when the stress changes (grains held by few contacts lose them): Newton alone crawls through
 such a rearrangement, and L-BFGS took 57 000 evaluations and 320 s for one step at N = 1000
-without reaching 1e-5 (docs/bench/packing.md); FIRE goes through it as a damped dynamics, and
+without reaching 1e-5 (docs/packing.md); FIRE goes through it as a damped dynamics, and
 Newton converges in one or two steps from where FIRE stops.
 """
 
