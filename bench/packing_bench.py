@@ -144,8 +144,11 @@ def series_markdown(s: dict) -> str:
                      f"| {r['im_error_in_std']:+.2f} |")
     for f in s["failed"]:
         lines.append(f"| failed: {f} | | | | | | | | |")
-    lines += ["", f"Omega' found: {s['omega_prime_found']} +- {s['omega_prime_std']}; exact (|omega*| of the "
-              f"truth sidecars against the true stress): {s['omega_prime_exact_of_runs']:.5f}.", ""]
+    found, std, exact = s["omega_prime_found"], s["omega_prime_std"], s["omega_prime_exact_of_runs"]
+    verdict = (f"{found:.4f} +- {std:.4f}, error {(found - exact) / std:+.2f} std" if found is not None and std
+               else f"{found} +- {std}")
+    lines += ["", f"Omega' found: {verdict}; exact (slope of log |omega*| of the truth sidecars against "
+              f"log true stress): {exact:.5f}. Exit code of the demo: {s['exit_code']}.", ""]
     return "\n".join(lines) + "\n"
 
 
@@ -170,6 +173,7 @@ def main(argv=None) -> None:
     p = sub.add_parser("series")
     p.add_argument("--grains", type=int, default=1000)
     p.add_argument("--material", default="tungsten")
+    p.add_argument("--render", action="store_true", help="rewrite the section from packing_series.json")
     args = parser.parse_args(argv)
     if args.what == "sizes":
         rows, start = [], os.getloadavg()[0]
@@ -179,6 +183,8 @@ def main(argv=None) -> None:
             (DOCS / "packing_sizes.json").write_text(json.dumps({"load_average": load, "rows": rows},
                                                                 indent=1) + "\n")
             _write_section("sizes", sizes_markdown(rows, load))
+    elif args.render:
+        _write_section("series", series_markdown(json.loads((DOCS / "packing_series.json").read_text())))
     else:
         s = run_series(args.grains, args.material)
         (DOCS / "packing_series.json").write_text(json.dumps(s, indent=1) + "\n")
