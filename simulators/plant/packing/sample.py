@@ -35,11 +35,12 @@ BAND_TOP_HZ = 20e3            # the Krylov model converges up to here; exact mod
 DEFAULT_GRAINS = 1000
 STANDARD_BAND_HZ = np.arange(100.0, 14991.0, 10.0)     # the standard plan, where omega* is looked for
 LADDER_RATIO = 2.0            # stress ratio of the ladder's rungs (PackingSample.packing)
-# Wall time per grain of one stress step + Krylov model and of the first compression, on the
-# shared 2-core machine under load (docs/bench/packing.md); the wait a client grants is
-# SETTLE_MARGIN times the cost, between MIN_SETTLE_S and MAX_SETTLE_S.
-STEP_S_PER_GRAIN = 0.01
-PREPARE_S_PER_GRAIN = 0.05
+# Wall time at N = 1000 of a stress step with its Krylov model, and of the first compression,
+# on the shared 2-core machine at load 13, and the powers of N they grow with (N = 200, 1000,
+# 3000 in one run: docs/bench/packing.md). The wait a client grants is SETTLE_MARGIN times
+# the cost, between MIN_SETTLE_S and MAX_SETTLE_S.
+STEP_S_AT_1000, STEP_POWER = 7.5, 1.7
+PREPARE_S_AT_1000, PREPARE_POWER = 45.0, 2.7
 SETTLE_MARGIN = 5.0
 MIN_SETTLE_S = 30.0
 MAX_SETTLE_S = 1800.0
@@ -157,10 +158,10 @@ class PackingSample:
         ``SAMPle:SETTle?``): a new stress costs a ladder rung and the stress itself (FIRE,
         Newton, the Krylov model), the first use the first compression too; measured on 2
         loaded cores (docs/bench/packing.md), times a margin, bounded."""
-        n = self.spec.n_grains
-        wait = 2.0 * STEP_S_PER_GRAIN * n
+        n = self.spec.n_grains / 1000.0
+        wait = 2.0 * STEP_S_AT_1000 * n**STEP_POWER
         if self.cache.load(self.spec, self.base_stress_pa, self.base_stress_pa) is None:
-            wait += PREPARE_S_PER_GRAIN * n
+            wait += PREPARE_S_AT_1000 * n**PREPARE_POWER
         return float(min(max(SETTLE_MARGIN * wait, MIN_SETTLE_S), MAX_SETTLE_S))
 
     def state(self, stress_pa: float) -> StressState:
