@@ -247,15 +247,40 @@ def test_a_pole_model_settles_at_once(simulated_rig):
         assert control.settle_wait_s() == 0.0
 
 
-def test_a_sample_slower_than_its_stated_bound_gets_a_clear_message():
-    # A control port that states a 0.2 s bound and then never answers the turn.
+def _slow_control_port(settle_s: float, answer_after_s: float | None):
+    """A control port on 127.0.0.1 that states ``settle_s`` and answers the next command after
+    ``answer_after_s`` (None: never); yields its port."""
     import socket
+    import time
 
-    with socket.create_server(("127.0.0.1", 0)) as server:
-        port = server.getsockname()[1]
-        with ControlClient("127.0.0.1", port, timeout_s=0.2) as control:
-            peer, _ = server.accept()
-            with peer:
-                peer.sendall(b"0.2\n")                   # the answer to SAMPle:SETTle?
+    server = socket.create_server(("127.0.0.1", 0))
+
+    def serve():
+        peer, _ = server.accept()
+        with peer:
+            peer.recv(4096)
+            peer.sendall(f"{settle_s!r}\n".encode())          # the answer to SAMPle:SETTle?
+            peer.recv(4096)
+            if answer_after_s is not None:
+                time.sleep(answer_after_s)
+                peer.sendall(b'+0,"No error"\n')
+            peer.recv(4096)                                   # until the client closes
+
+    thread = threading.Thread(target=serve)
+    thread.start()
+    return server, thread
+
+
+@pytest.mark.parametrize("answer_after_s", [0.6, None])
+def test_a_slow_sample_is_waited_for_up_to_its_stated_bound_then_named(answer_after_s):
+    server, thread = _slow_control_port(1.0, answer_after_s)
+    try:
+        with ControlClient("127.0.0.1", server.getsockname()[1], timeout_s=0.2) as control:
+            if answer_after_s is not None:
+                control.cap_turns = 1.0                       # 0.6 s: past the timeout, within the bound
+            else:
                 with pytest.raises(SimulatorConnectionError, match="did not reach its new equilibrium"):
                     control.cap_turns = 1.0
+    finally:
+        thread.join(timeout=10)
+        server.close()
