@@ -13,7 +13,8 @@ per block ``n * dwell + BLOCK_OVERHEAD_S``, a point measured on its own
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -35,10 +36,16 @@ LIST_START_DELAY_S = 0.05
 ARM_ALLOWANCE_S = 0.035
 #: Dwell beyond settle + record: the segment must end before the next step, s (relative).
 DWELL_MARGIN = 0.02
-#: Highest over lowest frequency of a block: the drive is one amplitude for the whole list,
-#: so the level of its points drifts with the response; wider blocks lose more points to
-#: the level alarm (measured again on their own).
-MAX_SPAN = 1.05
+#: Highest over lowest frequency of a planned block. The drive is one amplitude for the
+#: whole list, so the level of its points drifts with the rig's gain; the runner ends a
+#: block early where the gain slope measured on the last block predicts more than
+#: LEVEL_DRIFT_DB across it (FIRST_SPAN before any block was measured).
+MAX_SPAN = 1.5
+LEVEL_DRIFT_DB = 2.0
+FIRST_SPAN = 1.05
+#: The least gain slope assumed, dB per unit of ln f: the slope bends between blocks (the
+#: shaker's and the cup's resonances), a flat block says little about the next one.
+MIN_SLOPE_DB = 10.0
 
 
 @dataclass(frozen=True)
@@ -130,6 +137,73 @@ def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings) -> tuple[Bl
                             float(dwell[lo]) if stop - start > 1 else 0.0))
         stop = start
     return tuple(reversed(blocks))
+
+
+def level_stop(frequencies_hz: Sequence[float], start: int, stop: int,
+               slope_db: float | None) -> int:
+    """Where a block from ``start`` must end (before ``stop``) to keep the level drift of its
+    one drive within :data:`LEVEL_DRIFT_DB`.
+
+    Parameters
+    ----------
+    frequencies_hz : sequence of float
+        The plan's frequencies in sweep order, Hz.
+    start, stop : int
+        The planned block (plan indices, stop excluded).
+    slope_db : float or None
+        Gain of the rig (acceleration per drive volt) against ln f, dB per unit of ln f, as
+        measured on the last block; None before any block (then :data:`FIRST_SPAN`).
+
+    Returns
+    -------
+    int
+        The block's new stop, ``start + 1 .. stop``.
+    """
+    f = np.asarray(frequencies_hz[start:stop], dtype=float)
+    spread = np.abs(np.log(f / f[0]))
+    limit = math.log(FIRST_SPAN) if slope_db is None else \
+        LEVEL_DRIFT_DB / max(abs(slope_db), MIN_SLOPE_DB)
+    inside = np.flatnonzero(spread > limit)
+    return start + int(inside[0]) if inside.size else stop
+
+
+def with_settle(block: Block, settle_s: float) -> Block:
+    """``block`` with another trigger delay (settle) after each step, its dwell to match."""
+    return replace(block, settle_s=float(settle_s),
+                   dwell_s=(float(settle_s) + block.duration_s) * (1 + DWELL_MARGIN))
+
+
+def list_design(frequencies_hz, settings: SweepSettings, start: int = 0,
+                settle_s: float | None = None) -> Block:
+    """The block of plan points ``start ..`` at ``frequencies_hz`` (a part of a planned
+    block, or the points of one measured again in one list).
+
+    Parameters
+    ----------
+    frequencies_hz : array_like
+        Their frequencies.
+    settings : SweepSettings
+    start : int
+        Plan index of the first (the block's ``stop`` is ``start + n``).
+    settle_s : float, optional
+        Trigger delay after each step, s: by default the lowest frequency's settle; for
+        points measured again the steady time a record taken again on its own would have
+        had (the first settle plus one record).
+
+    Returns
+    -------
+    Block
+        One timebase for all (the lowest frequency's record, the highest one's samples per
+        cycle); its dwell holds the settle and the record.
+    """
+    f = np.asarray(frequencies_hz, dtype=float)
+    lo, hi = int(np.argmin(f)), int(np.argmax(f))
+    record = settings.record(float(f[lo]))
+    # Part of one planned block: its timebase serves them (never None).
+    points = _points(settings, record.points, record.duration_s, float(f[hi]))
+    settle = float(settings.settle_s(f[lo])) if settle_s is None else settle_s
+    return with_settle(Block(start, start + f.size, 0.0, record.duration_s, int(points), 0.0),
+                       settle)
 
 
 def _points(settings: SweepSettings, points: int, duration_s: float, highest_hz: float):

@@ -94,6 +94,16 @@ class RunResumed:
 
 
 @dataclass(frozen=True)
+class BlockMeasured:
+    """Every point of plan indices ``start .. stop - 1`` has been published (block
+    acquisition); the runner waits until the subscribers have taken them (the run file has
+    flushed them) before it measures the next block."""
+
+    start: int
+    stop: int
+
+
+@dataclass(frozen=True)
 class RunStop:
     """The run ended: ``status`` is "completed", "aborted" or "failed"."""
 
@@ -110,7 +120,7 @@ class LogMessage:
     text: str
 
 
-Event = RunStart | PointMeasured | RunPaused | RunResumed | RunStop | LogMessage
+Event = RunStart | PointMeasured | BlockMeasured | RunPaused | RunResumed | RunStop | LogMessage
 
 
 @dataclass
@@ -164,6 +174,15 @@ class EventBus:
                     f"{self.close_timeout_s:g} s (a writer stuck on its disk?)")
                 log.error("%s", self._failed[-1])
 
+    def drain(self, timeout_s: float) -> bool:
+        """Wait until every event published so far has been delivered to the subscribers;
+        False if that took longer than ``timeout_s``."""
+        if self._thread is None:
+            return True
+        delivered = threading.Event()
+        self._queue.put(delivered)
+        return delivered.wait(timeout_s)
+
     @property
     def failures(self) -> list[Exception]:
         """Exceptions raised by subscribers so far, one per failed subscriber."""
@@ -172,6 +191,9 @@ class EventBus:
     def _dispatch(self) -> None:
         idle = [getattr(s, "idle", None) for s in self.subscribers]
         while (event := self._queue.get()) is not None:
+            if isinstance(event, threading.Event):  # a drain() marker
+                event.set()
+                continue
             self._deliver(self.subscribers, event)
             if self._queue.empty():
                 self._deliver(idle)

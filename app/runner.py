@@ -31,18 +31,28 @@ I/O, the timing and the events.
 from __future__ import annotations
 
 import bisect
+import math
 import time
 import uuid
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from effmass.app.blocks import ARM_ALLOWANCE_S, LIST_START_DELAY_S, Block, blocks_for
+from effmass.app.blocks import (
+    ARM_ALLOWANCE_S,
+    LIST_START_DELAY_S,
+    Block,
+    blocks_for,
+    level_stop,
+    list_design,
+    with_settle,
+)
 from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import LevelAlarm, MeasurementError, PlanError, SubscriberFailed, SweepAborted
 from effmass.app.estimation import effective_mass, fit_halves, fit_sines
 from effmass.app.events import (
+    BlockMeasured,
     EventBus,
     LogMessage,
     PointMeasured,
@@ -57,6 +67,7 @@ from effmass.app.plan import FrequencyPlan, SweepSettings, check_plan
 from effmass.app.run_state import END_REQUESTS, Request, RunControl, RunState
 from effmass.app.step_policy import (
     Action,
+    Decision,
     Observation,
     StepState,
     after_pause,
@@ -71,6 +82,14 @@ from effmass.app.stop_signals import shielded
 from effmass.drivers.reply_guard import ReplyOverdue
 
 _perf = time.perf_counter
+#: Longest wait for the subscribers to take a block's points (the run file to write them), s.
+DRAIN_TIMEOUT_S = 60.0
+#: Unsettled segments of a block under which the next block settles one record shorter, and
+#: beyond which one record longer:
+#: measuring a fraction u again costs about u (settle + 2 records) per step plus a list, a
+#: record longer settle one record per step (docs/bench/sweep.md).
+UNSETTLED_FRACTION = (0.1, 1 / 3)
+MAX_EXTRA_RECORDS = 2
 
 #: Records in a row lost to an overdue digitizer reply before the run fails (each costs the
 #: step measured again; a digitizer that is always late is slower than the rig expects).
@@ -93,6 +112,42 @@ class StepTiming:
     signal_s: float = 0.0
     io_s: float = 0.0
     software_s: float = 0.0
+    blocks: BlockCosts = field(default_factory=lambda: BlockCosts())
+
+
+@dataclass
+class BlockCosts:
+    """Where the block acquisitions' time went, summed over every frequency list measured
+    (the lists that measure failed segments again included), in the run clock's seconds: on
+    the fast simulated rig its simulated time, in which the emulators charge their timing
+    profile.
+
+    ``physics_s``: the plan's settle + measure (whole cycles) of the points the lists
+    measured; ``dwell_s``: the lists' time at their points (physics, plus what one dwell per
+    list gives its higher frequencies beyond their cycles, plus the margin between
+    segments); ``setup_s``: segments, timebase and trigger delay; ``start_s``: the list's
+    start message and its start delay (the scope arms meanwhile); ``digitize_s``: from the
+    list's start to the record's completion, less the dwells (the :DIGitize arm, complete and
+    its round trips); ``transfer_s``: the transfers of ``transfer_bytes`` bytes; ``check_s``:
+    the error queue read once per list; ``remeasure_s``: the ``remeasured`` points measured
+    again on their own (per-step); ``fit_s``: the runner's wall time fitting and judging the
+    segments (not part of the simulated time); ``round_trips``: queries to the instruments.
+    """
+
+    lists: int = 0
+    points: int = 0
+    physics_s: float = 0.0
+    dwell_s: float = 0.0
+    setup_s: float = 0.0
+    start_s: float = 0.0
+    digitize_s: float = 0.0
+    transfer_s: float = 0.0
+    transfer_bytes: int = 0
+    check_s: float = 0.0
+    remeasured: int = 0
+    remeasure_s: float = 0.0
+    fit_s: float = 0.0
+    round_trips: int = 0
 
 
 @dataclass(frozen=True)
@@ -318,6 +373,8 @@ class SweepRunner:
         self._t0_run = self._now()
         self._record = None
         late = 0
+        self._extra_records = 0
+        self._gain_slope_db = None
         while step.index < len(self._f):
             step = self._between_points(step, bus)
             block = self._block_at(step)
@@ -378,22 +435,36 @@ class SweepRunner:
         return decision.step
 
     def _decide(self, step: StepState, point: PointMeasured, seen: Observation, bus: EventBus,
-                count: _Counter):
+                count: _Counter) -> Decision:
         """Judge a record, publish its warnings and, if kept, the point."""
-        decision = judge(self.settings, step, seen)
-        for text in decision.warnings:
-            bus.publish(LogMessage("warning", text))
+        decision = self._judged(step, seen, bus)
         if decision.action is Action.ABORT:
             raise LevelAlarm(decision.reason)
         if decision.action is Action.ADVANCE:
-            bus.publish(point)
-            self._kept = decision.step
-            count.n += 1
-            if bus.failures:
-                raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run was "
-                                       "stopped so no data is lost unnoticed. Fix the listener "
-                                       f"(storage?) and resume at index {step.index + 1}")
+            self._keep(point, decision.step, bus, count)
         return decision
+
+    def _judged(self, step: StepState, seen: Observation, bus: EventBus) -> Decision:
+        """The step policy's decision on a record; its warnings are published."""
+        decision = judge(self.settings, step, seen)
+        for text in decision.warnings:
+            bus.publish(LogMessage("warning", text))
+        return decision
+
+    def _keep(self, point: PointMeasured, after: StepState, bus: EventBus,
+              count: _Counter) -> None:
+        """Publish a kept point; ``after`` is the state that follows it."""
+        bus.publish(point)
+        self._kept = after
+        count.n += 1
+        self._check_listeners(bus, after.index)
+
+    @staticmethod
+    def _check_listeners(bus: EventBus, resume_at: int) -> None:
+        if bus.failures:
+            raise SubscriberFailed(f"a run listener failed: {bus.failures[0]!r}; the run "
+                                   "was stopped so no data is lost unnoticed. Fix the listener "
+                                   f"(storage?) and resume at index {resume_at}")
 
     def _block_at(self, step: StepState) -> Block | None:
         """The block to measure from ``step`` on, or None to measure the point on its own:
@@ -403,61 +474,189 @@ class SweepRunner:
             return None
         k = step.index
         block = self._blocks[bisect.bisect_right(self._block_starts, k) - 1]
-        if block.stop - k < 2:
+        stop = level_stop(self._f, k, block.stop, self._gain_slope_db)
+        if stop - k < 2:
             return None
-        return replace(block, start=k)
+        if (k, stop) == (block.start, block.stop):
+            return block
+        return list_design(self._f[k:stop], self.settings, k)
 
     def _measure_block(self, step: StepState, block: Block, bus: EventBus,
                        count: _Counter) -> StepState:
         """Measure ``block`` in one list run of the generator, one scope segment per point,
-        one transfer per channel, and judge the segments in order. A segment that fails its
-        checks is measured again on its own at once (the later segments were recorded
-        before that and stay valid), so points are kept in plan order. The generator is
-        then driven to the returned state's point."""
-        rig = self.rig
-        fs = [float(f) for f in self._f[block.start:block.stop]]
+        one transfer per channel, and judge every segment. Segments that clipped or whose
+        halves disagree are measured again together, in a further list per set of channel
+        ranges (ranged up; for unsettled ones with the settle a record taken again on its
+        own would have had, doubled on each further round), until each is kept or its
+        settle reaches ``settle_max_s``; a level alarm and a lone failed segment are
+        measured again on their own. The block's points are then published in plan order
+        and the runner waits until the subscribers hold them (the run file has them on disk)
+        before the next block starts. The generator is then driven to the returned state's
+        point unless a block follows."""
+        costs = self.timing.blocks
+        indices = list(range(block.start, block.stop))
+        drive = self._centred_drive(step.drive_vpp, block)
+        taken = {k: replace(step, index=k, retries=0, drive_vpp=drive) for k in indices}
+        final: dict[int, tuple[PointMeasured, Decision]] = {}
+        ranges = step.ranges
+        # Neighbouring blocks see the same modes: where the last block's segments mostly
+        # needed a longer settle, this one gets it from the start (one record more per
+        # step, as a record taken again would have), which costs less than measuring them
+        # again; it shrinks back once its segments settle.
+        work = [(indices, with_settle(block, block.settle_s
+                                      + self._extra_records * block.duration_s))]
+        main = True
+        while work:
+            indices, design = work.pop(0)
+            self._set_ranges(ranges, taken[indices[0]].ranges)
+            ranges = taken[indices[0]].ranges
+            for k, result in zip(indices, self._list_records(indices, taken, design, bus)):
+                final[k] = result
+            again: dict[tuple, list[int]] = {}
+            for k in indices:
+                decision = final[k][1]
+                if decision.action in (Action.RERECORD, Action.RANGE_UP):
+                    again.setdefault(tuple(sorted(decision.step.ranges.items())), []).append(k)
+            if main:
+                unsettled = sum(final[k][1].action is Action.RERECORD for k in indices)
+                self._extra_records = self._next_extra(self._extra_records,
+                                                       unsettled / len(indices), block)
+                self._gain_slope_db = _gain_slope_db(
+                    [final[k][0] for k in indices if final[k][1].action is Action.ADVANCE],
+                    self._gain_slope_db)
+            for group in (g for g in again.values() if len(g) > 1):
+                work.append((group, self._again_design(group, final, design, main)))
+                # One drive for the list: a clipped segment's level was inside the alarm
+                # window, so the block's drive stays.
+                taken.update({k: replace(final[k][1].step, drive_vpp=drive) for k in group})
+            main = False
+        current = step
+        for k in range(block.start, block.stop):
+            point, decision = final[k]
+            if decision.action is Action.ABORT:
+                raise LevelAlarm(decision.reason)
+            if decision.action is Action.ADVANCE:
+                self._keep(point, decision.step, bus, count)
+                current = decision.step
+                continue
+            t = self._now()
+            self._set_ranges(ranges, decision.step.ranges)
+            self._drive(float(self._f[k]), decision.step.drive_vpp)
+            current = decision.step
+            while current.index == k:
+                current = self._measure_point(current, bus, count)
+            ranges = current.ranges
+            costs.remeasured += 1
+            costs.remeasure_s += self._now() - t
+        bus.publish(BlockMeasured(block.start, block.stop))
+        if not bus.drain(DRAIN_TIMEOUT_S):
+            raise SubscriberFailed(f"the run listeners did not take points {block.start}.."
+                                   f"{block.stop - 1} within {DRAIN_TIMEOUT_S:g} s; the run was "
+                                   f"stopped so no data is lost unnoticed. Resume at index "
+                                   f"{block.stop}")
+        self._check_listeners(bus, block.stop)
+        self._set_ranges(ranges, current.ranges)
+        nxt = current.index
+        if nxt < len(self._f) and self._block_at(current) is None:
+            self._drive(float(self._f[nxt]), current.drive_vpp)
+        return current
+
+    def _centred_drive(self, drive_vpp: float, block: Block) -> float:
+        """The block's one drive: the level loop's drive for its first point, moved by half
+        the gain change the last block's slope predicts across it (so the level errors of
+        its ends are of opposite sign), within the ramp limit and the maximum drive."""
+        if self._gain_slope_db is None:
+            return drive_vpp
+        f = self._f[block.start:block.stop]
+        change_db = -self._gain_slope_db * math.log(float(np.sqrt(f.max() * f.min())) / f[0])
+        change_db = min(max(change_db, -self.settings.max_step_db), self.settings.max_step_db)
+        return min(drive_vpp * 10 ** (change_db / 20), self.settings.max_drive_vpp)
+
+    def _next_extra(self, extra: int, unsettled: float, block: Block) -> int:
+        """Records of extra settle for the next block, from the fraction of this block's
+        segments that were not settled (more than a third: one more, up to
+        MAX_EXTRA_RECORDS and within ``settle_max_s``; under a tenth: one less)."""
+        if unsettled > UNSETTLED_FRACTION[1]:
+            longer = block.settle_s + (extra + 1) * block.duration_s + 2 * block.duration_s
+            return extra + 1 if extra < MAX_EXTRA_RECORDS and \
+                longer <= self.settings.settle_max_s else extra
+        return max(extra - 1, 0) if unsettled < UNSETTLED_FRACTION[0] else extra
+
+    def _again_design(self, group: list[int], final, design: Block, first: bool) -> Block:
+        """The list measuring ``group`` again after a list of ``design``: the same settle for
+        clipped segments; for unsettled ones the steady time a record taken again on its own
+        would start at (the settle and one record), doubled on each further round (the
+        sharp modes below 1.5 kHz need up to ten times the plan's), up to the last steady
+        time a record may start at."""
+        settle_s = design.settle_s
+        if any(final[k][1].action is Action.RERECORD for k in group):
+            record_s = float(np.max(self.settings.measure_s(self._f[group])))
+            settle_s = min(settle_s + max(record_s, 0.0 if first else settle_s),
+                           self.settings.settle_max_s - record_s)
+        return list_design(self._f[group], self.settings, settle_s=settle_s)
+
+    def _list_records(self, indices: list[int], taken: Mapping[int, StepState], design: Block,
+                      bus: EventBus, first_extra_s: float = LIST_START_DELAY_S):
+        """One list run of the generator over the points ``indices`` (one scope segment
+        each), transferred and judged: ``(point, decision)`` per point, nothing published
+        but the warnings."""
+        rig, costs = self.rig, self.timing.blocks
         scope = rig.digitizer
-        self._io(scope.set_segments, block.size)
-        self._io(scope.set_trigger_delay, block.settle_s)
-        self._io(scope.set_record, block.duration_s, block.points)
+        fs = [float(self._f[k]) for k in indices]
+        trips = getattr(rig, "round_trips", lambda: 0)
+        trips0, bytes0 = trips(), scope.bytes_received
+        drive = taken[indices[0]].drive_vpp
+        t0 = self._now()
+        self._io(scope.set_segmented_record, len(fs), design.settle_s, design.duration_s,
+                 design.points)
         self._record = None
+        t_ask = self._now()
         for _ in range(3):
             # The scope must be armed before the first step: a list whose start was confirmed
             # late (a slow reply) could lose its first segment, so it is started again.
-            t_ask = self._now()
-            self._io(rig.shaker.step_list, fs, step.drive_vpp, block.dwell_s, LIST_START_DELAY_S)
+            self._io(rig.shaker.step_list, fs, drive, design.dwell_s, first_extra_s)
             t_started = self._now()
-            if t_started - t_ask <= LIST_START_DELAY_S - ARM_ALLOWANCE_S:
+            if t_started - t_ask <= first_extra_s - ARM_ALLOWANCE_S:
                 break
-        t_first = t_started + LIST_START_DELAY_S + block.settle_s - self._t0_run
+            t_ask = t_started
+        t_first = t_started + first_extra_s + design.settle_s - self._t0_run
         t = _perf()
-        scope.digitize(self._scope_channels, LIST_START_DELAY_S + block.size * block.dwell_s)
+        scope.digitize(self._scope_channels, first_extra_s + len(fs) * design.dwell_s)
         self.timing.record_s += _perf() - t
-        self.timing.records += block.size
+        self.timing.records += len(fs)
+        t_done = self._now()
         capture = self._io(scope.fetch, self._scope_channels)
-        ranges, drive = step.ranges, step.drive_vpp
-        current = step
-        for i, f in enumerate(fs):
-            k = block.start + i
+        t_fetched = self._now()
+        self._io(scope.check_errors, "segmented record")
+        t_checked = self._now()
+        wall = _perf()
+        results = []
+        for i, k in enumerate(indices):
             segment = capture.segment(i)
             self.timing.signal_s += segment.dt * segment.n
             f_next = float(self._f[k + 1]) if k + 1 < len(self._f) else None
-            taken = replace(current, drive_vpp=drive, ranges=ranges)
-            settled = block.settle_s + (LIST_START_DELAY_S if i == 0 else 0.0)
-            point, seen = self._evaluate(taken, f, f_next, True, t_first + i * block.dwell_s,
-                                         segment, self._roles, settled)
-            decision = self._decide(taken, point, seen, bus, count)
-            current = decision.step
-            if decision.action is not Action.ADVANCE:
-                self._set_ranges(ranges, current.ranges)
-                self._drive(f, current.drive_vpp)
-                while current.index == k:
-                    current = self._measure_point(current, bus, count)
-                ranges = current.ranges
-        self._set_ranges(ranges, current.ranges)
-        if current.index < len(self._f):
-            self._drive(float(self._f[current.index]), current.drive_vpp)
-        return current
+            state = replace(taken[k], drive_vpp=drive, ranges=taken[indices[0]].ranges)
+            settled = design.settle_s + (first_extra_s if i == 0 else 0.0)
+            point, seen = self._evaluate(state, fs[i], f_next, True,
+                                         t_first + i * design.dwell_s, segment, self._roles,
+                                         settled)
+            results.append((point, self._judged(state, seen, bus)))
+        costs.fit_s += _perf() - wall
+        dwell_s = len(fs) * design.dwell_s
+        costs.lists += 1
+        costs.points += len(fs)
+        f = np.array(fs)
+        costs.physics_s += float(np.sum(self.settings.settle_s(f)
+                                        + self.settings.measure_cycles_at(f) / f))
+        costs.dwell_s += dwell_s
+        costs.setup_s += t_ask - t0
+        costs.start_s += t_started - t_ask + first_extra_s
+        costs.digitize_s += t_done - t_started - first_extra_s - dwell_s
+        costs.transfer_s += t_fetched - t_done
+        costs.transfer_bytes += scope.bytes_received - bytes0
+        costs.check_s += t_checked - t_fetched
+        costs.round_trips += trips() - trips0
+        return results
 
     def _between_points(self, step: StepState, bus: EventBus) -> StepState:
         """Act on the operator's requests: abort, or pause (shaker ramped down) until resumed."""
@@ -513,6 +712,18 @@ class SweepRunner:
                            lvl.drive_vpp, again, bool(unsettled), float(waited),
                            dict(zip(roles, map(float, peak))))
         return point, seen
+
+
+def _gain_slope_db(points: list[PointMeasured], before: float | None) -> float | None:
+    """Slope of the rig's gain (cup acceleration per drive volt, dB) against ln f over the
+    points of one block; ``before`` if they are too few or span no frequency."""
+    f = np.array([p.frequency_hz for p in points])
+    if f.size < 3 or np.ptp(f) == 0:
+        return before
+    gain = np.array([abs(p.accel1 + p.accel2) / 2 / p.quality.drive_vpp for p in points])
+    if not np.all(np.isfinite(gain) & (gain > 0)):
+        return before
+    return float(np.polyfit(np.log(f), 20 * np.log10(gain), 1)[0])
 
 
 @dataclass

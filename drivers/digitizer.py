@@ -182,6 +182,8 @@ class Digitizer(ScpiInstrument):
         self._preambles: dict[int, Preamble] = {}
         self.segments = 1
         self.trigger_delay_s = 0.0
+        #: Waveform data bytes transferred so far (the codes of every DATA? block).
+        self.bytes_received = 0
 
     @classmethod
     def _open_transport(cls, resource: str, timeout_s: float):
@@ -322,6 +324,32 @@ class Digitizer(ScpiInstrument):
             self.segments = n
         self.check_errors("acquisition mode")
 
+    def set_segmented_record(self, count: int, delay_s: float, duration_s: float,
+                             points: int) -> None:
+        """Segmented acquisition of ``count`` records of ``duration_s`` and ``points``, each
+        starting ``delay_s`` after its trigger, in one message and without reading the error
+        queue (read it once per block with :meth:`check_errors`, before trusting the data)::
+
+            :ACQuire:MODE SEGMented;:ACQuire:SEGMented:COUNt <n>;:WAVeform:SEGMented:ALL ON;
+            :TIMebase:POSition <s>;:TIMebase:RANGe <s>;:WAVeform:POINts <n>
+
+        Raises
+        ------
+        LimitError
+            A count outside 2..1000, a delay outside 0..500 s, a record length or point
+            count the driver refuses; nothing was sent.
+        """
+        n = int(checked_number(count, 2, MAX_SEGMENTS, "segments", self.NAME, "segment count"))
+        delay = checked_number(delay_s, 0.0, 500.0, "s", self.NAME, "trigger delay")
+        cls = type(self)
+        duration = cls.timebase_range.validate(self, duration_s)
+        n_points = cls.points.validate(self, points)
+        self.write(f":ACQuire:MODE SEGMented;:ACQuire:SEGMented:COUNt {n};"
+                   f":WAVeform:SEGMented:ALL ON;:TIMebase:POSition {delay:.9g};"
+                   f":TIMebase:RANGe {duration:.10g};:WAVeform:POINts {n_points:d}")
+        self.segments, self.trigger_delay_s = n, delay
+        self._settings.update(timebase_range=duration, points=n_points)
+
     def set_trigger_delay(self, delay_s: float) -> None:
         """Start each record ``delay_s`` after its trigger (``:TIMebase:POSition``, the
         reference being LEFT)."""
@@ -373,6 +401,7 @@ class Digitizer(ScpiInstrument):
         size = width * self.segments * self._settings.get("points", preamble.points)
         with self.transport.expecting(TRANSFER_FIXED_S + size / TRANSFER_BYTES_PER_S):
             codes = self.transport.query_binary(data, "H" if width == 2 else "B", True)
+        self.bytes_received += codes.nbytes
         if len(codes) != preamble.points * self.segments and n in self._preambles:
             # The record changed behind the cached preamble: ask again, once.
             preamble = Preamble.parse(self.query(":WAVeform:PREamble?"))
