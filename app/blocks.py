@@ -23,11 +23,13 @@ from effmass.app.plan import MIN_SAMPLES_PER_CYCLE, FrequencyPlan, SweepSettings
 
 #: Points of one frequency list (33500B LIST:FREQuency).
 MAX_BLOCK_POINTS = 128
-#: Overheads used to choose blocks, s. Estimates from the emulators' realistic profile
-#: (simulators/timing.py): a block costs the list start delay, one :DIGitize arm/complete
-#: and one transfer per channel; a single point one :DIGitize and one transfer per channel.
-BLOCK_OVERHEAD_S = 0.10
-STEP_OVERHEAD_S = 0.07
+#: Overheads used to choose blocks, s, as measured on the emulators' realistic profile
+#: (simulators/timing.py; bench/sweep_bench.py modes, docs/bench/sweep.md): a list costs its
+#: start delay, one :DIGitize complete, one transfer per channel (with its preamble) and the
+#: error queue, about 0.13 s with the bytes of a block; a point measured on its own (again,
+#: after a failed segment) about 0.1 s.
+BLOCK_OVERHEAD_S = 0.13
+STEP_OVERHEAD_S = 0.10
 #: The scope must be armed before the first step: the list starts this long after it is
 #: loaded, the first point settling meanwhile. The :DIGitize sent once the list's start is
 #: confirmed arms within ARM_ALLOWANCE_S (the 10-30 ms arm time of the realistic profile
@@ -35,7 +37,7 @@ STEP_OVERHEAD_S = 0.07
 LIST_START_DELAY_S = 0.05
 ARM_ALLOWANCE_S = 0.035
 #: Dwell beyond settle + record: the segment must end before the next step, s (relative).
-DWELL_MARGIN = 0.02
+DWELL_MARGIN = 0.005
 #: Highest over lowest frequency of a planned block. The drive is one amplitude for the
 #: whole list, so the level of its points drifts with the rig's gain; the runner ends a
 #: block early where the gain slope measured on the last block predicts more than
@@ -85,7 +87,9 @@ def blocks_for(plan: FrequencyPlan, settings: SweepSettings) -> tuple[Block, ...
     return plan_blocks(plan.frequencies(), settings)
 
 
-def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings) -> tuple[Block, ...]:
+def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings, *,
+                block_overhead_s: float = BLOCK_OVERHEAD_S,
+                step_overhead_s: float = STEP_OVERHEAD_S) -> tuple[Block, ...]:
     """Split the plan into blocks (and single points, blocks of size 1) of least total time.
 
     A dynamic programme over the plan order: the best split of the first ``stop`` points is
@@ -96,6 +100,8 @@ def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings) -> tuple[Bl
     frequencies_hz : ndarray
         The plan's frequencies in sweep order, Hz.
     settings : SweepSettings
+    block_overhead_s, step_overhead_s : float
+        Fixed cost of one list and of one point measured on its own, s.
 
     Returns
     -------
@@ -108,7 +114,7 @@ def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings) -> tuple[Bl
     settle = np.asarray(settings.settle_s(f), float)
     duration = np.array([r.duration_s for r in records])
     points = np.array([r.points for r in records])
-    single = settle + np.asarray(settings.measure_s(f), float) + STEP_OVERHEAD_S
+    single = settle + np.asarray(settings.measure_s(f), float) + step_overhead_s
     dwell = (settle + duration) * (1 + DWELL_MARGIN)
     best = np.full(n + 1, np.inf)
     best[0] = 0.0
@@ -124,7 +130,7 @@ def plan_blocks(frequencies_hz: np.ndarray, settings: SweepSettings) -> tuple[Bl
             if f[hi] > MAX_SPAN * f[lo] or _points(settings, points[lo], duration[lo],
                                                    f[hi]) is None:
                 break
-            cost = best[start] + (stop - start) * dwell[lo] + BLOCK_OVERHEAD_S
+            cost = best[start] + (stop - start) * dwell[lo] + block_overhead_s
             if cost < best[stop]:
                 best[stop], last_start[stop], low_of[stop] = cost, start, lo
     blocks, stop = [], n

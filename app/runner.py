@@ -651,7 +651,9 @@ class SweepRunner:
         costs.dwell_s += dwell_s
         costs.setup_s += t_ask - t0
         costs.start_s += t_started - t_ask + first_extra_s
-        costs.digitize_s += t_done - t_started - first_extra_s - dwell_s
+        # The record waits for the list up to the end of its last segment.
+        costs.digitize_s += t_done - t_started - first_extra_s - dwell_s + design.dwell_s \
+            - design.settle_s - design.duration_s
         costs.transfer_s += t_fetched - t_done
         costs.transfer_bytes += scope.bytes_received - bytes0
         costs.check_s += t_checked - t_fetched

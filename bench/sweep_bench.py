@@ -327,12 +327,66 @@ def _modes_of(settings: SweepSettings) -> dict:
                 rig.close()
                 sim.stop()
         tm = summary.timing
-        out[timing] = {"points": len(points), "virtual_s": virtual, "physics_s": physics,
+        out[timing] = {"blocks": asdict(tm.blocks), "points": len(points), "virtual_s": virtual,
+                       "physics_s": physics,
                        "efficiency": physics / virtual, "round_trips": trips,
                        "records": tm.records, "wall_s": wall,
                        "software_ms": tm.software_s / tm.records * 1e3,
                        "rms_error_g": float(np.sqrt(np.mean(err**2)) * 1e3),
                        "rms_std_g": float(np.sqrt(np.mean(std**2)) * 1e3)}
+    return out
+
+
+def floors(settings: SweepSettings, n_channels: int = 4) -> dict:
+    """The least time the standard plan can take on each timing profile's mean figures
+    (simulators/timing.py), no point failing, no level drift, no software time, s.
+
+    Per step: a record costs the :DIGitize arm + the record + complete; the transfers (the
+    fixed cost, a round trip and the bytes per channel) and the *OPC? to the generator
+    overlap the next point's settle, so a step is arm + measure + complete + max(settle,
+    transfers). Block: the plan split by app.blocks.plan_blocks with the profile's fixed
+    cost of a list (start delay, list start and error queue round trips, complete,
+    preamble + data round trip and fixed cost per channel) and of a point on its own (the
+    per-step cost), the points' dwells and the bytes of every segment.
+    """
+    from effmass.app.blocks import LIST_START_DELAY_S, plan_blocks
+    from effmass.simulators.timing import PROFILES
+
+    f = STANDARD.frequencies()
+    exact = replace(settings, record_quantum=0.0)
+    physics = float(np.sum(exact.settle_s(f) + exact.measure_s(f)))
+    out = {}
+    for name in ("realistic", "ideal"):
+        p = PROFILES[name]
+
+        def mean(span):
+            return (span.low_s + span.high_s) / 2
+
+        rtt, rate = mean(p.round_trip), p.transfer_bytes_per_s
+        points = np.array([settings.record(x).points for x in f])
+        transfers = n_channels * (mean(p.transfer_fixed) + rtt) + \
+            n_channels * 2 * points / rate + rtt
+        step = mean(p.digitize_arm) + mean(p.digitize_complete) + rtt
+        per_step = float(np.sum(step + exact.measure_s(f) + np.maximum(exact.settle_s(f),
+                                                                       transfers)))
+        fixed_list = (LIST_START_DELAY_S + mean(p.digitize_complete) + 3 * rtt
+                      + n_channels * (mean(p.transfer_fixed) + 2 * rtt))
+        single = float(np.mean(step + transfers))
+        blocks = plan_blocks(f, settings, block_overhead_s=fixed_list, step_overhead_s=single)
+        total, lists = 0.0, 0
+        for b in blocks:
+            if b.size == 1:
+                total += float(settings.settle_s(f[b.start]) + settings.measure_s(f[b.start]))
+                total += single
+            else:
+                total += b.size * (b.dwell_s + n_channels * 2 * b.points / rate) + fixed_list
+                lists += 1
+        out[name] = {"physics_s": physics, "per_step_s": per_step,
+                     "per_step_efficiency": physics / per_step,
+                     "per_step_overhead_ms": float(np.mean(step + np.maximum(
+                         transfers - exact.settle_s(f), 0.0)) * 1e3),
+                     "block_s": total, "block_efficiency": physics / total, "lists": lists,
+                     "list_fixed_ms": fixed_list * 1e3, "single_ms": single * 1e3}
     return out
 
 
@@ -479,6 +533,36 @@ def _report(results: dict) -> str:
                              f"{r['efficiency']:.3f} | {r['round_trips']:.2f} | {r['records']} | "
                              f"{r['rms_error_g']:.3f} | {r['rms_std_g']:.3f} | "
                              f"{r['software_ms']:.2f} | {r['wall_s']:.1f} |")
+        lines += ["", "Where block mode's time goes (`python -m bench.sweep_bench modes`, "
+                  "app/runner.py BlockCosts, simulated s summed over the lists of the sweep):", "",
+                  "| profile | lists | points in lists | plan physics of them | dwells | "
+                  "setup | list start + delay | :DIGitize overhead | transfers (MB) | "
+                  "error queue | points again on their own (s) | fit+judge (wall s) | "
+                  "round trips/list |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for timing, r in results["modes"].get("block", {}).items():
+            b = r.get("blocks")
+            if not b:
+                continue
+            lines.append(f"| {timing} | {b['lists']} | {b['points']} | {b['physics_s']:.2f} | "
+                         f"{b['dwell_s']:.2f} | {b['setup_s']:.2f} | {b['start_s']:.2f} | "
+                         f"{b['digitize_s']:.2f} | {b['transfer_s']:.2f} "
+                         f"({b['transfer_bytes'] / 1e6:.2f}) | {b['check_s']:.2f} | "
+                         f"{b['remeasured']} ({b['remeasure_s']:.2f}) | {b['fit_s']:.2f} | "
+                         f"{b['round_trips'] / max(b['lists'], 1):.1f} |")
+        if "floors" in results:
+            lines += ["", "Floors: the least time the standard plan takes on each profile's "
+                      "mean figures, no point failing, no level drift, no software time "
+                      "(`floors()` in bench/sweep_bench.py, figures from simulators/timing.py):",
+                      "", "| profile | physics (s) | per-step floor (s) | per-step efficiency "
+                      "at most | per-step overhead (ms/step) | block floor (s) | block "
+                      "efficiency at most | lists | fixed cost per list (ms) | point on its "
+                      "own (ms) |", "|---|---|---|---|---|---|---|---|---|---|"]
+            for timing, r in results["floors"].items():
+                lines.append(f"| {timing} | {r['physics_s']:.2f} | {r['per_step_s']:.1f} | "
+                             f"{r['per_step_efficiency']:.3f} | {r['per_step_overhead_ms']:.1f} | "
+                             f"{r['block_s']:.1f} | {r['block_efficiency']:.3f} | {r['lists']} | "
+                             f"{r['list_fixed_ms']:.0f} | {r['single_ms']:.0f} |")
         lines += ["", MODES_NOTES, ""]
     from bench.placement_bench import report_section  # it imports this module
 
@@ -503,6 +587,7 @@ def main(argv=None) -> None:
         results["pareto"] = pareto(settings)
     elif args.what == "modes":
         results.setdefault("modes", {}).update(modes(settings))
+        results["floors"] = floors(settings)
     elif args.what == "full":
         results["full"] = full(settings)
         results["full_lean"] = full(replace(settings, monitor_drive=False))
