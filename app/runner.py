@@ -41,7 +41,9 @@ import numpy as np
 
 from effmass.app.blocks import (
     ARM_ALLOWANCE_S,
+    BLOCK_OVERHEAD_S,
     LIST_START_DELAY_S,
+    STEP_OVERHEAD_S,
     Block,
     blocks_for,
     level_stop,
@@ -90,6 +92,8 @@ DRAIN_TIMEOUT_S = 60.0
 #: record longer settle one record per step (docs/bench/sweep.md).
 UNSETTLED_FRACTION = (0.1, 1 / 3)
 MAX_EXTRA_RECORDS = 2
+#: Weight of the newest measurement in the running costs of a list and of a single point.
+COST_WEIGHT = 0.3
 
 #: Records in a row lost to an overdue digitizer reply before the run fails (each costs the
 #: step measured again; a digitizer that is always late is slower than the rig expects).
@@ -375,6 +379,8 @@ class SweepRunner:
         late = 0
         self._extra_records = 0
         self._gain_slope_db = None
+        # What a list and a point on its own cost beyond their dwells, as measured so far.
+        self._list_fixed_s, self._single_fixed_s = BLOCK_OVERHEAD_S, STEP_OVERHEAD_S
         while step.index < len(self._f):
             step = self._between_points(step, bus)
             block = self._block_at(step)
@@ -524,8 +530,11 @@ class SweepRunner:
                 self._gain_slope_db = _gain_slope_db(
                     [final[k][0] for k in indices if final[k][1].action is Action.ADVANCE],
                     self._gain_slope_db)
-            for group in (g for g in again.values() if len(g) > 1):
-                work.append((group, self._again_design(group, final, design, main)))
+            for group in again.values():
+                again_design = self._again_design(group, final, design, main)
+                if not self._list_pays(group, again_design):
+                    continue   # measured again on their own below
+                work.append((group, again_design))
                 # One drive for the list: a clipped segment's level was inside the alarm
                 # window, so the block's drive stays.
                 taken.update({k: replace(final[k][1].step, drive_vpp=drive) for k in group})
@@ -542,12 +551,19 @@ class SweepRunner:
             t = self._now()
             self._set_ranges(ranges, decision.step.ranges)
             self._drive(float(self._f[k]), decision.step.drive_vpp)
-            current = decision.step
+            current, records = decision.step, self.timing.records
             while current.index == k:
                 current = self._measure_point(current, bus, count)
             ranges = current.ranges
+            spent = self._now() - t
             costs.remeasured += 1
-            costs.remeasure_s += self._now() - t
+            costs.remeasure_s += spent
+            f = self._f[k]
+            physics = (self.timing.records - records) * float(self.settings.settle_s(f)
+                                                             + self.settings.measure_s(f))
+            self._single_fixed_s += COST_WEIGHT * (max(spent - physics, 0.0)
+                                                   / (self.timing.records - records)
+                                                   - self._single_fixed_s)
         bus.publish(BlockMeasured(block.start, block.stop))
         if not bus.drain(DRAIN_TIMEOUT_S):
             raise SubscriberFailed(f"the run listeners did not take points {block.start}.."
@@ -581,6 +597,16 @@ class SweepRunner:
             return extra + 1 if extra < MAX_EXTRA_RECORDS and \
                 longer <= self.settings.settle_max_s else extra
         return max(extra - 1, 0) if unsettled < UNSETTLED_FRACTION[0] else extra
+
+    def _list_pays(self, group: list[int], design: Block) -> bool:
+        """Measure ``group`` again in one list rather than point by point? The costs are
+        those measured so far in this run (a list's fixed cost, a point's on its own)."""
+        if len(group) < 2:
+            return False
+        f = self._f[group]
+        alone = float(np.sum(self.settings.settle_s(f) + self.settings.measure_s(f))) \
+            + len(group) * self._single_fixed_s
+        return self._list_fixed_s + len(group) * design.dwell_s < alone
 
     def _again_design(self, group: list[int], final, design: Block, first: bool) -> Block:
         """The list measuring ``group`` again after a list of ``design``: the same settle for
@@ -657,6 +683,7 @@ class SweepRunner:
         costs.transfer_s += t_fetched - t_done
         costs.transfer_bytes += scope.bytes_received - bytes0
         costs.check_s += t_checked - t_fetched
+        self._list_fixed_s += COST_WEIGHT * (t_checked - t0 - dwell_s - self._list_fixed_s)
         costs.round_trips += trips() - trips0
         return results
 

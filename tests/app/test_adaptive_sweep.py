@@ -10,7 +10,7 @@ from effmass.app.adaptive_sweep import (
     point_cost_s,
     z_limit,
 )
-from effmass.app.blocks import plan_blocks
+from effmass.app.blocks import BLOCK_OVERHEAD_S, DWELL_MARGIN, MAX_BLOCK_POINTS, MAX_SPAN, plan_blocks
 from effmass.app.errors import PlanError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.point_plan import PointPlan
@@ -46,7 +46,9 @@ def test_points_cost_their_settle_and_record_and_a_share_of_the_overhead():
     block, step = SweepSettings(), SweepSettings(acquisition="step")
     f = np.array([100.0, 5000.0])
     cost = point_cost_s(f, 20.0, block, 10.0)
-    assert cost[0] == pytest.approx(30.0 / 100.0 * 1.02 + 0.1 / 1, rel=1e-9)
+    shared = min(max((MAX_SPAN - 1) * 100.0 / 10.0, 1), MAX_BLOCK_POINTS)
+    assert cost[0] == pytest.approx(30.0 / 100.0 * (1 + DWELL_MARGIN) + BLOCK_OVERHEAD_S / shared,
+                                    rel=1e-9)
     assert cost[1] < point_cost_s(f, 20.0, step, 10.0)[1]
     assert np.all(point_cost_s(f, 40.0, block, 10.0) > cost)
 
