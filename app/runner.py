@@ -504,6 +504,7 @@ class SweepRunner:
         drive = self._centred_drive(step.drive_vpp, block)
         taken = {k: replace(step, index=k, retries=0, drive_vpp=drive) for k in indices}
         final: dict[int, tuple[PointMeasured, Decision]] = {}
+        notes: dict[int, list[str]] = {}   # warnings per point, published with it
         ranges = step.ranges
         # Neighbouring blocks see the same modes: where the last block's segments mostly
         # needed a longer settle, this one gets it from the start (one record more per
@@ -518,6 +519,7 @@ class SweepRunner:
             ranges = taken[indices[0]].ranges
             for k, result in zip(indices, self._list_records(indices, taken, design, bus)):
                 final[k] = result
+                notes.setdefault(k, []).extend(result[1].warnings)
             again: dict[tuple, list[int]] = {}
             for k in indices:
                 decision = final[k][1]
@@ -542,6 +544,8 @@ class SweepRunner:
         current = step
         for k in range(block.start, block.stop):
             point, decision = final[k]
+            for text in notes[k]:
+                bus.publish(LogMessage("warning", text))
             if decision.action is Action.ABORT:
                 raise LevelAlarm(decision.reason)
             if decision.action is Action.ADVANCE:
@@ -624,8 +628,7 @@ class SweepRunner:
     def _list_records(self, indices: list[int], taken: Mapping[int, StepState], design: Block,
                       bus: EventBus, first_extra_s: float = LIST_START_DELAY_S):
         """One list run of the generator over the points ``indices`` (one scope segment
-        each), transferred and judged: ``(point, decision)`` per point, nothing published
-        but the warnings."""
+        each), transferred and judged: ``(point, decision)`` per point, nothing published."""
         rig, costs = self.rig, self.timing.blocks
         scope = rig.digitizer
         fs = [float(self._f[k]) for k in indices]
@@ -666,7 +669,7 @@ class SweepRunner:
             point, seen = self._evaluate(state, fs[i], f_next, True,
                                          t_first + i * design.dwell_s, segment, self._roles,
                                          settled)
-            results.append((point, self._judged(state, seen, bus)))
+            results.append((point, judge(self.settings, state, seen)))
         costs.fit_s += _perf() - wall
         dwell_s = len(fs) * design.dwell_s
         costs.lists += 1
