@@ -40,6 +40,24 @@ QUERIES = 2000
 PLACEMENTS = ("in-process", "rig process")
 DEMO_DONE = re.compile(r"demo done: acquisition ([\d.]+) s, total ([\d.]+) s")
 
+NOTES = """- The simulated totals agree between the placements (block against `realistic` within
+  a slow reply: which reply is slow depends on how the emulators' threads interleave with
+  the control port's, in one process as in two): the virtual clock stays with the
+  emulators in the child, charged by them, and the runner reads and advances it over the
+  control port as it does in-process. Efficiency and error do not depend on the placement.
+- The wall time does: the rig in its own process is slower, per sweep and for the demo.
+  The runner and the emulators take turns (the runner waits for each reply, an emulator
+  has nothing to do until the next request), so the second process overlaps nothing but
+  adds a wake-up of another process to every exchange, and on this 2-core machine shared by
+  8 engineers the other core is seldom free when the reply is sent (docs/bench/notes.md:
+  cross-process round trips 2.4-12x the in-process ones at load 5-10, equal when both are
+  held on one core). In-process stays the default; `--rig-process` is for machines whose
+  cores are free, and for a rig whose death must be told apart from an instrument fault.
+- The demo's 60 s target: 37.5 s on a quiet machine (load 0.3, before the compiled plant
+  synthesis), 82-98 s in-process at load 12-16 (table above): the demo is CPU-bound
+  (32 s of user CPU of 37.5 s), so under load it stretches with the share of the 2 cores it
+  gets. Where its CPU goes: docs/bench/notes.md."""
+
 
 def _load() -> float:
     return os.getloadavg()[0]
@@ -148,7 +166,7 @@ def report_section() -> list[str]:
         lines.append(f"| {x['mode']} | {x['profile']} | {x['placement']} | {x['load']:.1f} | "
                      f"{x['virtual_s']:.1f} | {x['efficiency']:.3f} | {x['records']} | "
                      f"{x['round_trips']:.2f} | {x['rms_error_g']:.3f} | {x['wall_s']:.1f} |")
-    return lines + [""]
+    return lines + ["", NOTES, ""]
 
 
 def main(argv=None) -> None:

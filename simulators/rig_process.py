@@ -12,9 +12,10 @@ the parent's memory, so no copy of the time exists that could drift.
 ...     sim.pid, sim.resources["control"], sim.config_path, sim.facts.cup_mass_kg
 
 The parent hands the child its options on stdin (pickled: a replay spectrum is an object)
-and reads one JSON line from its stdout: the servers' resources, the rig config written,
-the facts of the rig (`launcher.RigFacts`), or the error that kept the rig from starting
-(re-raised here as the same type, e.g. an unknown sample). The child then waits for its
+and reads one JSON line from its stdout: the servers' resources (the child binds free ports
+itself and reports what it bound, so no port is picked by one process and taken by another
+meanwhile), the rig config written, the facts of the rig (`launcher.RigFacts`), or the error
+that kept the rig from starting (re-raised here as the same type, e.g. an unknown sample). The child then waits for its
 stdin to close: `stop` closes it, and so does the parent's death, so a child never outlives
 the program that started it. The child runs in a session of its own: a Ctrl-C at the
 terminal reaches the runner, which ramps the shaker down through the still-running
