@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from effmass.analysis.spectrum import Spectrum
 from effmass.app.commands.wiring import open_rig, simulated_session
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import SweepRunner
+from effmass.simulators.control import ControlClient
 from effmass.simulators.errors import SimulatorConfigError
 from effmass.simulators.rig_process import RigProcess, SimulatedRigStopped
 
@@ -164,3 +166,14 @@ def test_a_rig_process_does_not_outlive_the_program_that_started_it(tmp_path):
         parent.stdout.close()
     assert _gone(child)
 
+
+
+def test_a_rig_process_replays_a_spectrum_handed_to_it(tmp_path):
+    """The options travel pickled, so a recorded spectrum object reaches the child whole."""
+    f = np.linspace(100.0, 15000.0, 50)
+    recorded = Spectrum(f_hz=f, mass=0.1 + 0.01j * np.sin(f / 1000), stress_pa=2e5,
+                        static_mass_kg=0.1)
+    with RigProcess(config_dir=tmp_path, replay=recorded, timing="ideal") as sim, \
+            ControlClient.from_address(sim.resources["control"]) as hands:
+        assert sim.facts.material == "replay" and hands.preset() == "replay"
+        assert hands.stress_pa() >= 0.0
