@@ -51,8 +51,11 @@ def dask_map(scheduler: str):
                          "or leave --scheduler out to analyse the runs here") from None
     with contextlib.ExitStack() as stack:
         if scheduler == LOCAL:
+            # Loopback only, and an HTTP port of the system's choosing: with the default 8787
+            # a second cluster on the machine turns into a warning (an error under strict tests).
             target = stack.enter_context(LocalCluster(n_workers=LOCAL_WORKERS, threads_per_worker=1,
-                                                      processes=True, dashboard_address=None))
+                                                      processes=True, host="127.0.0.1",
+                                                      dashboard_address="127.0.0.1:0"))
         else:
             # A client that cannot connect raises from its constructor and leaves its event
             # loop's thread running: the address is tried first, on a loop of its own.

@@ -83,7 +83,8 @@ def run(args) -> dict:
     if args.scheduler:
         client = Client(args.scheduler)
     else:
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0")
         client = Client(cluster)
     try:
         futures = {name: [client.submit(coverage_case, args.grains, args.material, seed, stress, noise, nseed,

@@ -57,7 +57,7 @@ def test_runs_fitted_on_a_dask_cluster_give_the_serial_json(campaign_folder, tmp
     serial = json.loads((tmp_path / "serial.json").read_text())
     assert len(serial["runs"]) == 3 and len(serial["failed"]) == 1
     # A cluster in this process (threads, real TCP on 127.0.0.1), reached by its address.
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0",
                                   protocol="tcp", host="127.0.0.1") as cluster:
         code, out, _ = _analyze(capsys, campaign_folder, "--json", tmp_path / "dask.json",
                                 "--scheduler", cluster.scheduler_address)
