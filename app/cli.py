@@ -159,6 +159,20 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--rig", required=True)
     gui_argument(c)
 
+    p = sub.add_parser("gui", help="the operator's window: instruments, campaign, live sweep, "
+                                   "analysis")
+    rig = p.add_mutually_exclusive_group(required=True)
+    rig.add_argument("--rig", help="rig config (TOML)")
+    rig.add_argument("--sim", action="store_true",
+                     help="start the simulated rig in this process and open the window on it")
+    p.add_argument("--campaign", default=None, help="campaign folder to open")
+    p.add_argument("--preset", default="tungsten", choices=["tungsten", "glass", "steel"],
+                   help="simulated sample (--sim)")
+    p.add_argument("--seed", type=int, default=0, help="simulator seed (--sim)")
+    p.add_argument("--realtime", action="store_true", help="simulated rig in real time (--sim)")
+    p.add_argument("--config-dir", default=None,
+                   help="where --sim writes rig.toml and sensors.toml (default: a temporary folder)")
+
     p = sub.add_parser("view", help="show a run file (M1, M2 and quality against f)")
     p.add_argument("run", help="run file (HDF5)")
     p.add_argument("--follow", action="store_true",

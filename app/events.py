@@ -80,6 +80,20 @@ class PointMeasured:
 
 
 @dataclass(frozen=True)
+class StepRecord:
+    """The raw record point ``index`` was measured from (published right after its point).
+
+    ``volts`` maps each recorded signal role to its samples in V at the scope (conditioner
+    output), ``dt`` is the sample interval in s. For views of the raw channels; the run file
+    stores the record only when asked to.
+    """
+
+    index: int
+    dt: float
+    volts: Mapping[str, object]
+
+
+@dataclass(frozen=True)
 class RunPaused:
     """The operator paused the run; the shaker is ramped down while paused."""
 
@@ -120,7 +134,8 @@ class LogMessage:
     text: str
 
 
-Event = RunStart | PointMeasured | BlockMeasured | RunPaused | RunResumed | RunStop | LogMessage
+Event = (RunStart | PointMeasured | StepRecord | BlockMeasured | RunPaused | RunResumed | RunStop
+         | LogMessage)
 
 
 @dataclass

@@ -16,7 +16,7 @@ import numpy as np
 
 from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import MeasurementError
-from effmass.app.events import PointMeasured, RunStart, RunStop
+from effmass.app.events import PointMeasured, RunStart, RunStop, StepRecord
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import SweepRunner
 from effmass.app.storage import layout
@@ -49,6 +49,8 @@ class RunRecorder:
             self.writer.add_point(event.index, point_values(event))
         elif isinstance(event, RunStop):
             self.writer.close(event.status)
+        elif isinstance(event, StepRecord):
+            return  # the raw record follows its point, which waits for the writer's idle()
         else:
             self.writer.flush()  # a pause or a message: no point waits through it
 

@@ -63,6 +63,7 @@ from effmass.app.events import (
     RunResumed,
     RunStart,
     RunStop,
+    StepRecord,
 )
 from effmass.app.level_control import level_step
 from effmass.app.plan import FrequencyPlan, SweepSettings, check_plan
@@ -306,6 +307,8 @@ class SweepRunner:
         run_id = uuid.uuid4().hex
         t_wall = _perf()
         self.timing = StepTiming()
+        # The record each point was measured from, until the point is kept (StepRecord).
+        self._captures: dict[int, object] = {}
         stop = RunStop("failed", "", 0)
         with EventBus(self.subscribers) as bus:
             bus.publish(RunStart(run_id, self.plan, self.settings, dict(metadata or {}),
@@ -434,6 +437,7 @@ class SweepRunner:
         self._steady_s = steady_after(wait, moved, signal)
         point, seen = self._evaluate(step, f, f_next, moved, t_record - self._t0_run, capture,
                                      self._roles, wait.steady_s)
+        self._captures[k] = capture
         decision = self._decide(step, point, seen, bus, count)
         if decision.drive is not None:
             self._drive(*decision.drive)
@@ -459,8 +463,12 @@ class SweepRunner:
 
     def _keep(self, point: PointMeasured, after: StepState, bus: EventBus,
               count: _Counter) -> None:
-        """Publish a kept point; ``after`` is the state that follows it."""
+        """Publish a kept point and the raw record it was measured from; ``after`` is the
+        state that follows it."""
         bus.publish(point)
+        capture = self._captures.pop(point.index)
+        bus.publish(StepRecord(point.index, capture.dt,
+                               {r: capture.volts[self.rig.channels[r]] for r in self._roles}))
         self._kept = after
         count.n += 1
         self._check_listeners(bus, after.index)
@@ -669,6 +677,7 @@ class SweepRunner:
             point, seen = self._evaluate(state, fs[i], f_next, True,
                                          t_first + i * design.dwell_s, segment, self._roles,
                                          settled)
+            self._captures[k] = segment
             results.append((point, judge(self.settings, state, seen)))
         costs.fit_s += _perf() - wall
         dwell_s = len(fs) * design.dwell_s

@@ -14,71 +14,21 @@ from __future__ import annotations
 import datetime
 import signal
 import threading
-import time
 from collections.abc import Mapping
 
-import numpy as np
-from PySide6.QtCore import QEventLoop, Qt, QTimer, Signal
+from PySide6.QtCore import QEventLoop, Qt, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QMainWindow, QPushButton, QVBoxLayout, QWidget
 
-from effmass.app.channels import SIGNAL_ROLES
-from effmass.app.errors import RunStateError
 from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.bridge import EventBridge
+from effmass.app.gui.live_panel import EVENT_UNITS
+from effmass.app.gui.live_trace import LiveTrace
 from effmass.app.gui.options import checked_positive
+from effmass.app.gui.pacing import RedrawPacer
 from effmass.app.gui.sweep_plots import SweepPlots
+from effmass.app.gui.sweep_worker import toggle_pause
 from effmass.app.runner import RunSummary
-from effmass.app.storage import layout
-
-#: Units of what the runner emits (Hz, kg, dB, ratio), as the run file stores them.
-EVENT_UNITS = {
-    "f": layout.FREQUENCY.units,
-    "M1": layout.M1.units,
-    "M2": layout.M2.units,
-    "snr_db": layout.QUALITY_PER_CHANNEL["snr_db"][1],
-    "accel_ratio": layout.QUALITY_SCALARS["accel_ratio"][1],
-}
-
-#: Highest fraction of wall time the GUI thread may spend on events, redraws and painting.
-GUI_CPU_SHARE = 0.1
-
-class _LiveTrace:
-    """Per-point arrays of the current run, filled from events (in plan order by index)."""
-
-    def __init__(self):
-        self.start(None)
-
-    def start(self, event: RunStart | None) -> None:
-        n = event.plan.n_points if event is not None else 0
-        self.n_planned = n
-        self.f_hz = np.full(n, np.nan)
-        self.mass = np.full(n, complex(np.nan, np.nan))
-        self.mass_std = np.full(n, np.nan)
-        self.snr_db = {c: np.full(n, np.nan) for c in SIGNAL_ROLES}
-        self.accel_ratio = np.full(n, np.nan)
-        self.to_measure = n - (event.resume_index if event is not None else 0)
-        self.measured = 0
-        self.last: PointMeasured | None = None
-        self.started_s = time.monotonic()
-
-    def add(self, p: PointMeasured) -> None:
-        i = p.index
-        self.f_hz[i] = p.frequency_hz
-        self.mass[i] = p.mass
-        self.mass_std[i] = p.mass_std
-        for channel, snr in p.quality.snr_db.items():
-            self.snr_db[channel][i] = snr
-        self.accel_ratio[i] = p.quality.accel_ratio
-        self.measured += 1
-        self.last = p
-
-    def seconds_left(self) -> float | None:
-        """Wall time left at the rate measured so far (None before the first point)."""
-        if not self.measured:
-            return None
-        rate = (time.monotonic() - self.started_s) / self.measured
-        return rate * max(self.to_measure - self.measured, 0)
 
 
 class LiveSweepWindow(QMainWindow):
@@ -140,11 +90,8 @@ class LiveSweepWindow(QMainWindow):
         self.bridge = EventBridge(self)
         self.bridge.event.connect(self._on_event, Qt.ConnectionType.QueuedConnection)
         self._worker_done.connect(self._on_worker_done, Qt.ConnectionType.QueuedConnection)
-        self._timer = QTimer(self)
-        self._timer.setInterval(max(int(1000 * self._min_interval_s), 1))
-        self._timer.timeout.connect(self._tick)
-        self._cpu_mark = 0.0
-        self.trace = _LiveTrace()
+        self._pacer = RedrawPacer(self, self._min_interval_s, self.redraw)
+        self.trace = LiveTrace()
         self.run_status = "ready"
         self._dirty = False
         self._pause_requested = False
@@ -162,8 +109,7 @@ class LiveSweepWindow(QMainWindow):
                                         name="effmass-sweep", daemon=True)
         self.run_status = "starting"
         self._set_controls(True)
-        self._cpu_mark = time.thread_time()
-        self._timer.start()
+        self._pacer.start()
         self._worker.start()
 
     @property
@@ -203,7 +149,7 @@ class LiveSweepWindow(QMainWindow):
             self._worker_done.emit()
 
     def _on_worker_done(self) -> None:
-        self._timer.stop()
+        self._pacer.stop()
         self._set_controls(False)
         if self._error is not None:
             self.run_status = f"failed: {self._error}"
@@ -219,32 +165,31 @@ class LiveSweepWindow(QMainWindow):
             self.trace.start(event)
             planned = event.plan.frequencies()
             self.plots.set_frequency_span(float(planned.min()), float(planned.max()))
+            self.plots.begin_live()
             self.run_status = "running"
             self._dirty = True
         elif isinstance(event, RunPaused):
+            self.trace.pause()
             self.run_status = f"paused before point {event.index} (shaker off)"
         elif isinstance(event, RunResumed):
+            self.trace.resume()
             self.run_status = "running"
         elif isinstance(event, LogMessage):
             self.log_label.setText(f"{event.level}: {event.text}")
         elif isinstance(event, RunStop):
             self.run_status = f"{event.status}: {event.reason}"
             self._set_controls(False)
+            self.trace.pause()
             self.redraw()
-
-    def _tick(self) -> None:
-        self.redraw()
-        cpu = time.thread_time()
-        frame_s = cpu - self._cpu_mark  # this thread's time since the last tick, painting too
-        self._cpu_mark = cpu
-        interval = min(max(frame_s / GUI_CPU_SHARE, self._min_interval_s), 1.0)
-        self._timer.setInterval(max(int(1000 * interval), 1))
+            self.plots.end_live()
 
     def redraw(self) -> None:
         """Draw the points received since the last redraw and refresh the status line."""
         if self._dirty:
             t = self.trace
-            self.plots.set_data(t.f_hz, t.mass, t.mass_std, t.snr_db, t.accel_ratio)
+            self.plots.set_data(t.f_hz, t.mass, t.mass_std, t.snr_db, t.accel_ratio, t.drive_vpp,
+                                {"overload": t.overload, "distorted": t.distorted,
+                                 "retried": t.retried})
             self._dirty = False
         self._update_status()
 
@@ -264,15 +209,9 @@ class LiveSweepWindow(QMainWindow):
         self.abort_button.setEnabled(enabled)
 
     def _toggle_pause(self) -> None:
-        try:
-            if self._pause_requested:
-                self.runner.resume()
-            else:
-                self.runner.pause()
-        except RunStateError as exc:  # the run ended or is stopping as the button was pressed
-            self.log_label.setText(f"error: {exc}")
-            return
-        self._pause_requested = not self._pause_requested
+        self._pause_requested, refusal = toggle_pause(self.runner, self._pause_requested)
+        if refusal:
+            self.log_label.setText(refusal)
         self.pause_button.setText("Resume" if self._pause_requested else "Pause")
 
     def closeEvent(self, event) -> None:
@@ -286,7 +225,7 @@ class LiveSweepWindow(QMainWindow):
                 self._update_status()
                 event.ignore()
                 return
-        self._timer.stop()
+        self._pacer.stop()
         super().closeEvent(event)
 
 

@@ -1,24 +1,79 @@
-"""The plots of one sweep over frequency, shared by the live view and the run-file viewer.
+"""The plots of one sweep over frequency, shared by the live views and the run-file viewer.
 
-M1 and M2 with a +-1 std band, the SNR per channel and the accelerometer ratio; the caller
-gives the units for the axis labels (the runner's for the live view, the file's own for the
-viewer) and the arrays to show.
+M1 and M2 with a filled +-1 std band and the earlier runs of a campaign under them (legend
+by stress), marks where a point overloaded, distorted or was re-measured, beside the SNR per
+channel, |a2/a1|, the standard error and the drive level. The caller gives the units for the
+axis labels (the runner's for the live view, the file's own for the viewer).
+
+Drawing is kept to what the scene needs: curves clip to the view and peak-downsample when
+they hold more points than pixels; the finite check is skipped (only finite points are
+passed); during a live sweep the y ranges are set by hand, widened only when a new point
+falls outside them, instead of pyqtgraph's autorange on every redraw (the largest cost of a
+redraw); the earlier runs are drawn once.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pyqtgraph as pg
+from PySide6.QtGui import QColor
 
 from effmass.app.channels import SIGNAL_ROLES
 
-_CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#e8574c", "accel2": "#5cc15c", "drive": "#b0b0b0"}
+CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#e8574c", "accel2": "#5cc15c", "drive": "#b0b0b0"}
+_CURRENT = "#f0c040"
+_BAND = (240, 192, 64, 90)
+#: Marked point kinds: (symbol, colour, legend text).
+MARKS = {"overload": ("x", "#ff4040", "overload"),
+         "distorted": ("t", "#ff9a30", "THD > 1 %"),
+         "retried": ("o", "#40d0ff", "re-measured")}
+_AXIS_WIDTH_PX = 72
+#: Fraction of the data span added around a hand-set y range, so it widens rarely.
+_RANGE_MARGIN = 0.15
+
+
+def plain_axes(plot: pg.PlotItem, left: str, bottom: str) -> None:
+    """Label ``plot``'s axes with unit-carrying text and no automatic SI-prefix rescaling
+    (which would append "(x0.001)" to a label that already names its unit)."""
+    for side, text in (("left", left), ("bottom", bottom)):
+        axis = plot.getAxis(side)
+        axis.enableAutoSIPrefix(False)
+        plot.setLabel(side, text)
+    plot.showGrid(x=True, y=True, alpha=0.3)
+
+
+def fast_curve(plot: pg.PlotItem, pen, name: str | None = None, **options) -> pg.PlotDataItem:
+    """A curve of finite data that clips to the view and peak-downsamples to the pixels."""
+    curve = pg.PlotDataItem(pen=pen, name=name, clipToView=True, autoDownsample=True,
+                            downsampleMethod="peak", skipFiniteCheck=True, **options)
+    plot.addItem(curve)
+    return curve
+
+
+def stress_colour(k: int, n: int) -> QColor:
+    """The colour of run ``k`` of ``n`` in stress order: bright hues from blue (lowest) to
+    red (highest), readable on the dark background."""
+    return QColor.fromHsvF(0.62 * (1 - k / max(n - 1, 1)), 0.75, 1.0)
+
+
+class _Band:
+    """A filled +-std band around one curve."""
+
+    def __init__(self, plot: pg.PlotItem):
+        self.upper = pg.PlotCurveItem(pen=None, skipFiniteCheck=True)
+        self.lower = pg.PlotCurveItem(pen=None, skipFiniteCheck=True)
+        self.fill = pg.FillBetweenItem(self.upper, self.lower, brush=_BAND)
+        plot.addItem(self.fill)
+
+    def set_data(self, x: np.ndarray, y: np.ndarray, std: np.ndarray) -> None:
+        self.upper.setData(x, y + std)
+        self.lower.setData(x, y - std)
 
 
 class SweepPlots(pg.GraphicsLayoutWidget):
-    """M1 and M2 (with a +-1 std band) beside the SNR per channel and |a2/a1|, over frequency.
+    """M1, M2 (+-1 std band, marks, earlier runs) beside SNR, |a2/a1|, M std and drive level.
 
     Parameters
     ----------
@@ -28,44 +83,124 @@ class SweepPlots(pg.GraphicsLayoutWidget):
     Attributes
     ----------
     plots : dict of str -> PlotItem
-        "M1", "M2", "snr_db", "accel_ratio".
+        "M1", "M2", "snr_db", "accel_ratio", "mass_std", "drive_vpp".
     curves : dict of str -> PlotDataItem
-        "M1", "M2", "accel_ratio" and "snr_db_<channel>" for each of ``app.channels.SIGNAL_ROLES``.
+        The current run: "M1", "M2", "accel_ratio", "mass_std", "drive_vpp" and
+        "snr_db_<channel>" for each of ``app.channels.SIGNAL_ROLES``.
+    bands : dict of str -> _Band
+        "M1", "M2": the +-1 std band (``upper``, ``lower`` curves).
+    marks : dict of str -> ScatterPlotItem
+        Keys of :data:`MARKS`, on the M1 plot.
+    overlays : list of (label, PlotDataItem, PlotDataItem)
+        Earlier runs on the M1 and M2 plots.
     """
 
     def __init__(self, units: Mapping[str, str], parent=None):
         super().__init__(parent)
+        self.setBackground("#101010")
         f_label = f"frequency ({units['f']})"
-        titles = {"M1": f"M1 ({units['M1']})", "M2": f"M2 ({units['M2']})",
-                  "snr_db": f"SNR ({units['snr_db']})",
-                  "accel_ratio": f"accelerometer ratio |a2/a1| ({units['accel_ratio']})"}
+        titles = {"M1": f"M1 ({units['M1']})", "snr_db": f"SNR ({units['snr_db']})",
+                  "M2": f"M2 ({units['M2']})",
+                  "accel_ratio": f"|a2/a1| ({units['accel_ratio']})",
+                  "mass_std": f"M std ({units['M1']})", "drive_vpp": "drive (V peak-to-peak)"}
+        cells = ((0, 0), (0, 1), (1, 0), (1, 1), (2, 0), (2, 1))
         self.plots: dict[str, pg.PlotItem] = {}
-        for (name, title), (row, col) in zip(titles.items(), ((0, 0), (1, 0), (0, 1), (1, 1))):
+        for (name, title), (row, col) in zip(titles.items(), cells):
             plot = self.addPlot(row=row, col=col)
-            plot.setLabel("left", title)
-            plot.setLabel("bottom", f_label)
-            plot.showGrid(x=True, y=True, alpha=0.3)
+            plain_axes(plot, title, f_label)
+            # Equal axis widths: x-linked views of different widths would show different spans.
+            plot.getAxis("left").setWidth(_AXIS_WIDTH_PX)
             if self.plots:
                 plot.setXLink(self.plots["M1"])
             self.plots[name] = plot
-        self.bands: dict[str, pg.ErrorBarItem] = {}
+        self.plots["mass_std"].setLogMode(y=True)
+        self.ci.layout.setRowStretchFactor(0, 3)
+        self.ci.layout.setRowStretchFactor(1, 3)
+        self.ci.layout.setRowStretchFactor(2, 2)
+        # The legends sit in a row of their own: inside a plot they cover its curves.
+        self.runs_legend = pg.LegendItem(colCount=5)
+        self.channel_legend = pg.LegendItem(colCount=4)
+        self.addItem(self.runs_legend, row=3, col=0)
+        self.addItem(self.channel_legend, row=3, col=1)
+        self.overlays: list[tuple[str, pg.PlotDataItem, pg.PlotDataItem]] = []
+        self.bands = {name: _Band(self.plots[name]) for name in ("M1", "M2")}
         self.curves: dict[str, pg.PlotDataItem] = {}
-        for name in ("M1", "M2"):
-            self.bands[name] = pg.ErrorBarItem(x=np.empty(0), y=np.empty(0), pen="#808080")
-            self.plots[name].addItem(self.bands[name])
-            self.curves[name] = self.plots[name].plot(pen="#f0c040")
-        self.plots["snr_db"].addLegend(offset=(-10, 10))
+        for name in ("M1", "M2", "accel_ratio", "mass_std", "drive_vpp"):
+            self.curves[name] = fast_curve(self.plots[name], pg.mkPen(_CURRENT, width=2))
+        self.runs_legend.addItem(self.curves["M1"], "this run")
         for channel in SIGNAL_ROLES:
-            self.curves[f"snr_db_{channel}"] = self.plots["snr_db"].plot(
-                pen=_CHANNEL_PENS[channel], name=channel)
-        self.curves["accel_ratio"] = self.plots["accel_ratio"].plot(pen="#f0c040")
+            curve = fast_curve(self.plots["snr_db"], CHANNEL_PENS[channel])
+            self.curves[f"snr_db_{channel}"] = curve
+            self.channel_legend.addItem(curve, channel)
+        self.marks: dict[str, pg.ScatterPlotItem] = {}
+        for name, (symbol, colour, text) in MARKS.items():
+            mark = pg.ScatterPlotItem(symbol=symbol, size=9, pen=pg.mkPen(colour), brush=None)
+            mark.setZValue(10)
+            self.plots["M1"].addItem(mark)
+            self.runs_legend.addItem(mark, text)
+            self.marks[name] = mark
+        self._live = False
+        self._ranged: set[str] = set()
 
+    # -- view ranges ---------------------------------------------------------------------------
     def set_frequency_span(self, low_hz: float, high_hz: float) -> None:
         """Fix the shared frequency axis (the plan's span), so it does not jump per point."""
         self.plots["M1"].setXRange(low_hz, high_hz, padding=0.02)
 
+    def begin_live(self) -> None:
+        """From now on the y ranges are set by hand, widened only when a point leaves them."""
+        self._live = True
+        self._ranged = set()
+        for plot in self.plots.values():
+            plot.disableAutoRange()
+
+    def end_live(self) -> None:
+        """The sweep ended: every plot's y range follows all its data (x keeps the plan's span)."""
+        self._live = False
+        for plot in self.plots.values():
+            plot.enableAutoRange(axis="y")
+
+    def _widen(self, name: str, values: np.ndarray) -> None:
+        if not self._live or values.size == 0:
+            return
+        plot = self.plots[name]
+        low, high = float(values.min()), float(values.max())
+        if name == "mass_std":  # a log axis: its view range is in decades
+            low, high = np.log10(low), np.log10(high)
+        if name in self._ranged:
+            view_low, view_high = plot.viewRange()[1]
+            if view_low <= low and high <= view_high:
+                return
+            low, high = min(low, view_low), max(high, view_high)
+        margin = _RANGE_MARGIN * max(high - low, abs(high) * 1e-3, 1e-12)
+        plot.setYRange(low - margin, high + margin, padding=0)
+        self._ranged.add(name)
+
+    # -- data ------------------------------------------------------------------------------------
+    def set_overlays(self, runs: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> None:
+        """Draw earlier runs under the current one: ``(label, f_hz, complex mass kg)`` each,
+        in stress order; they are drawn once and not touched by :meth:`set_data`."""
+        for _label, m1, m2 in self.overlays:
+            self.plots["M1"].removeItem(m1)
+            self.plots["M2"].removeItem(m2)
+            self.runs_legend.removeItem(m1)
+        self.overlays = []
+        for k, (label, f_hz, mass) in enumerate(runs):
+            shown = np.isfinite(f_hz) & np.isfinite(mass)
+            pen = pg.mkPen(stress_colour(k, len(runs)), width=1.5)
+            m1 = fast_curve(self.plots["M1"], pen)
+            m2 = fast_curve(self.plots["M2"], pen)
+            for curve in (m1, m2):
+                curve.setZValue(-5)
+            m1.setData(f_hz[shown], mass[shown].real)
+            m2.setData(f_hz[shown], mass[shown].imag)
+            self.runs_legend.addItem(m1, label)
+            self.overlays.append((label, m1, m2))
+
     def set_data(self, f_hz: np.ndarray, mass: np.ndarray, mass_std: np.ndarray,
-                 snr_db: Mapping[str, np.ndarray], accel_ratio: np.ndarray) -> None:
+                 snr_db: Mapping[str, np.ndarray], accel_ratio: np.ndarray,
+                 drive_vpp: np.ndarray | None = None,
+                 marks: Mapping[str, np.ndarray] | None = None) -> None:
         """Show one value per frequency; NaN entries (not measured, or bad) are left out.
 
         Parameters
@@ -74,16 +209,33 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             Frequency in Hz, complex mass in kg, its std in kg, |a2/a1|, one per point.
         snr_db : mapping of channel -> ndarray
             SNR per channel in dB; channels not given show no curve.
+        drive_vpp : ndarray, optional
+            Generator amplitude per point, V peak-to-peak.
+        marks : mapping of str -> bool ndarray, optional
+            Points to mark, keys of :data:`MARKS`.
         """
         f_hz = np.asarray(f_hz, dtype=float)
-        series = {"M1": np.real(mass), "M2": np.imag(mass), "accel_ratio": accel_ratio}
+        nan = np.full(f_hz.shape, np.nan)
+        mass = np.asarray(mass, dtype=complex)
+        series = {"M1": mass.real, "M2": mass.imag, "accel_ratio": accel_ratio,
+                  "mass_std": mass_std, "drive_vpp": nan if drive_vpp is None else drive_vpp}
         series.update({f"snr_db_{c}": snr_db[c] for c in SIGNAL_ROLES if c in snr_db})
+        measured = np.isfinite(f_hz)
         for name, curve in self.curves.items():
-            y = np.asarray(series.get(name, np.full(f_hz.shape, np.nan)), dtype=float)
-            shown = np.isfinite(f_hz) & np.isfinite(y)
+            y = np.asarray(series.get(name, nan), dtype=float)
+            shown = measured & np.isfinite(y)
+            if name == "mass_std":
+                shown &= y > 0
             curve.setData(f_hz[shown], y[shown])
+            plot_name = "snr_db" if name.startswith("snr_db") else name
+            self._widen(plot_name, y[shown])
         std = np.asarray(mass_std, dtype=float)
         for name, band in self.bands.items():
             y = series[name]
-            shown = np.isfinite(f_hz) & np.isfinite(y) & np.isfinite(std)
-            band.setData(x=f_hz[shown], y=y[shown], height=2 * std[shown])
+            shown = measured & np.isfinite(y) & np.isfinite(std)
+            band.set_data(f_hz[shown], y[shown], std[shown])
+        for name, mark in self.marks.items():
+            chosen = measured & np.asarray(marks[name], bool) if marks and name in marks \
+                else np.zeros(f_hz.shape, bool)
+            chosen &= np.isfinite(series["M1"])
+            mark.setData(f_hz[chosen], series["M1"][chosen])

@@ -21,3 +21,38 @@ def test_sweep_with_the_live_window_stores_the_run_and_leaves_the_shaker_off(
 def test_viewing_a_missing_file_is_an_operator_error(tmp_path, capsys):
     assert main(["view", str(tmp_path / "none.h5")]) == 2
     assert "none.h5" in capsys.readouterr().err
+
+
+def test_gui_sim_opens_the_operator_window_on_the_simulated_rig(qtbot, tmp_path):
+    from PySide6.QtCore import QTimer
+    from PySide6.QtWidgets import QApplication
+
+    from effmass.app.gui.main_window import OperatorWindow
+
+    seen = []
+
+    def look_and_close():
+        windows = [w for w in QApplication.topLevelWidgets() if isinstance(w, OperatorWindow)]
+        seen.extend((w.isVisible(), w.instruments.table.item(0, 2).text()) for w in windows)
+        for w in windows:
+            w.close()
+
+    QTimer.singleShot(200, look_and_close)
+    assert main(["gui", "--sim", "--config-dir", str(tmp_path / "rig")]) == 0
+    [(visible, identity)] = seen
+    assert visible and identity.startswith("Agilent Technologies,335")
+    assert (tmp_path / "rig" / "rig.toml").exists()
+
+
+def test_a_qt_that_cannot_start_is_an_operator_error_not_an_abort(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "QT_QPA_PLATFORM": "xcb", "DISPLAY": ":97"}   # no such display
+    done = subprocess.run([sys.executable, "-m", "effmass.app.cli", "gui", "--sim",
+                           "--config-dir", str(tmp_path)], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith("effmass gui: error: Qt cannot start (")
+    assert "QT_QPA_PLATFORM=offscreen" in done.stderr

@@ -9,7 +9,8 @@ from PySide6.QtCore import Qt
 
 from effmass.app.errors import PlanError
 from effmass.app.events import LogMessage, PointMeasured
-from effmass.app.gui.live_view import GUI_CPU_SHARE, LiveSweepWindow, run_with_live_view
+from effmass.app.gui.live_view import LiveSweepWindow, run_with_live_view
+from effmass.app.gui.pacing import GUI_CPU_SHARE
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import RunRecorder
 from effmass.app.runner import SweepRunner
@@ -52,7 +53,8 @@ def _window(qtbot, runner):
 
 
 def _curve(window, name):
-    return window.plots.curves[name].getData()
+    curve = window.plots.curves[name]    # the data given, before clipping and downsampling
+    return curve.xData, curve.yData
 
 
 def test_the_window_plots_every_point_the_runner_measured(qtbot, sim):
@@ -76,7 +78,8 @@ def test_the_window_plots_every_point_the_runner_measured(qtbot, sim):
         np.testing.assert_array_equal(x, f)
         np.testing.assert_array_equal(y, values)
     std = np.array([p.mass_std for p in rec.points])
-    np.testing.assert_array_equal(window.plots.bands["M2"].opts["height"], 2 * std)
+    band = window.plots.bands["M2"]
+    np.testing.assert_allclose(band.upper.getData()[1] - band.lower.getData()[1], 2 * std)
     x, y = _curve(window, "M2")
     assert y[np.argmin(np.abs(x - 5800.0))] > 0          # a damped mode: M2 > 0 at its peak
     axes = {name: plot.getAxis("left").labelText for name, plot in window.plots.plots.items()}
@@ -135,13 +138,16 @@ def test_log_messages_show_under_the_plots(qtbot, sim):
 def test_redraws_slow_down_when_drawing_takes_the_gui_thread_too_long(qtbot):
     window = LiveSweepWindow(None, redraw_hz=20.0)
     qtbot.addWidget(window)
-    window._cpu_mark = time.thread_time()
-    while time.thread_time() - window._cpu_mark < 0.03:   # a frame costing 30 ms of CPU
+    pacer = window._pacer
+    pacer.start()
+    pacer.stop()
+    start = time.thread_time()
+    while time.thread_time() - start < 0.03:   # a frame costing 30 ms of CPU
         pass
-    window._tick()
-    assert 0.03 / GUI_CPU_SHARE <= window._timer.interval() / 1000 <= 1.0
-    window._tick()                                         # a cheap frame: back to 20 Hz
-    assert window._timer.interval() == 50
+    pacer.tick()
+    assert 0.03 / GUI_CPU_SHARE <= pacer.timer.interval() / 1000 <= 1.0
+    pacer.tick()                                           # a cheap frame: back to 20 Hz
+    assert pacer.timer.interval() == 50
 
 
 def test_closing_mid_sweep_aborts_safely_and_storage_keeps_every_point(qtbot, sim, tmp_path):

@@ -32,7 +32,8 @@ def _store(writer, indices):
 
 
 def _xy(window, name):
-    return window.plots.curves[name].getData()
+    curve = window.plots.curves[name]    # the data given, before clipping and downsampling
+    return curve.xData, curve.yData
 
 
 def test_viewer_shows_a_run_measured_on_the_simulated_rig(qtbot, sim, tmp_path):

@@ -1,0 +1,294 @@
+"""The operator's window (``effmass gui``): instruments, campaign, live sweep and analysis.
+
+It drives the same campaign, runner and storage as ``effmass campaign turn``: a sweep is the
+campaign's ``run_turn`` (or ``resume_incomplete``) on a worker thread
+(:class:`~app.gui.sweep_worker.SweepWorker`), the window subscribes to the runner's events
+through an :class:`~app.gui.bridge.EventBridge` and redraws on a timer at the display rate,
+never per point, and less often when drawing takes more than :data:`GUI_CPU_SHARE` of the
+GUI thread. The abort button is outside the tabs, always visible, always enabled.
+"""
+
+from __future__ import annotations
+
+import datetime
+from collections.abc import Callable
+from pathlib import Path
+
+from PySide6.QtCore import Qt
+from PySide6.QtWidgets import (
+    QHBoxLayout,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QProgressBar,
+    QPushButton,
+    QTabWidget,
+    QVBoxLayout,
+    QWidget,
+)
+
+from effmass.app.errors import EffmassError
+from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop, StepRecord
+from effmass.app.gui.bridge import EventBridge
+from effmass.app.gui.campaign_panel import CampaignPanel
+from effmass.app.gui.instruments_panel import InstrumentsPanel
+from effmass.app.gui.live_panel import LivePanel
+from effmass.app.gui.pacing import RedrawPacer
+from effmass.app.gui.sweep_worker import SweepWorker, toggle_pause
+from effmass.app.storage.reader import read_run
+from effmass.drivers.errors import InstrumentError
+
+
+class OperatorWindow(QMainWindow):
+    """One window for a whole campaign on ``rig``.
+
+    Parameters
+    ----------
+    rig : app.rig.Rig
+        The opened rig (closed by the caller after the window).
+    set_cap_turns : callable, optional
+        The simulated operator's hand: ``set_cap_turns(turns)`` before each sweep (on the
+        real rig the operator turns the cap, and this is None).
+    redraw_hz : float
+        Highest redraw rate.
+    stop_timeout_s : float
+        How long closing the window waits for an aborted sweep to be safe, s.
+    """
+
+    def __init__(self, rig, *, set_cap_turns: Callable[[float], None] | None = None,
+                 redraw_hz: float = 30.0, stop_timeout_s: float = 30.0, parent=None):
+        super().__init__(parent)
+        self.rig = rig
+        self.set_cap_turns = set_cap_turns
+        self.stop_timeout_s = stop_timeout_s
+        self._min_interval_s = 1.0 / redraw_hz
+        self.setWindowTitle("effmass")
+        self.instruments = InstrumentsPanel(rig)
+        self.campaign_panel = CampaignPanel()
+        self.live = LivePanel()
+        self.tabs = QTabWidget()
+        self.tabs.addTab(self.instruments, "Instruments")
+        self.tabs.addTab(self.campaign_panel, "Campaign")
+        self.tabs.addTab(self.live, "Live sweep")
+
+        self.start_button = QPushButton("Start")
+        self.pause_button = QPushButton("Pause")
+        self.abort_button = QPushButton("ABORT")
+        self.abort_button.setStyleSheet("background-color: #b02020; color: white; font-weight: bold;")
+        self.why_label = QLabel("")
+        self.progress = QProgressBar()
+        self.progress.setTextVisible(True)
+        self.status_label = QLabel("ready")
+        self.log_label = QLabel("")
+        self.log_label.setWordWrap(True)
+        self.log_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.start_button.clicked.connect(self.start_sweep)
+        self.pause_button.clicked.connect(self._toggle_pause)
+        self.abort_button.clicked.connect(lambda: self.abort("aborted by the operator (window)"))
+        bar = QHBoxLayout()
+        for widget in (self.start_button, self.why_label, self.pause_button):
+            bar.addWidget(widget)
+        bar.addWidget(self.progress, stretch=1)
+        bar.addWidget(self.abort_button)
+        layout = QVBoxLayout()
+        layout.addWidget(self.tabs, stretch=1)
+        layout.addLayout(bar)
+        layout.addWidget(self.status_label)
+        layout.addWidget(self.log_label)
+        central = QWidget()
+        central.setLayout(layout)
+        self.setCentralWidget(central)
+        self.resize(1400, 950)
+
+        self.bridge = EventBridge(self)
+        self.bridge.event.connect(self._on_event, Qt.ConnectionType.QueuedConnection)
+        self.worker = SweepWorker(self)
+        self.worker.finished.connect(self._on_finished)
+        self._pacer = RedrawPacer(self, self._min_interval_s, self.redraw)
+        self.redraws = 0
+        self.run_status = "ready"
+        self._paused = False
+        self._stop: RunStop | None = None
+        self.last_result = None
+        self.campaign_panel.turns_changed.connect(self._update_controls)
+        self.campaign_panel.campaign_changed.connect(self._update_controls)
+        self._update_controls()
+
+    # -- controls -------------------------------------------------------------------------------
+    def start_blocker(self) -> str:
+        """Why Start cannot be pressed now ("" if it can)."""
+        panel = self.campaign_panel
+        if self.worker.running:
+            return "a sweep is running"
+        if panel.campaign is None:
+            return "open or create a campaign first (Campaign tab)"
+        if panel.campaign.incomplete_run() is not None:
+            return ""
+        if panel.turns.value is None:
+            return f"cap turns: {panel.turns.problem}"
+        return ""
+
+    def _update_controls(self) -> None:
+        blocker = self.start_blocker()
+        campaign = self.campaign_panel.campaign
+        incomplete = campaign.incomplete_run() if campaign is not None else None
+        self.start_button.setText(f"Continue run {incomplete.index}" if incomplete and not
+                                  self.worker.running else "Start")
+        self.start_button.setEnabled(not blocker)
+        self.start_button.setToolTip(blocker)
+        self.why_label.setText(f"cannot start: {blocker}" if blocker else "")
+        self.pause_button.setEnabled(self.worker.running)
+        self.pause_button.setText("Resume" if self._paused else "Pause")
+
+    def start_sweep(self) -> None:
+        """Start the next run at the typed turn count (or continue the incomplete one)."""
+        if self.start_blocker():
+            return
+        campaign = self.campaign_panel.campaign
+        turns = self.campaign_panel.turns.value
+        progress, hand = self.bridge.subscriber, self.set_cap_turns
+        if campaign.incomplete_run() is not None:
+            def job(execute):
+                return campaign.resume_incomplete(self.rig, progress=progress, execute=execute)
+        else:
+            def job(execute):
+                if hand is not None:
+                    hand(turns)
+                return campaign.run_turn(self.rig, turns, progress=progress, execute=execute)
+        self._paused = False
+        self._stop = None
+        self.log_label.setText("")
+        self.run_status = "starting"
+        self.worker.start(job)
+        self.instruments.set_sweeping(True)
+        self.tabs.setCurrentWidget(self.live)
+        self._pacer.start()
+        self._update_controls()
+        self._update_status()
+
+    def abort(self, reason: str) -> None:
+        """Stop the sweep before its next record: ramp down, output off, points kept."""
+        if not self.worker.running:
+            self.log_label.setText("nothing to abort: no sweep is running (the output is off)")
+            return
+        self.worker.abort(reason)
+        self.run_status = "aborting"
+        self._update_status()
+
+    def _toggle_pause(self) -> None:
+        self._paused, refusal = toggle_pause(self.worker, self._paused)
+        if refusal:
+            self.log_label.setText(refusal)
+        self._update_controls()
+
+    # -- events (GUI thread) --------------------------------------------------------------------
+    def _on_event(self, event) -> None:
+        if isinstance(event, PointMeasured):
+            self.live.on_point(event)
+        elif isinstance(event, StepRecord):
+            self.live.on_record(event)
+        elif isinstance(event, RunStart):
+            self._begin(event)
+        elif isinstance(event, RunPaused):
+            self.live.trace.pause()
+            self.run_status = f"paused before point {event.index} (shaker off)"
+        elif isinstance(event, RunResumed):
+            self.live.trace.resume()
+            self.run_status = "running"
+        elif isinstance(event, LogMessage):
+            self.log_label.setText(f"{event.level}: {event.text}")
+        elif isinstance(event, RunStop):
+            self._stop = event
+            self.live.trace.pause()
+            self.run_status = f"{event.status}: {event.reason}"
+
+    def _begin(self, event: RunStart) -> None:
+        campaign = self.campaign_panel.campaign
+        entry = campaign.runs[-1] if campaign.runs else None
+        earlier = []
+        for run in sorted((r for r in campaign.runs[:-1] if r.status == "completed"),
+                          key=lambda r: r.stress_pa):
+            data = read_run(campaign.folder / run.file)
+            earlier.append((f"{run.stress_pa / 1e3:.0f} kPa", data.f_hz, data.mass))
+        s = campaign.sample
+        context = (f"file {campaign.folder / entry.file}  |  sample {s.material}, M0 "
+                   f"{s.static_mass_kg * 1e3:g} g  |  stress {entry.stress_pa / 1e3:.1f} kPa  |  "
+                   f"cap {entry.turns:g} turns  |  {entry.branch.value} branch")
+        self.live.begin(event, context, earlier)
+        self.progress.setRange(0, max(self.live.trace.to_measure, 1))
+        self.run_status = "running"
+
+    def redraw(self) -> None:
+        """Draw the points received since the last redraw and refresh progress and status."""
+        self.live.redraw()
+        self.redraws += 1
+        self._update_status()
+
+    def _update_status(self) -> None:
+        t = self.live.trace
+        self.progress.setValue(t.measured)
+        parts = []
+        if t.last is not None:
+            parts.append(f"{t.last.frequency_hz:.1f} Hz")
+        parts.append(f"{t.measured} of {t.to_measure} points")
+        left = t.seconds_left()
+        if left is not None and self.worker.running:
+            parts.append(f"{datetime.timedelta(seconds=round(left))} left")
+        self.progress.setFormat("  |  ".join(parts))
+        self.status_label.setText(self.run_status)
+
+    def _on_finished(self, result) -> None:
+        self._pacer.stop()
+        self.live.finish()
+        self.last_result = result
+        self._paused = False
+        if isinstance(result, BaseException):
+            self.run_status = f"the sweep stopped: {_explain(result)}"
+            self.log_label.setText(self._kept_note())
+        else:
+            self.run_status = f"run {result.index}: {result.file} {result.status} " \
+                              f"({result.completed_points} points)"
+        campaign = self.campaign_panel.campaign
+        if campaign is not None:
+            self.campaign_panel.refresh_runs()
+        self.instruments.set_sweeping(False)
+        self._update_controls()
+        self._update_status()
+
+    def _kept_note(self) -> str:
+        campaign = self.campaign_panel.campaign
+        run = campaign.incomplete_run() if campaign is not None else None
+        if run is None:
+            return "nothing was stored"
+        path = Path(campaign.folder) / run.file
+        kept = read_run(path).completed_points if path.exists() else 0
+        return (f"{kept} points of run {run.index} are kept in {path}; fix the cause, then "
+                f"press 'Continue run {run.index}'")
+
+    # -- closing --------------------------------------------------------------------------------
+    def closeEvent(self, event) -> None:
+        if self.worker.running:
+            answer = QMessageBox.question(
+                self, "effmass: a sweep is running",
+                "A sweep is running. Stop it (shaker ramped down, output off, every point "
+                "kept) and close the window?")
+            if answer != QMessageBox.StandardButton.Yes:
+                event.ignore()
+                return
+            self.worker.abort("the window was closed during the sweep")
+            if not self.worker.wait(self.stop_timeout_s):
+                self.run_status = (f"still stopping after {self.stop_timeout_s:g} s (an "
+                                   "instrument not answering?); close again to keep waiting")
+                self._update_status()
+                event.ignore()
+                return
+        self._pacer.stop()
+        super().closeEvent(event)
+
+
+def _explain(error: BaseException) -> str:
+    if isinstance(error, InstrumentError):
+        return f"an instrument stopped answering or refused a command: {error}"
+    if isinstance(error, EffmassError):
+        return str(error)
+    return f"{type(error).__name__}: {error}"

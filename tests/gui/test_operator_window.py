@@ -1,0 +1,155 @@
+"""The operator's window driving a campaign on the fast simulated rig, as an operator would."""
+
+import numpy as np
+import pytest
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtWidgets import QApplication, QMessageBox
+
+from effmass.app.campaign import Campaign
+from effmass.app.gui.main_window import OperatorWindow
+from effmass.app.storage.reader import read_run
+from effmass.simulators.control import ControlClient
+from tests.gui.operator import PLAN, prepared_campaign, save_screenshot
+
+
+@pytest.fixture
+def operator(qtbot, sim, tmp_path):
+    """(window, simulated rig, campaign folder): the window on the rig, no campaign open."""
+    simulated, rig = sim
+    folder = tmp_path / "campaign"
+    prepared_campaign(folder, simulated, rig)
+    with ControlClient.from_address(simulated.resources["control"]) as hands:
+        window = OperatorWindow(rig, set_cap_turns=lambda t: setattr(hands, "cap_turns", t),
+                                stop_timeout_s=10.0)
+        qtbot.addWidget(window)
+        window.show()
+        yield window, simulated, folder
+        window.worker.abort("test ended")
+        window.worker.wait(10.0)
+
+
+def _type(qtbot, field, text):
+    field.edit.clear()
+    qtbot.keyClicks(field.edit, text)
+
+
+def _click(qtbot, button):
+    qtbot.mouseClick(button, Qt.MouseButton.LeftButton)
+
+
+def _finish(qtbot, window, action):
+    with qtbot.waitSignal(window.worker.finished, timeout=20000):
+        action()
+    return window.last_result
+
+
+def _cell(table, row, col):
+    return table.item(row, col).text()
+
+
+def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
+    window, simulated, folder = operator
+    panel = window.campaign_panel
+    assert not window.start_button.isEnabled()
+    assert window.why_label.text() == "cannot start: open or create a campaign first (Campaign tab)"
+    save_screenshot(window, "instruments")
+    table = window.instruments.table
+    rows = {_cell(table, r, 0): r for r in range(table.rowCount())}
+    assert _cell(table, rows["generator"], 2).startswith("Agilent Technologies,335")
+    assert _cell(table, rows["generator"], 3) == "off"
+    assert _cell(table, rows["generator"], 4) == "empty"
+
+    _type(qtbot, panel.turns, "1")
+    assert panel.turns.problem == "open or create a campaign first"
+    panel.folder_edit.setText(str(folder))
+    _click(qtbot, panel.open_button)
+    window.tabs.setCurrentWidget(panel)
+    assert panel.runs_table.rowCount() == 0
+    _type(qtbot, panel.turns, "one")
+    assert panel.turns.message.text() == "'one' is not a number of turns"
+    assert not window.start_button.isEnabled()
+    assert window.why_label.text() == "cannot start: cap turns: 'one' is not a number of turns"
+    _type(qtbot, panel.turns, "50")
+    assert "outside the calibrated range" in panel.turns.message.text()
+    _type(qtbot, panel.turns, "1")
+    campaign = Campaign.open(folder)
+    load = campaign.load_for_turns(1.0)
+    assert panel.turns.message.text() == f"-> {load.stress_pa / 1e3:.1f} kPa on the load branch"
+    assert window.start_button.isEnabled() and window.why_label.text() == ""
+    save_screenshot(window, "campaign")
+
+    # Start, watch points arrive, pause (shaker off, nothing measured), resume, abort.
+    _click(qtbot, window.start_button)
+    trace = window.live.trace
+    qtbot.waitUntil(lambda: trace.measured >= 5, timeout=5000)
+    assert simulated.plant.cap_turns == pytest.approx(1.0)   # the simulated hand turned the cap
+    _click(qtbot, window.pause_button)
+    assert window.pause_button.text() == "Resume"
+    qtbot.waitUntil(lambda: window.run_status.startswith("paused"), timeout=5000)
+    assert not simulated.generator.output_on
+    held, left = trace.measured, trace.seconds_left()
+    qtbot.wait(300)
+    assert trace.measured == held
+    assert trace.seconds_left() == pytest.approx(left)        # a pause does not count as time left
+    _click(qtbot, window.pause_button)
+    qtbot.waitUntil(lambda: trace.measured > held, timeout=5000)
+    assert window.progress.value() > 0 and " of 301 points" in window.progress.format()
+    entry = _finish(qtbot, window, lambda: _click(qtbot, window.abort_button))
+    assert entry.status == "aborted" and held < entry.completed_points < PLAN.n_points
+    assert not simulated.generator.output_on
+    stored = read_run(folder / entry.file)
+    assert stored.completed_points == entry.completed_points == trace.measured
+    assert _cell(panel.runs_table, 0, 4) == "aborted"
+    assert window.start_button.text() == "Continue run 1" and window.start_button.isEnabled()
+    save_screenshot(window, "live_sweep_aborted")
+
+    # Start again: the aborted run is finished from its stored points.
+    entry = _finish(qtbot, window, lambda: _click(qtbot, window.start_button))
+    assert entry.status == "completed" and entry.completed_points == PLAN.n_points
+    stored = read_run(folder / entry.file)
+    curves = window.live.plots.curves
+    measured = np.isfinite(stored.mass.real)
+    np.testing.assert_array_equal(curves["M1"].xData[-10:], stored.f_hz[measured][-10:])
+    np.testing.assert_array_equal(curves["M2"].yData[-10:], stored.mass.imag[measured][-10:])
+
+    # A second cap setting, over the first run.
+    _type(qtbot, panel.turns, "2")
+    second = _finish(qtbot, window, lambda: _click(qtbot, window.start_button))
+    assert second.status == "completed" and second.index == 2
+    stored = read_run(folder / second.file)
+    np.testing.assert_array_equal(curves["M1"].xData, stored.f_hz)
+    np.testing.assert_array_equal(curves["M1"].yData, stored.mass.real)
+    upper = window.live.plots.bands["M2"].upper.getData()[1]
+    np.testing.assert_allclose(upper, stored.mass.imag + stored.mass_std)
+    [(label, m1, _)] = window.live.plots.overlays
+    assert label == f"{campaign.stress_for_turns(1.0) / 1e3:.0f} kPa"
+    assert m1.xData.size == PLAN.n_points
+    assert window.live.context_label.text().startswith(f"file {folder / second.file}")
+    assert "cap 2 turns" in window.live.context_label.text()
+    assert window.live.scope.curves["force"].xData.size > 10
+    axes = {n: p.getAxis("left").labelText for n, p in window.live.plots.plots.items()}
+    assert axes["M1"] == "M1 (kg)" and axes["M2"] == "M2 (kg)"
+    assert [_cell(panel.runs_table, r, 4) for r in range(2)] == ["completed", "completed"]
+    save_screenshot(window, "live_sweep")
+
+
+def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, operator):
+    window, simulated, folder = operator
+    window.campaign_panel.open_campaign(folder)
+    _type(qtbot, window.campaign_panel.turns, "1")
+    _click(qtbot, window.start_button)
+    qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=5000)
+
+    def answer(button):
+        box = QApplication.activeModalWidget()
+        box.button(button).click()
+
+    QTimer.singleShot(50, lambda: answer(QMessageBox.StandardButton.No))
+    window.close()
+    assert window.isVisible() and window.worker.running       # "No": the sweep goes on
+    QTimer.singleShot(50, lambda: answer(QMessageBox.StandardButton.Yes))
+    window.close()
+    assert not window.isVisible() and not window.worker.running
+    assert not simulated.generator.output_on
+    stored = read_run(folder / Campaign.open(folder).runs[0].file)
+    assert stored.status == "aborted" and stored.completed_points >= 3
