@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from effmass.analysis.command import analyze
 from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep, load_request, stage_folder
 from effmass.app.calibration.cap import DEFAULT_PITCH_M, CapCalibration
 from effmass.app.calibration.cup_mass import CupMassCalibration
@@ -386,6 +387,21 @@ class Campaign:
         self.runs[entry.index - 1] = updated
         self.save()
         return updated
+
+    def analysis(self):
+        """The analysis of the completed runs as ``effmass analyze`` makes it, with the press
+        calibration's alpha for Omega and delta (``analysis.command.CampaignAnalysis``).
+
+        Raises
+        ------
+        StorageError
+            No run has completed yet.
+        """
+        spectra = self.spectra()
+        if not spectra:
+            raise StorageError(f"{self.folder} has no completed run yet; measure one first")
+        press = self.cap.press
+        return analyze(spectra, press_alpha=press.alpha, press_alpha_std=press.alpha_std)
 
     def spectra(self):
         """The completed runs as ``analysis.spectrum.Spectrum`` objects, in run order."""

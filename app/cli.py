@@ -173,6 +173,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config-dir", default=None,
                    help="where --sim writes rig.toml and sensors.toml (default: a temporary folder)")
 
+    p = sub.add_parser("figures", help="a campaign's analysis views as PNG and SVG files")
+    p.add_argument("campaign", help="campaign folder")
+    p.add_argument("--out", required=True, help="folder for the figure files")
+
     p = sub.add_parser("view", help="show a run file (M1, M2 and quality against f)")
     p.add_argument("run", help="run file (HDF5)")
     p.add_argument("--follow", action="store_true",

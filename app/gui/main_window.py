@@ -27,8 +27,9 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from effmass.app.errors import EffmassError
+from effmass.app.errors import EffmassError, StorageError
 from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop, StepRecord
+from effmass.app.gui.analysis_panel import AnalysisPanel
 from effmass.app.gui.bridge import EventBridge
 from effmass.app.gui.campaign_panel import CampaignPanel
 from effmass.app.gui.instruments_panel import InstrumentsPanel
@@ -70,6 +71,8 @@ class OperatorWindow(QMainWindow):
         self.tabs.addTab(self.instruments, "Instruments")
         self.tabs.addTab(self.campaign_panel, "Campaign")
         self.tabs.addTab(self.live, "Live sweep")
+        self.analysis = AnalysisPanel(self._campaign_analysis)
+        self.tabs.addTab(self.analysis, "Analysis")
 
         self.start_button = QPushButton("Start")
         self.pause_button = QPushButton("Pause")
@@ -113,6 +116,12 @@ class OperatorWindow(QMainWindow):
         self.campaign_panel.turns_changed.connect(self._update_controls)
         self.campaign_panel.campaign_changed.connect(self._update_controls)
         self._update_controls()
+
+    def _campaign_analysis(self):
+        campaign = self.campaign_panel.campaign
+        if campaign is None:
+            raise StorageError("no campaign is open; open one on the Campaign tab")
+        return campaign.analysis()
 
     # -- controls -------------------------------------------------------------------------------
     def start_blocker(self) -> str:

@@ -132,6 +132,34 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     assert [_cell(panel.runs_table, r, 4) for r in range(2)] == ["completed", "completed"]
     save_screenshot(window, "live_sweep")
 
+    # The analysis views of the two stored runs; a click on a run shows its fit.
+    window.tabs.setCurrentWidget(window.analysis)
+    _click(qtbot, window.analysis.analyse_button)
+    analysis = window.analysis.analysis
+    assert window.analysis.message.text() == "2 runs analysed"
+    assert window.analysis.run_list.count() == 2
+    assert set(window.analysis.views) == {"spectra", "fit", "poles", "scaling", "collapse", "paths"}
+    window.analysis.run_list.setCurrentRow(1)
+    fit_view = window.analysis.views["fit"]
+    selected = window.analysis.runs[1]
+    assert selected.spectrum.stress_pa == pytest.approx(second.stress_pa)
+    model = [c for c in fit_view.ci.getItem(1, 0).listDataItems() if c.name() == "M2 model"]
+    np.testing.assert_array_equal(model[0].yData, selected.fit.reconstructed.imag)
+    assert "Omega' = " in window.analysis.views["scaling"].ci.getItem(0, 0).text
+    assert analysis.scaling is not None
+    for name in window.analysis.views:
+        window.analysis.tabs.setCurrentWidget(window.analysis.views[name])
+        save_screenshot(window, f"analysis_{name}")
+
+    # The same views as files, headless, from the campaign folder.
+    from effmass.app.cli import main
+    out = folder.parent / "figures"
+    assert main(["figures", str(folder), "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert names == {f"{n}.{s}" for n in window.analysis.views for s in ("png", "svg")}
+    assert all((out / n).stat().st_size > 1000 for n in names)
+    assert (out / "poles.svg").read_text().lstrip().startswith("<?xml")
+
 
 def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, operator):
     window, simulated, folder = operator

@@ -1,0 +1,104 @@
+"""The Analysis panel: the campaign's stored runs analysed as ``effmass analyze`` does, drawn
+as the paper's figures; clicking a run shows its fit, poles, parabola and circle."""
+
+from __future__ import annotations
+
+from PySide6.QtWidgets import (
+    QHBoxLayout,
+    QLabel,
+    QListWidget,
+    QPushButton,
+    QSplitter,
+    QTabWidget,
+    QVBoxLayout,
+    QWidget,
+)
+
+from effmass.analysis.errors import AnalysisError
+from effmass.app.errors import EffmassError
+from effmass.app.gui.analysis_views import FIGURES, by_stress, run_label
+
+#: Views that show the selected run (the others show the whole campaign).
+_PER_RUN = ("fit", "poles")
+
+
+class AnalysisPanel(QWidget):
+    """Runs list and the analysis views.
+
+    Parameters
+    ----------
+    analyse : callable
+        ``analyse() -> CampaignAnalysis`` of the open campaign (raises an operator error if
+        there is nothing to analyse).
+
+    Attributes
+    ----------
+    analysis : CampaignAnalysis or None
+    runs : list of RunAnalysis
+        In the list's order (by stress).
+    views : dict of name -> GraphicsLayoutWidget
+    """
+
+    def __init__(self, analyse, parent=None):
+        super().__init__(parent)
+        self._analyse = analyse
+        self.analysis = None
+        self.runs = []
+        self.views = {}
+        self.analyse_button = QPushButton("Analyse the stored runs")
+        self.analyse_button.clicked.connect(self.refresh)
+        self.message = QLabel("press the button to analyse the campaign's completed runs")
+        self.message.setWordWrap(True)
+        self.run_list = QListWidget()
+        self.run_list.currentRowChanged.connect(self.select)
+        self.tabs = QTabWidget()
+        splitter = QSplitter()
+        splitter.addWidget(self.run_list)
+        splitter.addWidget(self.tabs)
+        splitter.setSizes([200, 1100])
+        top = QHBoxLayout()
+        top.addWidget(self.analyse_button)
+        top.addWidget(self.message, stretch=1)
+        layout = QVBoxLayout(self)
+        layout.addLayout(top)
+        layout.addWidget(splitter, stretch=1)
+
+    def refresh(self) -> None:
+        """Analyse the campaign's completed runs again and redraw every view."""
+        try:
+            self.analysis = self._analyse()
+        except (EffmassError, AnalysisError) as exc:
+            self.message.setText(f"cannot analyse: {exc}")
+            return
+        self.runs = list(by_stress(self.analysis))
+        failed = "; ".join(f"{src}: {why}" for src, why in self.analysis.failed)
+        self.message.setText(f"{len(self.runs)} runs analysed" +
+                             (f"; failed: {failed}" if failed else ""))
+        self.run_list.blockSignals(True)
+        self.run_list.clear()
+        for run in self.runs:
+            f = run.fit.omega_star / 6.283185307179586
+            self.run_list.addItem(f"{run_label(run)}  f* {f.real:.0f} Hz")
+        self.run_list.blockSignals(False)
+        current = self.tabs.currentIndex()
+        self.tabs.clear()
+        self.views = {}
+        for name, make in FIGURES.items():
+            self.views[name] = make(self.analysis)
+            self.tabs.addTab(self.views[name], name)
+        self.tabs.setCurrentIndex(max(current, 0))
+        if self.runs:
+            self.run_list.setCurrentRow(0)
+
+    def select(self, row: int) -> None:
+        """Show run ``row``'s fit and poles (a click in the runs list)."""
+        if not 0 <= row < len(self.runs):
+            return
+        for name in _PER_RUN:
+            index = list(FIGURES).index(name)
+            old = self.views[name]
+            self.views[name] = FIGURES[name](self.analysis, self.runs[row])
+            self.tabs.removeTab(index)
+            self.tabs.insertTab(index, self.views[name], name)
+            old.deleteLater()
+        self.tabs.setCurrentIndex(list(FIGURES).index("fit"))
