@@ -30,7 +30,8 @@ def _session(args):
                 folder, preset=args.preset, fast=not args.realtime, seed=args.seed))
             yield rig, hands
     else:
-        with open_rig(args.rig) as rig, simulated_operator(rig) as hands:
+        # The window drives the shaker: a watchdog switches it off if this process dies.
+        with open_rig(args.rig, watchdog=True) as rig, simulated_operator(rig) as hands:
             yield rig, hands
 
 

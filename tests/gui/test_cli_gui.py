@@ -23,25 +23,49 @@ def test_viewing_a_missing_file_is_an_operator_error(tmp_path, capsys):
     assert "none.h5" in capsys.readouterr().err
 
 
-def test_gui_sim_opens_the_operator_window_on_the_simulated_rig(qtbot, tmp_path):
+def _look_and_close_the_window_soon(seen):
     from PySide6.QtCore import QTimer
     from PySide6.QtWidgets import QApplication
 
     from effmass.app.gui.main_window import OperatorWindow
 
-    seen = []
-
     def look_and_close():
-        windows = [w for w in QApplication.topLevelWidgets() if isinstance(w, OperatorWindow)]
-        seen.extend((w.isVisible(), w.instruments.table.item(0, 2).text()) for w in windows)
+        # (a window an earlier test closed is still a top-level widget, hidden)
+        windows = [w for w in QApplication.topLevelWidgets()
+                   if isinstance(w, OperatorWindow) and w.isVisible()]
+        seen.extend(w.instruments.table.item(0, 2).text() for w in windows)
         for w in windows:
             w.close()
 
     QTimer.singleShot(200, look_and_close)
+
+
+def test_gui_sim_opens_the_operator_window_on_the_simulated_rig(qtbot, tmp_path):
+    seen = []
+    _look_and_close_the_window_soon(seen)
     assert main(["gui", "--sim", "--config-dir", str(tmp_path / "rig")]) == 0
-    [(visible, identity)] = seen
-    assert visible and identity.startswith("Agilent Technologies,335")
+    [identity] = seen
+    assert identity.startswith("Agilent Technologies,335")
     assert (tmp_path / "rig" / "rig.toml").exists()
+
+
+def test_gui_on_a_rig_config_opens_the_window_with_its_watchdog(qtbot, monkeypatch, simulated_rig,
+                                                               simulated_rig_config):
+    from effmass.app.rig import Rig
+
+    seen, watched = [], []
+    opened = Rig.open
+
+    def open_and_note(*args, **kwargs):
+        watched.append(kwargs.get("watchdog"))
+        return opened(*args, **kwargs)
+
+    monkeypatch.setattr(Rig, "open", open_and_note)
+    _look_and_close_the_window_soon(seen)
+    assert main(["gui", "--rig", str(simulated_rig_config)]) == 0
+    [identity] = seen
+    assert identity.startswith("Agilent Technologies,335")
+    assert watched == [True] and not simulated_rig.generator.output_on
 
 
 def test_a_qt_that_cannot_start_is_an_operator_error_not_an_abort(tmp_path):

@@ -21,11 +21,16 @@ def operator(qtbot, sim, tmp_path):
     with ControlClient.from_address(simulated.resources["control"]) as hands:
         window = OperatorWindow(rig, set_cap_turns=lambda t: setattr(hands, "cap_turns", t),
                                 stop_timeout_s=10.0)
-        qtbot.addWidget(window)
         window.show()
-        yield window, simulated, folder
-        window.worker.abort("test ended")
-        window.worker.wait(10.0)
+        try:
+            yield window, simulated, folder
+        finally:
+            # Not qtbot.addWidget: pytest-qt closes its widgets before the fixtures' teardown,
+            # and closing mid-sweep asks the operator (a modal box no test would answer).
+            window.worker.abort("test ended")
+            assert window.worker.wait(30.0), "the sweep did not stop within 30 s of an abort"
+            window.close()
+            window.deleteLater()
 
 
 def _type(qtbot, field, text):
@@ -93,7 +98,9 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     assert trace.seconds_left() == pytest.approx(left)        # a pause does not count as time left
     _click(qtbot, window.pause_button)
     qtbot.waitUntil(lambda: trace.measured > held, timeout=5000)
-    assert window.progress.value() > 0 and " of 301 points" in window.progress.format()
+    # The progress bar moves on the next redraw, up to a second after the points it counts.
+    qtbot.waitUntil(lambda: window.progress.value() > held, timeout=5000)
+    assert " of 301 points" in window.progress.format()
     entry = _finish(qtbot, window, lambda: _click(qtbot, window.abort_button))
     assert entry.status == "aborted" and held < entry.completed_points < PLAN.n_points
     assert not simulated.generator.output_on
