@@ -168,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--campaign", default=None, help="campaign folder to open")
     p.add_argument("--preset", default="tungsten", choices=["tungsten", "glass", "steel"],
                    help="simulated sample (--sim)")
-    p.add_argument("--seed", type=int, default=0, help="simulator seed (--sim)")
+    p.add_argument("--seed", type=_seed, default=0, help="simulator seed (--sim)")
     p.add_argument("--realtime", action="store_true", help="simulated rig in real time (--sim)")
     p.add_argument("--config-dir", default=None,
                    help="where --sim writes rig.toml and sensors.toml (default: a temporary folder)")

@@ -39,6 +39,8 @@ BASE = {
     ("replay",): ["replay", "{tmp}/x.csv", "--out", "{tmp}/r.h5"],
     ("analyze",): ["analyze", "{tmp}/x.csv"],
     ("demo",): ["demo", "--out", "{tmp}/demo"],
+    ("gui",): ["gui", "--rig", "{rig}"],
+    ("figures",): ["figures", "{tmp}/camp", "--out", "{tmp}/figures"],
 }
 
 _NUMBER = ["abc", "", "nan", "inf", "-inf", "1e400"]
