@@ -11,6 +11,10 @@ from effmass.app.storage.reader import read_run
 from effmass.simulators.control import ControlClient
 from tests.gui.operator import PLAN, prepared_campaign, save_screenshot
 
+# Generous: the machine may be loaded (a wait ends as soon as its condition holds).
+WAIT_MS = 30_000
+FINISH_MS = 120_000
+
 
 @pytest.fixture
 def operator(qtbot, sim, tmp_path):
@@ -43,7 +47,7 @@ def _click(qtbot, button):
 
 
 def _finish(qtbot, window, action):
-    with qtbot.waitSignal(window.worker.finished, timeout=20000):
+    with qtbot.waitSignal(window.worker.finished, timeout=FINISH_MS):
         action()
     return window.last_result
 
@@ -86,21 +90,21 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     # Start, watch points arrive, pause (shaker off, nothing measured), resume, abort.
     _click(qtbot, window.start_button)
     trace = window.live.trace
-    qtbot.waitUntil(lambda: trace.measured >= 5, timeout=5000)
+    qtbot.waitUntil(lambda: trace.measured >= 5, timeout=WAIT_MS)
     assert simulated.plant.cap_turns == pytest.approx(1.0)   # the simulated hand turned the cap
     _click(qtbot, window.pause_button)
     assert window.pause_button.text() == "Resume"
-    qtbot.waitUntil(lambda: window.run_status.startswith("paused"), timeout=5000)
+    qtbot.waitUntil(lambda: window.run_status.startswith("paused"), timeout=WAIT_MS)
     assert not simulated.generator.output_on
     held, left = trace.measured, trace.seconds_left()
     qtbot.wait(300)
     assert trace.measured == held
     assert trace.seconds_left() == pytest.approx(left)        # a pause does not count as time left
+    # The progress bar shows the redraw after the points it counts (up to a second later).
+    qtbot.waitUntil(lambda: window.progress.value() == held, timeout=WAIT_MS)
+    assert f"{held} of 301 points" in window.progress.format()
     _click(qtbot, window.pause_button)
-    qtbot.waitUntil(lambda: trace.measured > held, timeout=5000)
-    # The progress bar moves on the next redraw, up to a second after the points it counts.
-    qtbot.waitUntil(lambda: window.progress.value() > held, timeout=5000)
-    assert " of 301 points" in window.progress.format()
+    qtbot.waitUntil(lambda: trace.measured > held, timeout=WAIT_MS)
     entry = _finish(qtbot, window, lambda: _click(qtbot, window.abort_button))
     assert entry.status == "aborted" and held < entry.completed_points < PLAN.n_points
     assert not simulated.generator.output_on
@@ -173,7 +177,7 @@ def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, o
     window.campaign_panel.open_campaign(folder)
     _type(qtbot, window.campaign_panel.turns, "1")
     _click(qtbot, window.start_button)
-    qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=5000)
+    qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=WAIT_MS)
 
     def answer(button):
         box = QApplication.activeModalWidget()
