@@ -91,17 +91,55 @@ MODES_NOTES = """- `before`: the per-step runner and drivers as they were when t
   scope's 20-60 ms :DIGitize arm/complete [E], three transfers of 2-5 ms [E], round trips)
   on steps whose physics is 1.3-20 ms; combining messages saves only the processing of the
   writes, which are not waited for. No per-step pattern reaches 0.6 with these figures.
-- Block mode is 2.9x faster against `realistic` (one list run, one :DIGitize and one transfer
-  per channel per block: 1.7 round trips per record) but reaches 0.26, not 0.9. Where its
-  time goes: the segments that fail the step policy (adaptive settle below 4 kHz, where the
-  sharp modes need more than 10 settle cycles; the level alarm where the response drifts
-  within a block at one amplitude) are measured again on their own at the per-step cost; one
-  dwell per list (set by the block's lowest frequency) wastes up to the 5 % span; and each
-  block pays the 50 ms list start delay that lets the scope arm. Its error is 0.092 g against
-  0.069 g per-step: the per-step settles are lengthened by the instrument overheads there.
-- Against `ideal`, block mode is slower than per-step (18.7 s against 12.8 s): with no
-  instrument overhead to save, the dwell waste and the re-measured segments remain. The
-  blocks are chosen with overheads estimated for the realistic profile (app/blocks.py).
+- `block before (00943c1)`: block acquisition as it was before the changes of this table's
+  `block` row, the same command on main at 00943c1 run right before it (one session; the
+  totals are simulated time, which the machine's load does not change). What changed
+  (app/runner.py, app/blocks.py): segments that clip or whose halves disagree are measured
+  again together in a further list per set of channel ranges (unsettled ones with the settle a
+  record taken again would have had, doubled each round up to settle_max_s), where the list
+  and single-point costs measured so far in the run say a list costs less (on `ideal`, where a
+  point on its own costs nothing but its physics, they are measured on their own); the next
+  block settles one record longer where more than a third of a block's segments were not
+  settled (at most two, shrinking once under a tenth); a planned block spans up to 1.5x in
+  frequency and is ended where the rig's gain slope measured on the last block predicts more
+  than 2 dB of level drift at its one drive (which is centred on the block); the segmented
+  setup is one message and the error queue is read once per list; a point's warnings are
+  published with it, the block's points in plan order, and the runner waits for the
+  subscribers to hold them (the run file has flushed them: `BlockMeasured`, `EventBus.drain`,
+  tests/app/test_blocks.py) before the next block starts.
+- Block mode against `realistic`: 39.0 -> 27.9 s (efficiency 0.259 -> 0.363), 4.2x faster than
+  per-step; 0.72 round trips per record. Where its time goes is the breakdown table: the
+  dwells take 14.5 s for 10.4 s of plan physics (one dwell per list, set by its lowest
+  frequency; the extra settle of the blocks near the sharp modes; the longer settles of the
+  points measured again), the 60 list starts with their 50 ms delay 3.3 s, the transfers
+  2.6 s (2.4 MB at 4 MB/s is 0.6 s of it, the rest 4 channels x (2-5 ms + a round trip + the
+  preamble's round trip) per list), :DIGitize complete 1.2 s, 22 points measured on their
+  own 3.1 s.
+- Target 0.9 not met, and not reachable on this profile: the block floor (the plan split
+  by the same dynamic programme with the profile's mean fixed cost of a list, 106 ms, and of a
+  point on its own, 66 ms, every point passing at once, no level drift, no software time) is
+  14.4 s, efficiency 0.70 (one dwell per list of at most 128 points, set by its lowest
+  frequency, wastes time on its higher ones; below 1.5 kHz a 10 Hz step is 0.7-10 % of the
+  frequency). Above the floor the rest is the physics of the sample: on the loose tungsten
+  preset many points below 4 kHz are not settled after the plan's 10 cycles (the sharp
+  modes), so the plan's adaptive settle takes more time than its 10 + 10 cycles; per-step on
+  `ideal`, which charges nothing but physics, records 1766 times for 1490 points and takes
+  12.8 s (efficiency 0.79), the most any mode reaches with these settings on this sample
+  while the physics-bound time stays the plan's 10 + 10 cycles per step (10.12 s).
+- Per-step against `realistic` stays 116.6 s (0.087): the per-step floor on the profile's mean
+  figures is 104.6 s (0.097): every step pays the :DIGitize arm (10-30 ms [E]) and complete
+  (10-30 ms [E]) and, where the next settle is shorter than them, the transfers (4 channels x
+  (2-5 ms [E] + a 1-3 ms round trip [E]) + the bytes): 63 ms per step on steps whose physics
+  averages 6.8 ms. The new per-step target 0.6 would need under 4.5 ms of instrument time
+  per step; no per-step pattern reaches it with these figures (6.54 round trips per record:
+  *OPC? to the generator, :DIGitize...;*OPC?, a DATA? per channel, the preamble and record
+  setup every few steps).
+- Against `ideal`, block mode is 18.7 -> 19.4 s (per-step 12.8 s): with no instrument
+  overhead to save, the dwell waste and the 50 ms list start delay remain; the blocks are
+  planned with the realistic profile's overheads (app/blocks.py). Its rms error 0.139 g
+  against 0.101 g before is one point: 1460 Hz, 2.8 g off (its own std 0.83 g, z = 3.4);
+  without it 0.118 g. Against `realistic` the error is 0.101 g (before 0.104 g), rms std
+  0.062 g (0.065 g).
 - `effmass demo --out DIR` (fast mode, realistic profile, block acquisition) printed
   "demo done: acquisition 49.4 s, total 54.4 s" (56.1 s wall with start-up, load average
   about 5); with `--acquisition step` "total 211.2 s" (load average about 9). Profiled
