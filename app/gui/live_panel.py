@@ -50,7 +50,6 @@ class LivePanel(QWidget):
         layout_.addWidget(self.context_label)
         layout_.addWidget(splitter, stretch=1)
         self.trace = LiveTrace()
-        self._dirty = False
         self._record: StepRecord | None = None
 
     def begin(self, event: RunStart, context: str,
@@ -62,11 +61,9 @@ class LivePanel(QWidget):
         self.plots.set_frequency_span(float(planned.min()), float(planned.max()))
         self.plots.begin_live()
         self.context_label.setText(context)
-        self._dirty = True
 
     def on_point(self, event: PointMeasured) -> None:
         self.trace.add(event)
-        self._dirty = True
 
     def on_record(self, event: StepRecord) -> None:
         self._record = event
@@ -78,12 +75,7 @@ class LivePanel(QWidget):
 
     def redraw(self) -> None:
         """Draw what arrived since the last redraw (nothing if nothing did)."""
-        if self._dirty:
-            t = self.trace
-            self.plots.set_data(t.f_hz, t.mass, t.mass_std, t.snr_db, t.accel_ratio,
-                                t.drive_vpp, {"overload": t.overload, "distorted": t.distorted,
-                                              "retried": t.retried})
-            self._dirty = False
+        self.plots.show_trace(self.trace)
         if self._record is not None:
             r, self._record = self._record, None
             f = self.trace.f_hz[r.index]

@@ -48,6 +48,7 @@ class LiveTrace:
         self.to_measure = n - (event.resume_index if event is not None else 0)
         self.measured = 0
         self.last: PointMeasured | None = None
+        self._new: list[int] = []
         self._active_s = 0.0
         self._since: float | None = time.monotonic() if event is not None else None
 
@@ -65,6 +66,12 @@ class LiveTrace:
         self.retried[i] = q.retries > 0
         self.measured += 1
         self.last = p
+        self._new.append(i)
+
+    def take_new(self) -> np.ndarray:
+        """Indices of the points added since the last call, in the order they came."""
+        new, self._new = np.array(self._new, dtype=int), []
+        return new
 
     def pause(self) -> None:
         """The run paused: the clock of the time-left estimate stops."""

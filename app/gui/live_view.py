@@ -93,7 +93,6 @@ class LiveSweepWindow(QMainWindow):
         self._pacer = RedrawPacer(self, self._min_interval_s, self.redraw)
         self.trace = LiveTrace()
         self.run_status = "ready"
-        self._dirty = False
         self._pause_requested = False
         self._worker: threading.Thread | None = None
         self._summary: RunSummary | None = None
@@ -160,14 +159,12 @@ class LiveSweepWindow(QMainWindow):
     def _on_event(self, event) -> None:
         if isinstance(event, PointMeasured):
             self.trace.add(event)
-            self._dirty = True
         elif isinstance(event, RunStart):
             self.trace.start(event)
             planned = event.plan.frequencies()
             self.plots.set_frequency_span(float(planned.min()), float(planned.max()))
             self.plots.begin_live()
             self.run_status = "running"
-            self._dirty = True
         elif isinstance(event, RunPaused):
             self.trace.pause()
             self.run_status = f"paused before point {event.index} (shaker off)"
@@ -185,12 +182,7 @@ class LiveSweepWindow(QMainWindow):
 
     def redraw(self) -> None:
         """Draw the points received since the last redraw and refresh the status line."""
-        if self._dirty:
-            t = self.trace
-            self.plots.set_data(t.f_hz, t.mass, t.mass_std, t.snr_db, t.accel_ratio, t.drive_vpp,
-                                {"overload": t.overload, "distorted": t.distorted,
-                                 "retried": t.retried})
-            self._dirty = False
+        self.plots.show_trace(self.trace)
         self._update_status()
 
     def _update_status(self) -> None:

@@ -5,11 +5,13 @@ by stress), marks where a point overloaded, distorted or was re-measured, beside
 channel, |a2/a1|, the standard error and the drive level. The caller gives the units for the
 axis labels (the runner's for the live view, the file's own for the viewer).
 
-Drawing is kept to what the scene needs: curves clip to the view and peak-downsample when
-they hold more points than pixels; the finite check is skipped (only finite points are
-passed); during a live sweep the y ranges are set by hand, widened only when a new point
-falls outside them, instead of pyqtgraph's autorange on every redraw (the largest cost of a
-redraw); the earlier runs are drawn once.
+Drawing is kept to what the scene needs (figures: docs/bench/gui.md): the curves and bands
+are :mod:`app.gui.append_items`, so a live redraw sends only the points measured since the
+last one and repaints only the rectangle their segments cover, clipped to the view and
+peak-downsampled where a chunk holds more points than pixels; during a live sweep the y
+ranges are set by hand, widened only when a new point falls outside them, instead of
+pyqtgraph's autorange on every redraw; the earlier runs are drawn once; the axes (whose grid
+lines cover the plots) are cached as pixmaps, so a small repaint does not replay them.
 """
 
 from __future__ import annotations
@@ -19,8 +21,10 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtGui import QColor
+from PySide6.QtWidgets import QGraphicsItem
 
 from effmass.app.channels import SIGNAL_ROLES
+from effmass.app.gui.append_items import AppendBand, AppendCurve
 
 CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#e8574c", "accel2": "#5cc15c", "drive": "#b0b0b0"}
 _CURRENT = "#f0c040"
@@ -36,19 +40,25 @@ _RANGE_MARGIN = 0.15
 
 def plain_axes(plot: pg.PlotItem, left: str, bottom: str) -> None:
     """Label ``plot``'s axes with unit-carrying text and no automatic SI-prefix rescaling
-    (which would append "(x0.001)" to a label that already names its unit)."""
+    (which would append "(x0.001)" to a label that already names its unit); a grid, and
+    the axes cached as pixmaps: with the grid, an axis covers its whole plot, so every
+    repaint of any part of the plot would otherwise replay its ticks, grid and text."""
     for side, text in (("left", left), ("bottom", bottom)):
         axis = plot.getAxis(side)
         axis.enableAutoSIPrefix(False)
+        axis.setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)
         plot.setLabel(side, text)
     plot.showGrid(x=True, y=True, alpha=0.3)
 
 
 def fast_curve(plot: pg.PlotItem, pen, name: str | None = None, **options) -> pg.PlotDataItem:
-    """A curve of finite data that clips to the view and peak-downsamples to the pixels."""
-    curve = pg.PlotDataItem(pen=pen, name=name, clipToView=True, autoDownsample=True,
-                            downsampleMethod="peak", skipFiniteCheck=True, **options)
+    """A curve of finite data, replaced whole by each ``setData`` (a scope record), that
+    clips to the view and peak-downsamples to the pixels."""
+    curve = pg.PlotDataItem(pen=pen, name=name, skipFiniteCheck=True, **options)
     plot.addItem(curve)
+    # After addItem: PlotItem.addItem resets both to its context menu's defaults (off).
+    curve.setClipToView(True)
+    curve.setDownsampling(auto=True, method="peak")
     return curve
 
 
@@ -56,20 +66,6 @@ def stress_colour(k: int, n: int) -> QColor:
     """The colour of run ``k`` of ``n`` in stress order: bright hues from blue (lowest) to
     red (highest), readable on the dark background."""
     return QColor.fromHsvF(0.62 * (1 - k / max(n - 1, 1)), 0.75, 1.0)
-
-
-class _Band:
-    """A filled +-std band around one curve."""
-
-    def __init__(self, plot: pg.PlotItem):
-        self.upper = pg.PlotCurveItem(pen=None, skipFiniteCheck=True)
-        self.lower = pg.PlotCurveItem(pen=None, skipFiniteCheck=True)
-        self.fill = pg.FillBetweenItem(self.upper, self.lower, brush=_BAND)
-        plot.addItem(self.fill)
-
-    def set_data(self, x: np.ndarray, y: np.ndarray, std: np.ndarray) -> None:
-        self.upper.setData(x, y + std)
-        self.lower.setData(x, y - std)
 
 
 class SweepPlots(pg.GraphicsLayoutWidget):
@@ -84,14 +80,14 @@ class SweepPlots(pg.GraphicsLayoutWidget):
     ----------
     plots : dict of str -> PlotItem
         "M1", "M2", "snr_db", "accel_ratio", "mass_std", "drive_vpp".
-    curves : dict of str -> PlotDataItem
+    curves : dict of str -> AppendCurve
         The current run: "M1", "M2", "accel_ratio", "mass_std", "drive_vpp" and
         "snr_db_<channel>" for each of ``app.channels.SIGNAL_ROLES``.
-    bands : dict of str -> _Band
-        "M1", "M2": the +-1 std band (``upper``, ``lower`` curves).
+    bands : dict of str -> AppendBand
+        "M1", "M2": the +-1 std band (``upper``, ``lower`` edges).
     marks : dict of str -> ScatterPlotItem
         Keys of :data:`MARKS`, on the M1 plot.
-    overlays : list of (label, PlotDataItem, PlotDataItem)
+    overlays : list of (label, AppendCurve, AppendCurve)
         Earlier runs on the M1 and M2 plots.
     """
 
@@ -122,14 +118,19 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         self.channel_legend = pg.LegendItem(colCount=4)
         self.addItem(self.runs_legend, row=3, col=0)
         self.addItem(self.channel_legend, row=3, col=1)
-        self.overlays: list[tuple[str, pg.PlotDataItem, pg.PlotDataItem]] = []
-        self.bands = {name: _Band(self.plots[name]) for name in ("M1", "M2")}
-        self.curves: dict[str, pg.PlotDataItem] = {}
+        self.overlays: list[tuple[str, AppendCurve, AppendCurve]] = []
+        self.bands: dict[str, AppendBand] = {}
+        for name in ("M1", "M2"):
+            self.bands[name] = AppendBand(_BAND)
+            self.plots[name].addItem(self.bands[name])
+        self.curves: dict[str, AppendCurve] = {}
         for name in ("M1", "M2", "accel_ratio", "mass_std", "drive_vpp"):
-            self.curves[name] = fast_curve(self.plots[name], pg.mkPen(_CURRENT, width=2))
+            self.curves[name] = AppendCurve(pg.mkPen(_CURRENT, width=1))
+            self.plots[name].addItem(self.curves[name])
         self.runs_legend.addItem(self.curves["M1"], "this run")
         for channel in SIGNAL_ROLES:
-            curve = fast_curve(self.plots["snr_db"], CHANNEL_PENS[channel])
+            curve = AppendCurve(CHANNEL_PENS[channel])
+            self.plots["snr_db"].addItem(curve)
             self.curves[f"snr_db_{channel}"] = curve
             self.channel_legend.addItem(curve, channel)
         self.marks: dict[str, pg.ScatterPlotItem] = {}
@@ -141,6 +142,7 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             self.marks[name] = mark
         self._live = False
         self._ranged: set[str] = set()
+        self._next_index = 0    # of the trace shown by show_trace: first index not drawn yet
 
     # -- view ranges ---------------------------------------------------------------------------
     def set_frequency_span(self, low_hz: float, high_hz: float) -> None:
@@ -148,7 +150,9 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         self.plots["M1"].setXRange(low_hz, high_hz, padding=0.02)
 
     def begin_live(self) -> None:
-        """From now on the y ranges are set by hand, widened only when a point leaves them."""
+        """A run starts: its points are cleared, and from now on the y ranges are set by
+        hand, widened only when a point leaves them."""
+        self.clear_points()
         self._live = True
         self._ranged = set()
         for plot in self.plots.values():
@@ -174,6 +178,9 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             low, high = min(low, view_low), max(high, view_high)
         margin = _RANGE_MARGIN * max(high - low, abs(high) * 1e-3, 1e-12)
         plot.setYRange(low - margin, high + margin, padding=0)
+        # The new transform now, not in the coming paint: items changed during a paint are
+        # painted again in a second one.
+        plot.getViewBox().updateMatrix()
         self._ranged.add(name)
 
     # -- data ------------------------------------------------------------------------------------
@@ -187,28 +194,46 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         self.overlays = []
         for k, (label, f_hz, mass) in enumerate(runs):
             shown = np.isfinite(f_hz) & np.isfinite(mass)
-            pen = pg.mkPen(stress_colour(k, len(runs)), width=1.5)
-            m1 = fast_curve(self.plots["M1"], pen)
-            m2 = fast_curve(self.plots["M2"], pen)
-            for curve in (m1, m2):
+            # One pixel wide: a wider pen is stroked as polygons, several times the cost.
+            pen = pg.mkPen(stress_colour(k, len(runs)), width=1)
+            m1, m2 = AppendCurve(pen), AppendCurve(pen)
+            for curve, plot, part in ((m1, "M1", mass.real), (m2, "M2", mass.imag)):
                 curve.setZValue(-5)
-            m1.setData(f_hz[shown], mass[shown].real)
-            m2.setData(f_hz[shown], mass[shown].imag)
+                self.plots[plot].addItem(curve)
+                curve.append(f_hz[shown], part[shown])
             self.runs_legend.addItem(m1, label)
             self.overlays.append((label, m1, m2))
+
+    def clear_points(self) -> None:
+        """Remove the current run's points (the earlier runs stay). Not ``clear``: the
+        layout widget's own ``clear`` (an instance attribute) removes the plots."""
+        for item in (*self.curves.values(), *self.bands.values()):
+            item.clear()
+        for mark in self.marks.values():
+            mark.clear()
+        self._next_index = 0
 
     def set_data(self, f_hz: np.ndarray, mass: np.ndarray, mass_std: np.ndarray,
                  snr_db: Mapping[str, np.ndarray], accel_ratio: np.ndarray,
                  drive_vpp: np.ndarray | None = None,
                  marks: Mapping[str, np.ndarray] | None = None) -> None:
-        """Show one value per frequency; NaN entries (not measured, or bad) are left out.
+        """Show one value per frequency (replacing what was shown); see :meth:`add_points`."""
+        self.clear_points()
+        self.add_points(f_hz, mass, mass_std, snr_db, accel_ratio, drive_vpp, marks)
+
+    def add_points(self, f_hz: np.ndarray, mass: np.ndarray, mass_std: np.ndarray,
+                   snr_db: Mapping[str, np.ndarray], accel_ratio: np.ndarray,
+                   drive_vpp: np.ndarray | None = None,
+                   marks: Mapping[str, np.ndarray] | None = None) -> None:
+        """Draw points after those shown, in the order given; NaN entries (not measured, or
+        bad) are left out, each curve joining its finite points.
 
         Parameters
         ----------
         f_hz, mass, mass_std, accel_ratio : ndarray
             Frequency in Hz, complex mass in kg, its std in kg, |a2/a1|, one per point.
         snr_db : mapping of channel -> ndarray
-            SNR per channel in dB; channels not given show no curve.
+            SNR per channel in dB; channels not given get no points.
         drive_vpp : ndarray, optional
             Generator amplitude per point, V peak-to-peak.
         marks : mapping of str -> bool ndarray, optional
@@ -226,16 +251,32 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             shown = measured & np.isfinite(y)
             if name == "mass_std":
                 shown &= y > 0
-            curve.setData(f_hz[shown], y[shown])
-            plot_name = "snr_db" if name.startswith("snr_db") else name
-            self._widen(plot_name, y[shown])
+            self._widen("snr_db" if name.startswith("snr_db") else name, y[shown])
+            curve.append(f_hz[shown], y[shown])
         std = np.asarray(mass_std, dtype=float)
         for name, band in self.bands.items():
             y = series[name]
             shown = measured & np.isfinite(y) & np.isfinite(std)
-            band.set_data(f_hz[shown], y[shown], std[shown])
+            band.append(f_hz[shown], y[shown] - std[shown], y[shown] + std[shown])
         for name, mark in self.marks.items():
-            chosen = measured & np.asarray(marks[name], bool) if marks and name in marks \
-                else np.zeros(f_hz.shape, bool)
-            chosen &= np.isfinite(series["M1"])
-            mark.setData(f_hz[chosen], series["M1"][chosen])
+            if marks and name in marks:
+                chosen = measured & np.asarray(marks[name], bool) & np.isfinite(series["M1"])
+                if chosen.any():
+                    mark.addPoints(x=f_hz[chosen], y=series["M1"][chosen])
+
+    def show_trace(self, trace) -> None:
+        """Draw the points a :class:`~app.gui.live_trace.LiveTrace` received since the last
+        call: only those (in plan order), or everything again if one came out of order."""
+        index = trace.take_new()
+        if index.size == 0:
+            return
+        t = trace
+        if index[0] < self._next_index or np.any(np.diff(index) <= 0):
+            index = np.flatnonzero(np.isfinite(t.f_hz))
+            self.clear_points()
+        self.add_points(t.f_hz[index], t.mass[index], t.mass_std[index],
+                        {c: v[index] for c, v in t.snr_db.items()}, t.accel_ratio[index],
+                        t.drive_vpp[index], {"overload": t.overload[index],
+                                             "distorted": t.distorted[index],
+                                             "retried": t.retried[index]})
+        self._next_index = int(index[-1]) + 1

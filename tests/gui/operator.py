@@ -24,8 +24,9 @@ SETTINGS = SweepSettings()
 CALIBRATION_PLAN = FrequencyPlan(start_hz=500.0, stop_hz=2400.0, step_hz=100.0)
 
 
-def prepared_campaign(folder: Path, simulated, rig) -> Campaign:
-    """A new campaign in ``folder`` with calibrations measured on ``simulated``/``rig``."""
+def prepared_campaign(folder: Path, simulated, rig, plan: FrequencyPlan = PLAN) -> Campaign:
+    """A new campaign in ``folder`` (sweeping ``plan``) with calibrations measured on
+    ``simulated``/``rig``."""
     folder.mkdir(parents=True, exist_ok=True)
     with ControlClient.from_address(simulated.resources["control"]) as hands:
         hands.load_empty_cup()
@@ -40,7 +41,7 @@ def prepared_campaign(folder: Path, simulated, rig) -> Campaign:
     sample = Sample(material="tungsten powder", static_mass_kg=model.static_mass_kg)
     for record in (cup.record, press.record):
         record.save(folder.parent / f"{record.kind}.json")
-    return Campaign.create(folder, sample, (cup, press), PLAN, SETTINGS)
+    return Campaign.create(folder, sample, (cup, press), plan, SETTINGS)
 
 
 #: Where a test run leaves a screenshot of each main view (git-ignored) to be looked at.
