@@ -16,11 +16,10 @@ from typing import NamedTuple
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QRectF, Qt
+from PySide6.QtGui import QPainter, QPixmap, QTransform
 
 #: Points per chunk: the work an append repeats; a paint loops over chunks in view.
 CHUNK = 256
-#: Device pixels added around the new segments' rectangle (the pen's width, rounding).
-_PAD_PX = 3.0
 #: Fraction of the data span reserved around the bounding rectangle when it must grow, so it
 #: grows rarely (growing repaints the whole item once).
 _RESERVE = 0.5
@@ -94,6 +93,8 @@ class _AppendItem(pg.GraphicsObject):
     """
 
     COLUMNS = 1
+    #: Device pixels drawn beyond a point (pen width and rounding; a symbol's half size).
+    PAD_PX = 3.0
 
     def __init__(self):
         super().__init__()
@@ -146,7 +147,12 @@ class _AppendItem(pg.GraphicsObject):
         self._shown[:, new] = self._to_plot(self._raw[:, new])
         self._n = old + k
         first = max(old - 1, 0)
-        self._update_chunks(first // CHUNK)
+        chunk = first // CHUNK
+        self._update_chunks(chunk)
+        if self._n - 1 >= (chunk + 1) * CHUNK:
+            # The open chunk closed: from now on it may be drawn downsampled, so all of it
+            # is repainted once (the screen shows what a full repaint would).
+            first = chunk * CHUNK
         self._repaint(first)
 
     def _to_plot(self, raw: np.ndarray) -> np.ndarray:
@@ -180,7 +186,7 @@ class _AppendItem(pg.GraphicsObject):
         # By coordinates: QRectF.contains is False for a rectangle of zero height (a flat run).
         if r.isValid() and r.left() <= x0 and x1 <= r.right() and r.top() <= y0 \
                 and y1 <= r.bottom():
-            pad_x, pad_y = _PAD_PX * self.pixelWidth(), _PAD_PX * self.pixelHeight()
+            pad_x, pad_y = self.PAD_PX * self.pixelWidth(), self.PAD_PX * self.pixelHeight()
             self.update(QRectF(x0 - pad_x, y0 - pad_y, x1 - x0 + 2 * pad_x, y1 - y0 + 2 * pad_y))
             return
         b = self._chunk_bounds
@@ -221,15 +227,19 @@ class _AppendItem(pg.GraphicsObject):
                 return [None, None]
         return [float(values.min()), float(values.max())]
 
+    def _chunks_to_paint(self, p, option) -> tuple[np.ndarray, float]:
+        """The chunks meeting the region being repainted, and the x scale in pixels."""
+        device = p.deviceTransform()
+        scale_x, scale_y = abs(device.m11()), abs(device.m22())
+        if self._n == 0 or scale_x == 0 or scale_y == 0:
+            return np.empty(0, int), scale_x
+        hit = self._chunks_in(self._exposed(p, option, device), self.PAD_PX / scale_x,
+                              self.PAD_PX / scale_y)
+        return hit, scale_x
+
     def paint(self, p, option, widget=None) -> None:
-        if self._n < 2:
-            return
-        t = p.deviceTransform()
-        scale_x, scale_y = abs(t.m11()), abs(t.m22())
-        if scale_x == 0 or scale_y == 0:
-            return
-        hit = self._chunks_in(self._exposed(p, option, t), _PAD_PX / scale_x, _PAD_PX / scale_y)
-        if hit.size == 0:
+        hit, scale_x = self._chunks_to_paint(p, option)
+        if hit.size == 0 or self._n < 2:
             return
         self._prepare(p)
         b = self._chunk_bounds
@@ -237,7 +247,10 @@ class _AppendItem(pg.GraphicsObject):
             part = self._chunk_slice(c)
             points = part.stop - part.start
             pixels = max((b[c, 1] - b[c, 0]) * scale_x, 1.0)
-            per_group = 1 if points <= pixels else int(np.ceil(points / pixels))
+            # The open (last, growing) chunk is drawn whole: its grouping would change with
+            # every point, and only its new part is repainted.
+            closed = part.stop - part.start == CHUNK + 1
+            per_group = 1 if points <= pixels or not closed else int(np.ceil(points / pixels))
             drawn = self._drawn.get(c)
             if drawn is None or drawn[0] != per_group:
                 drawn = (per_group, self._polygon(self._shown[:, part], per_group))
@@ -366,3 +379,47 @@ class AppendBand(_AppendItem):
 
     def _draw(self, p, polygon) -> None:
         p.drawPolygon(polygon)
+
+
+class AppendMarks(_AppendItem):
+    """A symbol at each point (never downsampled: each mark is a point to look at).
+
+    Attributes
+    ----------
+    opts : dict
+        ``symbol``, ``size`` (px), ``pen``, ``brush``: what a legend's sample draws.
+    """
+
+    COLUMNS = 1
+
+    def __init__(self, symbol: str, size: int, pen):
+        super().__init__()
+        self.opts = {"symbol": symbol, "size": size, "pen": pg.mkPen(pen), "brush": None}
+        self.PAD_PX = size / 2 + 2
+        # The symbol drawn once; a paint copies it to each mark's pixel.
+        side = size + 4
+        self._sprite = QPixmap(side, side)
+        self._sprite.fill(Qt.GlobalColor.transparent)
+        painter = QPainter(self._sprite)
+        painter.translate(side / 2, side / 2)
+        pg.graphicsItems.ScatterPlotItem.drawSymbol(painter, symbol, size, self.opts["pen"],
+                                                     pg.mkBrush(None))
+        painter.end()
+
+    def getData(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._raw[0, :self._n].copy(), self._raw[1, :self._n].copy()
+
+    def paint(self, p, option, widget=None) -> None:
+        hit, _ = self._chunks_to_paint(p, option)
+        if hit.size == 0:
+            return
+        shown = np.concatenate([self._shown[:, self._chunk_slice(c)] for c in hit], axis=1)
+        world = p.transform()
+        px = world.m11() * shown[0] + world.m21() * shown[1] + world.dx()
+        py = world.m12() * shown[0] + world.m22() * shown[1] + world.dy()
+        half = self._sprite.width() / 2
+        p.save()
+        p.setTransform(QTransform())          # pixels: the sprite is not scaled
+        for x, y in zip(px.tolist(), py.tolist()):
+            p.drawPixmap(round(x - half), round(y - half), self._sprite)
+        p.restore()

@@ -1,4 +1,10 @@
-"""The raw channels of one step's record, as the scope took them (volts against time)."""
+"""The raw channels of one step's record, as the scope took them (volts against time).
+
+A new record comes with nearly every redraw of a sweep: its ranges are held (widened when a
+record leaves them, narrowed when it fills less than half), not autoranged, so the axes are
+not redrawn for every record; the caption is text over the plot, not its title (a new title
+lays the plot out again and repaints all of it).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,7 @@ import numpy as np
 import pyqtgraph as pg
 
 from effmass.app.channels import SIGNAL_ROLES
+from effmass.app.gui.held_range import HeldRange
 from effmass.app.gui.sweep_plots import CHANNEL_PENS, fast_curve, plain_axes
 
 
@@ -18,6 +25,8 @@ class ScopeView(pg.GraphicsLayoutWidget):
     ----------
     plot : PlotItem
     curves : dict of role -> PlotDataItem
+    caption : TextItem
+        Which record is shown, at the plot's top left.
     """
 
     def __init__(self, parent=None):
@@ -25,7 +34,10 @@ class ScopeView(pg.GraphicsLayoutWidget):
         self.setBackground("#101010")
         self.plot = self.addPlot(row=0, col=0)
         plain_axes(self.plot, "scope input (V)", "time in the record (s)")
-        self.plot.setTitle("no record yet")
+        self.plot.disableAutoRange()
+        self._ranges = [HeldRange(self.plot, axis, shrink_below=0.5) for axis in ("x", "y")]
+        self.caption = pg.TextItem("no record yet", color="#d0d0d0", anchor=(0, 0))
+        self.caption.setParentItem(self.plot.getViewBox())
         legend = pg.LegendItem(colCount=4)
         self.addItem(legend, row=1, col=0)
         self.curves = {}
@@ -35,10 +47,15 @@ class ScopeView(pg.GraphicsLayoutWidget):
 
     def show_record(self, dt_s: float, volts: Mapping[str, np.ndarray], caption: str) -> None:
         """Draw one record: ``volts`` per role (V), sample interval ``dt_s`` (s)."""
+        shown = {role: np.asarray(v, dtype=float) for role, v in volts.items()
+                 if role in self.curves}
+        if shown:
+            longest = max(y.size for y in shown.values())
+            self._ranges[0].include(np.array([0.0, dt_s * max(longest - 1, 1)]), alone=True)
+            self._ranges[1].include(np.concatenate(list(shown.values())), alone=True)
         for role, curve in self.curves.items():
-            if role in volts:
-                y = np.asarray(volts[role], dtype=float)
-                curve.setData(dt_s * np.arange(y.size), y)
+            if role in shown:
+                curve.setData(dt_s * np.arange(shown[role].size), shown[role])
             else:
                 curve.setData([], [])
-        self.plot.setTitle(caption)
+        self.caption.setText(caption)

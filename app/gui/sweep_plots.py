@@ -24,7 +24,8 @@ from PySide6.QtGui import QColor
 from PySide6.QtWidgets import QGraphicsItem
 
 from effmass.app.channels import SIGNAL_ROLES
-from effmass.app.gui.append_items import AppendBand, AppendCurve
+from effmass.app.gui.append_items import AppendBand, AppendCurve, AppendMarks
+from effmass.app.gui.held_range import HeldRange
 
 CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#e8574c", "accel2": "#5cc15c", "drive": "#b0b0b0"}
 _CURRENT = "#f0c040"
@@ -34,8 +35,6 @@ MARKS = {"overload": ("x", "#ff4040", "overload"),
          "distorted": ("t", "#ff9a30", "THD > 1 %"),
          "retried": ("o", "#40d0ff", "re-measured")}
 _AXIS_WIDTH_PX = 72
-#: Fraction of the data span added around a hand-set y range, so it widens rarely.
-_RANGE_MARGIN = 0.15
 
 
 def plain_axes(plot: pg.PlotItem, left: str, bottom: str) -> None:
@@ -85,10 +84,12 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         "snr_db_<channel>" for each of ``app.channels.SIGNAL_ROLES``.
     bands : dict of str -> AppendBand
         "M1", "M2": the +-1 std band (``upper``, ``lower`` edges).
-    marks : dict of str -> ScatterPlotItem
+    marks : dict of str -> AppendMarks
         Keys of :data:`MARKS`, on the M1 plot.
     overlays : list of (label, AppendCurve, AppendCurve)
         Earlier runs on the M1 and M2 plots.
+    ranges : dict of str -> HeldRange
+        The y range of each plot during a live sweep.
     """
 
     def __init__(self, units: Mapping[str, str], parent=None):
@@ -133,15 +134,16 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             self.plots["snr_db"].addItem(curve)
             self.curves[f"snr_db_{channel}"] = curve
             self.channel_legend.addItem(curve, channel)
-        self.marks: dict[str, pg.ScatterPlotItem] = {}
+        self.marks: dict[str, AppendMarks] = {}
         for name, (symbol, colour, text) in MARKS.items():
-            mark = pg.ScatterPlotItem(symbol=symbol, size=9, pen=pg.mkPen(colour), brush=None)
+            mark = AppendMarks(symbol, 9, colour)
             mark.setZValue(10)
             self.plots["M1"].addItem(mark)
             self.runs_legend.addItem(mark, text)
             self.marks[name] = mark
         self._live = False
-        self._ranged: set[str] = set()
+        self.ranges = {name: HeldRange(plot, log=name == "mass_std")
+                       for name, plot in self.plots.items()}
         self._next_index = 0    # of the trace shown by show_trace: first index not drawn yet
 
     # -- view ranges ---------------------------------------------------------------------------
@@ -154,34 +156,15 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         hand, widened only when a point leaves them."""
         self.clear_points()
         self._live = True
-        self._ranged = set()
-        for plot in self.plots.values():
+        for name, plot in self.plots.items():
             plot.disableAutoRange()
+            self.ranges[name].reset()
 
     def end_live(self) -> None:
         """The sweep ended: every plot's y range follows all its data (x keeps the plan's span)."""
         self._live = False
         for plot in self.plots.values():
             plot.enableAutoRange(axis="y")
-
-    def _widen(self, name: str, values: np.ndarray) -> None:
-        if not self._live or values.size == 0:
-            return
-        plot = self.plots[name]
-        low, high = float(values.min()), float(values.max())
-        if name == "mass_std":  # a log axis: its view range is in decades
-            low, high = np.log10(low), np.log10(high)
-        if name in self._ranged:
-            view_low, view_high = plot.viewRange()[1]
-            if view_low <= low and high <= view_high:
-                return
-            low, high = min(low, view_low), max(high, view_high)
-        margin = _RANGE_MARGIN * max(high - low, abs(high) * 1e-3, 1e-12)
-        plot.setYRange(low - margin, high + margin, padding=0)
-        # The new transform now, not in the coming paint: items changed during a paint are
-        # painted again in a second one.
-        plot.getViewBox().updateMatrix()
-        self._ranged.add(name)
 
     # -- data ------------------------------------------------------------------------------------
     def set_overlays(self, runs: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> None:
@@ -251,7 +234,8 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             shown = measured & np.isfinite(y)
             if name == "mass_std":
                 shown &= y > 0
-            self._widen("snr_db" if name.startswith("snr_db") else name, y[shown])
+            if self._live:
+                self.ranges["snr_db" if name.startswith("snr_db") else name].include(y[shown])
             curve.append(f_hz[shown], y[shown])
         std = np.asarray(mass_std, dtype=float)
         for name, band in self.bands.items():
@@ -261,8 +245,7 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         for name, mark in self.marks.items():
             if marks and name in marks:
                 chosen = measured & np.asarray(marks[name], bool) & np.isfinite(series["M1"])
-                if chosen.any():
-                    mark.addPoints(x=f_hz[chosen], y=series["M1"][chosen])
+                mark.append(f_hz[chosen], series["M1"][chosen])
 
     def show_trace(self, trace) -> None:
         """Draw the points a :class:`~app.gui.live_trace.LiveTrace` received since the last
