@@ -46,6 +46,7 @@ from effmass.app.commands.wiring import simulated_session
 from effmass.app.gui.append_items import AppendCurve
 from effmass.app.gui.live_panel import EVENT_UNITS
 from effmass.app.gui.main_window import OperatorWindow
+from effmass.app.gui.pacing import GUI_CPU_SHARE
 from effmass.app.gui.sweep_plots import SweepPlots, plain_axes
 from effmass.app.plan import FrequencyPlan
 from effmass.app.progress import ProgressBar
@@ -310,7 +311,7 @@ def main() -> None:
         f"{max(pair_ratios):.3f}); target at most +5 %.",
         "",
         f"Redraw rate reached during the window's sweeps (configured at most {redraw_hz:g} Hz, "
-        "less when a frame takes more than 10 % of the GUI thread): "
+        f"less when frames would take more than {GUI_CPU_SHARE:.0%} of the wall time): "
         f"{_join(gui, 'rate', '{:.1f}')} Hz; paints of the live plots per redraw: "
         f"{_join(gui, 'paints_per_redraw', '{:.2f}')}; the GUI thread's CPU share of the "
         f"sweep's wall time: {_join(gui, 'cpu_share', '{:.1%}')}.",

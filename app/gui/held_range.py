@@ -2,8 +2,9 @@
 
 pyqtgraph's autorange moves the range, and so redraws the axes' ticks, grid and text (the
 costliest part of a frame) and repaints the whole plot, whenever the data's extent
-changes. A held range widens (with a margin, so it widens rarely) only when values leave
-it, and, if asked, narrows only when they fill less than a given share of it.
+changes. A held range widens only when values leave it, by half their span on each side
+(so they must double their span to leave it again: a few widenings per sweep, however the
+data grows), and, if asked, narrows only when they fill less than a given share of it.
 """
 
 from __future__ import annotations
@@ -11,8 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pyqtgraph as pg
 
-#: Fraction of the data span added on each side when the range is set.
-MARGIN = 0.15
+#: Fraction of the values' span added on each side when the range is set.
+MARGIN = 0.5
+#: Smallest span a range is given, relative to the values' magnitude (a nearly constant
+#: quantity, such as the drive level, then does not widen at each small change).
+MIN_RELATIVE_SPAN = 0.05
 
 
 class HeldRange:
@@ -54,7 +58,8 @@ class HeldRange:
             inside = view_low <= low and high <= view_high
             if inside and high - low >= self.shrink_below * (view_high - view_low):
                 return False
-        margin = MARGIN * max(high - low, abs(high) * 1e-3, 1e-12)
+        magnitude = max(abs(low), abs(high))
+        margin = MARGIN * max(high - low, MIN_RELATIVE_SPAN * magnitude, 1e-12)
         setter = self.plot.setXRange if self.axis == "x" else self.plot.setYRange
         setter(low - margin, high + margin, padding=0)
         # The new transform now, not in the coming paint: items changed during a paint are

@@ -1,8 +1,14 @@
 """The Live sweep panel: the current run over the campaign's earlier runs, its quality, the
-raw channels of the latest step and the run's context (file, sample, stress, turns, branch)."""
+raw channels of the latest step and the run's context (file, sample, stress, turns, branch).
+
+A record comes with every step (hundreds a second in fast mode) and replaces the whole scope
+trace: the scope shows the latest one at most :data:`SCOPE_HZ` times a second, a pace at
+which a waveform can be read, instead of at every redraw of the sweep's curves.
+"""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -14,6 +20,9 @@ from effmass.app.gui.live_trace import LiveTrace
 from effmass.app.gui.scope_view import ScopeView
 from effmass.app.gui.sweep_plots import SweepPlots
 from effmass.app.storage import layout
+
+#: Highest rate at which the scope view shows a new record, Hz.
+SCOPE_HZ = 4.0
 
 #: Units of what the runner emits (Hz, kg, dB, ratio), as the run file stores them.
 EVENT_UNITS = {
@@ -51,6 +60,7 @@ class LivePanel(QWidget):
         layout_.addWidget(splitter, stretch=1)
         self.trace = LiveTrace()
         self._record: StepRecord | None = None
+        self._record_shown_s = -np.inf
 
     def begin(self, event: RunStart, context: str,
               earlier: Sequence[tuple[str, np.ndarray, np.ndarray]] = ()) -> None:
@@ -69,14 +79,17 @@ class LivePanel(QWidget):
         self._record = event
 
     def finish(self) -> None:
-        """The run ended: draw everything and range the plots over their data."""
+        """The run ended: draw everything (the last record too) and range the plots over
+        their data."""
+        self._record_shown_s = -np.inf
         self.redraw()
         self.plots.end_live()
 
     def redraw(self) -> None:
         """Draw what arrived since the last redraw (nothing if nothing did)."""
         self.plots.show_trace(self.trace)
-        if self._record is not None:
-            r, self._record = self._record, None
+        now = time.monotonic()
+        if self._record is not None and now - self._record_shown_s >= 1.0 / SCOPE_HZ:
+            r, self._record, self._record_shown_s = self._record, None, now
             f = self.trace.f_hz[r.index]
             self.scope.show_record(r.dt, r.volts, f"raw record of point {r.index} ({f:.1f} Hz)")

@@ -1,7 +1,9 @@
 """How often a window redraws: at the display rate it asks for, slower when drawing is costly.
 
 The runner and, on the simulated rig, the emulators share the interpreter (GIL) and the cores
-with the GUI thread, so the GUI thread's own CPU time per frame sets the pace.
+with the GUI thread, so the GUI thread's own CPU time per frame sets the pace: a sweep bound
+by the interpreter (the simulated rig in fast mode) is slowed by about the share of time the
+GUI thread holds it, which :data:`GUI_CPU_SHARE` bounds (docs/bench/gui.md).
 """
 
 from __future__ import annotations
@@ -11,8 +13,9 @@ from collections.abc import Callable
 
 from PySide6.QtCore import QTimer
 
-#: Highest fraction of wall time the GUI thread may spend on events, redraws and painting.
-GUI_CPU_SHARE = 0.1
+#: Highest fraction of wall time the GUI thread may spend on events, redraws and painting
+#: (the window may slow a sweep by at most 5 %).
+GUI_CPU_SHARE = 0.04
 #: Slowest pace: the status line still moves once a second.
 MAX_INTERVAL_S = 1.0
 

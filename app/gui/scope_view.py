@@ -1,7 +1,7 @@
 """The raw channels of one step's record, as the scope took them (volts against time).
 
 A new record comes with nearly every redraw of a sweep: its ranges are held (widened when a
-record leaves them, narrowed when it fills less than half), not autoranged, so the axes are
+record leaves them, narrowed when it fills less than a quarter), not autoranged, so the axes are
 not redrawn for every record; the caption is text over the plot, not its title (a new title
 lays the plot out again and repaints all of it).
 """
@@ -35,7 +35,7 @@ class ScopeView(pg.GraphicsLayoutWidget):
         self.plot = self.addPlot(row=0, col=0)
         plain_axes(self.plot, "scope input (V)", "time in the record (s)")
         self.plot.disableAutoRange()
-        self._ranges = [HeldRange(self.plot, axis, shrink_below=0.5) for axis in ("x", "y")]
+        self._ranges = [HeldRange(self.plot, axis, shrink_below=0.25) for axis in ("x", "y")]
         self.caption = pg.TextItem("no record yet", color="#d0d0d0", anchor=(0, 0))
         self.caption.setParentItem(self.plot.getViewBox())
         legend = pg.LegendItem(colCount=4)

@@ -153,12 +153,16 @@ class SweepPlots(pg.GraphicsLayoutWidget):
 
     def begin_live(self) -> None:
         """A run starts: its points are cleared, and from now on the y ranges are set by
-        hand, widened only when a point leaves them."""
+        hand, widened only when a point leaves them; M1 and M2 start over the earlier runs
+        (:meth:`set_overlays` first), where the new one most likely lies."""
         self.clear_points()
         self._live = True
         for name, plot in self.plots.items():
             plot.disableAutoRange()
             self.ranges[name].reset()
+        for _label, m1, m2 in self.overlays:
+            for name, curve in (("M1", m1), ("M2", m2)):
+                self.ranges[name].include(curve.yData)
 
     def end_live(self) -> None:
         """The sweep ended: every plot's y range follows all its data (x keeps the plan's span)."""
