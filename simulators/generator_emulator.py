@@ -22,6 +22,20 @@ trigger output marks every list step, and that a list can be run once like this,
 unverified assumptions of this emulator. A command other than a query ends a running list
 at once (the output stays at the point it was on), so ``OUTPut OFF`` always stops the drive.
 
+Arbitrary waveforms (a multisine): ``[SOURce1:]DATA:ARBitrary <name>,<v1>,<v2>,...`` (values
+-1..+1) and ``DATA:ARBitrary:DAC <name>,<c1>,...`` (codes -32767..+32767) load a waveform into
+volatile memory (ASCII lists; the binary-block forms are not emulated), at least 8 and at
+most 1,000,000 points in all (the 33500B's standard arb memory); a longer one, or one that does
+not fit beside those loaded, is -223 "Too much data", fewer points -222; names of at most 12
+letters, digits or underscores, beginning with a letter (-224 otherwise, also for an unknown
+name). ``FUNCtion:ARBitrary <name>`` selects one, ``FUNCtion:ARBitrary:SRATe <Sa/s>`` (1 uSa/s
+.. 250 MSa/s, clipped with -222; the 33500B data-sheet figure, not checked here) sets its
+sample rate, ``FUNCtion ARB`` plays it: one period of ``points / SRATe`` s, scaled so that
++-1 is +-``VOLTage``/2, through the same plant (every line of the waveform), repeated without
+a gap; the sync output marks the start of each period. ``DATA:VOLatile:CLEar``,
+``DATA:VOLatile:CATalog?``, ``DATA:VOLatile:FREE?``, ``FUNCtion:ARBitrary:POINts?``. The error
+numbers of the refusals are this emulator's choice (the guide's were not at hand).
+
 Model of the output (why the load setting matters): the generator has a 50 ohm source
 impedance and keeps its open-circuit voltage (EMF) internally. ``OUTPut:LOAD`` only tells it
 what it is connected to, so the *displayed* amplitude is EMF * R / (R + 50). The shaker's power
@@ -33,7 +47,8 @@ INF), as on the real instrument.
 Ranges (sine): frequency 1 uHz .. 30 MHz (33522B); amplitude 1 mVpp .. 10 Vpp into 50 ohm (2 mVpp ..
 20 Vpp EMF) with |offset| + amplitude/2 <= 5 V into 50 ohm. A value outside is clipped to the
 limit and error -222 queued ("Data out of range; ... clipped to upper limit"), which is what
-the 33500B does. Only the sine is emulated: another ``FUNCtion`` is refused with -221.
+the 33500B does. Only the sine and the arbitrary waveform are emulated: another ``FUNCtion``
+is refused with -221.
 
 Frequency changes are phase-continuous here (the plant is told so). Whether the real 33500B
 keeps phase on a ``FREQ`` change is not confirmed from public documents; ``PHASe`` changes are
@@ -47,6 +62,9 @@ from __future__ import annotations
 
 import bisect
 import math
+import re
+
+import numpy as np
 
 from effmass.simulators.clock import SimClock
 from effmass.simulators.scpi_parser import (
@@ -72,6 +90,11 @@ EMF_PEAK_MAX_V = 10.0            # +-5 V into 50 ohm
 LIST_MAX_POINTS = 128
 DWELL_RANGE_S = (1e-6, 3600.0)    # estimate: the guide's range was not at hand
 TRIGGER_DELAY_RANGE_S = (0.0, 1000.0)
+ARB_MEMORY_POINTS = 1_000_000     # standard volatile arb memory (Keysight tutorial, instrument-timing.md)
+ARB_MIN_POINTS = 8
+ARB_RATE_RANGE_SA_S = (1e-6, 250e6)
+ARB_DAC_FULL_SCALE = 32767
+ARB_DEFAULT_RATE_SA_S = 40e3
 
 
 # The instrument model keeps its own unit conversions instead of importing the driver's:
@@ -139,6 +162,12 @@ class GeneratorEmulator(ScpiDevice):
         self.trigger_delay_s = 0.0
         self.trigger_count = 1
         self._list_run: tuple[float, float, tuple[float, ...]] | None = None  # t0, dwell, freqs
+        self.function = "SIN"
+        self.sine_hz = self.frequency_hz
+        self.arbs: dict[str, np.ndarray] = {}
+        self.arb_name = ""
+        self.arb_rate = ARB_DEFAULT_RATE_SA_S
+        self._arb_lines: tuple = ()
 
     def inject_reset(self) -> None:
         """Back to the defaults (output off) as if reset behind the controller's back (a
@@ -181,7 +210,8 @@ class GeneratorEmulator(ScpiDevice):
         self._list_run = None
         self.plant.cancel_changes_after(t)
         self._phase_cycles, self._phase_t, self.frequency_hz = cycles, t, frequency
-        self._published = (frequency, self.emf_vpp, self.emf_offset_v, self.output_on)
+        self._published = (frequency, self.emf_vpp, self.emf_offset_v, self.output_on,
+                           self.function, self.arb_name, self.arb_rate)
 
     def _list_phase(self, t: float) -> tuple[float, float]:
         """Carrier phase (cycles) and frequency at ``t`` during or after a list run (the
@@ -212,11 +242,13 @@ class GeneratorEmulator(ScpiDevice):
 
         ``FREQ 1e3;VOLT 0.5;OUTP ON`` is one drive change, not three transients.
         """
-        state = (self.frequency_hz, self.emf_vpp, self.emf_offset_v, self.output_on)
+        state = (self.frequency_hz, self.emf_vpp, self.emf_offset_v, self.output_on,
+                 self.function, self.arb_name, self.arb_rate)
         if self._list_run is not None or (state == self._published and not self._phase_jump):
             return   # a running list has handed the plant its steps already
-        self.plant.set_generator(*state, phase_continuous=not self._phase_jump,
-                                 at=self.timing.now)
+        waveform = {"harmonics": self._arb_lines} if self._arb_lines else {}
+        self.plant.set_generator(*state[:4], phase_continuous=not self._phase_jump,
+                                 at=self.timing.now, **waveform)
         self._published = state
         self._phase_jump = False
 
@@ -245,6 +277,9 @@ class GeneratorEmulator(ScpiDevice):
     def set_frequency(self, value: float) -> None:
         value = self.clamp(value, *FREQUENCY_RANGE_HZ, "frequency")
         self.timing.spend(self.timing.draw(self.timing.profile.frequency_change))
+        self.sine_hz = value
+        if self.function == "ARB":
+            return               # the sine's frequency, for when FUNCtion SIN returns
         self._rephase()
         self.frequency_hz = value
 
@@ -285,9 +320,86 @@ class GeneratorEmulator(ScpiDevice):
     def _function(self, call: Call) -> None:
         shape = parse_choice(call.arg(), ["SINusoid", "SQUare", "TRIangle", "RAMP", "PULSe",
                                           "PRBS", "NOISe", "ARB", "DC"])
-        if shape != "SIN":
+        if shape not in ("SIN", "ARB"):
             raise ScpiError(-221, f"FUNCtion {shape}: the simulated generator produces "
-                                  "only SINusoid")
+                                  "only SINusoid and ARB")
+        if shape == "ARB" and self.arb_name not in self.arbs:
+            raise ScpiError(-221, "FUNCtion ARB: no arbitrary waveform selected; load one with "
+                                  "DATA:ARBitrary and select it with FUNCtion:ARBitrary")
+        if shape == "ARB" and self.frequency_mode == "LIST":
+            raise ScpiError(-221, "FUNCtion ARB with FREQuency:MODE LIST: set the mode to CW first")
+        self._rephase()
+        if shape == "SIN" and self.function == "ARB":
+            self.frequency_hz = self.sine_hz
+        self.function = shape
+        self._play_arb()
+
+    def _play_arb(self) -> None:
+        """In ARB mode: the carrier is the waveform's period, its lines go to the plant."""
+        if self.function != "ARB":
+            self._arb_lines = ()
+            return
+        self._rephase()
+        wave = self.arbs[self.arb_name]
+        n = wave.size
+        spectrum = np.fft.rfft(wave)
+        k = np.arange(1, spectrum.size)
+        c = np.conj(2.0 * spectrum[1:] / n)
+        if n % 2 == 0:
+            c[-1] /= 2.0                 # the Nyquist line is counted once
+        keep = np.abs(c) > 1e-12 * max(float(np.max(np.abs(c), initial=0.0)), 1e-300)
+        self._arb_lines = tuple(zip(k[keep].tolist(), c[keep].tolist()))
+        self.frequency_hz = self.arb_rate / n
+
+    def _arb_data(self, call: Call, dac: bool) -> None:
+        if len(call.args) < 2:
+            raise ScpiError(-109, "DATA:ARBitrary needs a name and the waveform's points")
+        name = self._arb_name_arg(call.arg(0))
+        count = len(call.args) - 1
+        if count < ARB_MIN_POINTS:
+            raise ScpiError(-222, f"an arbitrary waveform needs at least {ARB_MIN_POINTS} points, "
+                                  f"got {count}")
+        used = sum(w.size for n, w in self.arbs.items() if n != name)
+        if used + count > ARB_MEMORY_POINTS:
+            raise ScpiError(-223, f"{count} points do not fit in the arb memory "
+                                  f"({ARB_MEMORY_POINTS - used} of {ARB_MEMORY_POINTS} free); "
+                                  "DATA:VOLatile:CLEar first")
+        try:
+            values = np.array([float(v) for v in call.args[1:]])
+        except ValueError:
+            raise ScpiError(-104, "DATA:ARBitrary: the points must be numbers") from None
+        limit = ARB_DAC_FULL_SCALE if dac else 1.0
+        if not np.all(np.isfinite(values)) or np.any(np.abs(values) > limit):
+            raise ScpiError(-222, f"arbitrary waveform points must lie in -{limit:g}..{limit:g}")
+        if self.function == "ARB" and name == self.arb_name:
+            raise ScpiError(-221, f"waveform {name} is playing; select another or FUNCtion SIN first")
+        self.arbs[name] = values / limit
+
+    def _arb_name_arg(self, text: str) -> str:
+        name = text.strip().strip('"').upper()
+        if not re.fullmatch(r"[A-Z][A-Z0-9_]{0,11}", name):
+            raise ScpiError(-224, f"arb name {text!r}: at most 12 letters, digits or '_', "
+                                  "beginning with a letter")
+        return name
+
+    def _arb_select(self, call: Call) -> None:
+        name = self._arb_name_arg(call.arg())
+        if name not in self.arbs:
+            raise ScpiError(-224, f"no arbitrary waveform {name} in volatile memory")
+        self.arb_name = name
+        self._play_arb()
+
+    def _arb_rate(self, call: Call) -> None:
+        value = parse_number(call.arg(), minimum=ARB_RATE_RANGE_SA_S[0],
+                             maximum=ARB_RATE_RANGE_SA_S[1], default=ARB_DEFAULT_RATE_SA_S)
+        self.arb_rate = self.clamp(value, *ARB_RATE_RANGE_SA_S, "arb sample rate (Sa/s)")
+        self._play_arb()
+
+    def _arb_clear(self, call: Call) -> None:
+        if self.function == "ARB":
+            raise ScpiError(-221, "DATA:VOLatile:CLEar while an arb plays; FUNCtion SIN first")
+        self.arbs.clear()
+        self.arb_name = ""
 
     def _frequency(self, call: Call) -> None:
         self.set_frequency(parse_number(call.arg(), minimum=FREQUENCY_RANGE_HZ[0],
@@ -297,7 +409,7 @@ class GeneratorEmulator(ScpiDevice):
         if call.args:
             return format_nr3(parse_number(call.arg(), minimum=FREQUENCY_RANGE_HZ[0],
                                            maximum=FREQUENCY_RANGE_HZ[1], default=1e3))
-        return format_nr3(self.frequency_hz)
+        return format_nr3(self.sine_hz)
 
     def _amplitude_limits(self) -> tuple[float, float]:
         return tuple(vpp_to_unit(v * self.load_factor, self.unit, self.load_ohm)
@@ -354,6 +466,9 @@ class GeneratorEmulator(ScpiDevice):
         self.sync_mode = parse_choice(call.arg(), ["NORMal", "CARRier", "MARKer"])
 
     def _apply(self, call: Call) -> None:
+        if self.function == "ARB":           # APPLy:SINusoid leaves the arb
+            self._rephase()
+            self.function, self._arb_lines = "SIN", ()
         defaults = (1e3, vpp_to_unit(0.1, self.unit, self.load_ohm), 0.0)
         values = [parse_number(call.args[i], default=defaults[i])
                   if i < len(call.args) and call.args[i] else defaults[i] for i in range(3)]
@@ -424,7 +539,22 @@ class GeneratorEmulator(ScpiDevice):
         out = "OUTPut#"
         table = [
             Command(src + "FUNCtion[:SHAPe]", self._function, 1),
-            Command(src + "FUNCtion[:SHAPe]?", lambda c: "SIN"),
+            Command(src + "FUNCtion[:SHAPe]?", lambda c: self.function),
+            Command(src + "FUNCtion:ARBitrary", self._arb_select, 1),
+            Command(src + "FUNCtion:ARBitrary?", lambda c: f'"{self.arb_name}"'),
+            Command(src + "FUNCtion:ARBitrary:SRATe", self._arb_rate, 1),
+            Command(src + "FUNCtion:ARBitrary:SRATe?", lambda c: format_nr3(self.arb_rate)),
+            Command(src + "FUNCtion:ARBitrary:POINts?",
+                    lambda c: f"{self.arbs[self.arb_name].size if self.arb_name else 0:+d}"),
+            Command(src + "DATA:ARBitrary", lambda c: self._arb_data(c, False),
+                    ARB_MEMORY_POINTS + 1),
+            Command(src + "DATA:ARBitrary:DAC", lambda c: self._arb_data(c, True),
+                    ARB_MEMORY_POINTS + 1),
+            Command(src + "DATA:VOLatile:CLEar", self._arb_clear),
+            Command(src + "DATA:VOLatile:CATalog?",
+                    lambda c: ",".join(f'"{n}"' for n in self.arbs) or '""'),
+            Command(src + "DATA:VOLatile:FREE?",
+                    lambda c: f"{ARB_MEMORY_POINTS - sum(w.size for w in self.arbs.values()):+d}"),
             Command(src + "FREQuency[:CW]", self._frequency, 1),
             Command(src + "FREQuency[:CW]?", self._frequency_query, 1),
             Command(src + "VOLTage[:LEVel][:IMMediate][:AMPLitude]", self._amplitude, 1),

@@ -118,6 +118,9 @@ class SimulatedRig:
     timing : str or TimingProfile
         How long the generator and the digitizer take (`simulators.timing`):
         ``"realistic"`` (default) or ``"ideal"`` (answers at once, for unit tests).
+    softening : float
+        Amplitude dependence of the sample (``Plant(softening=...)``,
+        simulators/plant/softening.py); 0 (default): linear.
 
     Attributes
     ----------
@@ -129,7 +132,7 @@ class SimulatedRig:
 
     def __init__(self, preset: str = "tungsten", fast: bool = True, seed: int = 0,
                  replay=None, host: str = "127.0.0.1", ports: dict[str, int] | None = None,
-                 timing=DEFAULT_PROFILE) -> None:
+                 timing=DEFAULT_PROFILE, softening: float = 0.0) -> None:
         ports = dict(ports or {})
         unknown = set(ports) - set(SERVERS)
         if unknown:
@@ -144,7 +147,8 @@ class SimulatedRig:
         sample = _sample(preset, seed, replay)
         # A packing keeps its preparation stress with the cap loose (compaction residue).
         floor = {"min_stress_pa": sample.min_stress_pa} if hasattr(sample, "min_stress_pa") else {}
-        self.plant = Plant(sample=sample, clock=self.clock, seed=seed, **floor)
+        self.plant = Plant(sample=sample, clock=self.clock, seed=seed, softening=softening,
+                           **floor)
         # Each instrument draws its own jitter stream, fixed by the seed.
         self.generator = GeneratorEmulator(
             self.plant, self.clock, DeviceTiming(self.timing, self.clock, (seed, 1)))
@@ -164,6 +168,8 @@ class SimulatedRig:
                              terminator=b"\r" if name == "press" else b"\n",
                              name=f"simulated {name}", faults=self.faults[name])
             for name, device in devices}
+        # A whole arb memory as an ASCII list (DATA:ARBitrary:DAC, 1e6 codes of up to 7 bytes).
+        self.servers["generator"].max_line = 8 << 20
 
     def start(self) -> SimulatedRig:
         """Start all servers (all or none: a failure stops those already started)."""

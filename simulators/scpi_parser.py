@@ -135,6 +135,8 @@ def split_arguments(text: str) -> tuple[str, ...]:
     text = text.strip()
     if not text:
         return ()
+    if '"' not in text:   # the quote-aware split is quadratic: an arb's list has 1e5 values
+        return tuple(p.strip() for p in text.split(","))
     return tuple(p.strip() for p in re.split(r',(?=(?:[^"]*"[^"]*")*[^"]*$)', text))
 
 

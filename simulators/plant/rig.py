@@ -31,6 +31,7 @@ from effmass.simulators.plant.cup import CupGeometry, Rocking, ShakerPlant
 from effmass.simulators.plant.errors import PlantParameterError
 from effmass.simulators.plant.press import CapThread, PressPlant
 from effmass.simulators.plant.sensors import SensorSuite
+from effmass.simulators.plant.softening import softening_terms
 from effmass.simulators.plant.transient import ModalSegment, ModalSystem, synthesize
 
 #: The keys of :meth:`Plant.acquire`: the conditioner outputs (and the generator monitor).
@@ -40,17 +41,32 @@ MAX_SEGMENTS = 256     # drive history kept for records that start before the la
 
 @dataclass(frozen=True)
 class GeneratorState:
-    """The generator's setting from ``t_start`` on; ``phase_rad`` is its phase at ``t_start``."""
+    """The generator's setting from ``t_start`` on; ``phase_rad`` is its phase at ``t_start``.
+
+    ``harmonics`` (arbitrary waveform): pairs ``(k, c_k)`` of a periodic output of fundamental
+    ``frequency_hz`` (1 / period), ``v(t) = (amplitude_vpp / 2) Re sum_k c_k exp(-i k theta(t))``
+    with ``theta`` the phase; empty for the sine (``c_1 = 1``)."""
 
     frequency_hz: float
     amplitude_vpp: float
     offset_v: float
     output_on: bool
     phase_rad: float
+    harmonics: tuple = ()
 
     def phase_at(self, t: float, t_start: float) -> float:
         """Phase (rad, mod 2 pi) the generator has reached at time ``t``."""
         return (self.phase_rad + 2.0 * math.pi * self.frequency_hz * (t - t_start)) % (2 * math.pi)
+
+    def line_phasors_v(self) -> tuple[np.ndarray, np.ndarray]:
+        """Harmonic numbers and output phasors at ``t_start`` (V amplitude) of every line."""
+        if not self.output_on:
+            return np.zeros(0, int), np.zeros(0, complex)
+        if not self.harmonics:
+            return np.array([1]), np.array([self.phasor_v])
+        k = np.array([h[0] for h in self.harmonics], int)
+        c = np.array([h[1] for h in self.harmonics], complex)
+        return k, 0.5 * self.amplitude_vpp * c * np.exp(-1j * k * self.phase_rad)
 
     @property
     def phasor_v(self) -> complex:
@@ -95,12 +111,16 @@ class Plant:
     min_stress_pa : float
         Stress the grains feel with the cap loose (self-weight and compaction residue); the
         sample's modes never go below it.
+    softening : float
+        Amplitude dependence (simulators/plant/softening.py): relative drop of the
+        characteristic resonance at 10 m/s^2 on resonance; 0 (default): a linear plant.
     """
 
     def __init__(self, sample, clock, seed: int = 0, cup: CupGeometry | None = None,
                  shaker: ShakerPlant | None = None, sensors: SensorSuite | None = None,
                  press: PressPlant | None = None, cap: CapThread | None = None,
-                 rocking: Rocking | None = None, min_stress_pa: float = 2.0e3):
+                 rocking: Rocking | None = None, min_stress_pa: float = 2.0e3,
+                 softening: float = 0.0):
         self.sample = sample
         self.clock = clock
         self.cup = cup or CupGeometry()
@@ -110,6 +130,7 @@ class Plant:
         self.press = press or PressPlant.for_sample(sample, self.cup)
         self.cap = cap or CapThread()
         self.min_stress_pa = positive(min_stress_pa, "min_stress_pa", "Pa")
+        self.softening = non_negative(softening, "softening", "1")
         self._lock = threading.RLock()
         self._rng = np.random.default_rng(seed)
         self._shaker_system = ModalSystem(*self.shaker.poles_residues(), self.shaker.transfer)
@@ -178,7 +199,7 @@ class Plant:
     # -- the generator -------------------------------------------------------------------
     def set_generator(self, frequency_hz: float, amplitude_vpp: float, offset_v: float,
                       output_on: bool, phase_continuous: bool = True,
-                      at: float | None = None) -> None:
+                      at: float | None = None, harmonics=()) -> None:
         """Record a change of the generator output at ``at`` (default ``clock.now()``).
 
         Parameters
@@ -197,12 +218,19 @@ class Plant:
             Simulated time of the change, s: an instrument that takes effect after its
             processing time (simulators/timing.py) passes when that is; never before the
             previous change.
+        harmonics : sequence of (int, complex), optional
+            An arbitrary periodic waveform of fundamental ``frequency_hz``: its lines ``k``
+            and coefficients ``c_k`` (``GeneratorState``), scaled by ``amplitude_vpp / 2``;
+            empty: the sine. Every line is played through the same plant.
         """
         f = positive(frequency_hz, "frequency_hz", "Hz")
         vpp = non_negative(amplitude_vpp, "amplitude_vpp", "Vpp")
         offset = finite(offset_v, "offset_v", "V")
+        lines = tuple((int(k), complex(c)) for k, c in harmonics)
+        if any(k < 1 for k, _ in lines):
+            raise PlantParameterError("harmonic numbers of a waveform must be positive")
         with self._lock:
-            state = GeneratorState(f, vpp, offset, bool(output_on), 0.0)
+            state = GeneratorState(f, vpp, offset, bool(output_on), 0.0, lines)
             self._change(state, phase_continuous, self.clock.now() if at is None else float(at))
 
     def cancel_changes_after(self, t: float) -> None:
@@ -220,7 +248,7 @@ class Plant:
                 "the simulated clock must not run backwards")
         phase = last.generator.phase_at(t, last.t_start) if phase_continuous else 0.0
         state = GeneratorState(state.frequency_hz, state.amplitude_vpp, state.offset_v,
-                               state.output_on, phase)
+                               state.output_on, phase, state.harmonics)
         self._segments.append(self._segment(t, state, last))
         del self._segments[:-MAX_SEGMENTS]
 
@@ -242,7 +270,12 @@ class Plant:
 
     def _segment(self, t: float, gen: GeneratorState, previous: _Segment | None) -> _Segment:
         w = 2.0 * math.pi * gen.frequency_hz
-        if gen.output_on:
+        if gen.output_on and gen.harmonics:
+            # An arbitrary waveform: its lines, clean (the amplifier's harmonics are those
+            # of a sine drive; a waveform's own level sets no single tone to distort).
+            k, p_lines = gen.line_phasors_v()
+            drive, rates = 0.5 * p_lines, k * w      # synthesize adds 2 Re[x e^{-i s t}]
+        elif gen.output_on:
             p = gen.phasor_v
             h2, h3 = self.shaker.harmonic_levels(gen.amplitude_vpp)
             unit = p / abs(p) if p else 0j
@@ -267,9 +300,30 @@ class Plant:
         x[1, :j], x[2, :j] = xa + xr[:j], xa - xr[:j]
         x[1, j:j + nr], x[2, j:j + nr] = xr[j:], -xr[j:]
         if gen.output_on:
-            x[3, 0] = drive[0]                       # the monitor sees the clean generator
+            n_drive = drive.size if gen.harmonics else 1
+            x[3, :n_drive] = drive[:n_drive]         # the monitor sees the clean generator
         s = np.concatenate([sa, sr[j:], sm[j:]])
+        mode = self._softening_mode(stress)
+        lines = rates.size                           # the steady drive lines come first
+        if mode is not None and lines:
+            # synthesize adds 2 Re[x e^{-i s t}]: the phasors are 2 x.
+            extra, rates_nl = softening_terms(sa[:lines].real, 2.0 * xa[:lines], w, *mode,
+                                              self.softening)
+            more = np.zeros((4, extra.size), dtype=complex)
+            more[0] = 0.5 * extra
+            x, s = np.concatenate([x, more], axis=1), np.concatenate([s, rates_nl])
         return _Segment(t, gen, shaker, rock, sample, x, s, self._tolerance(x))
+
+    def _softening_mode(self, stress_pa: float):
+        """``(pole, residue)`` of the mode that softens (the sample's omega*), or None."""
+        star = getattr(self.sample, "omega_star", None)
+        if self.softening == 0 or star is None:
+            return None
+        poles, residues = self.sample.poles_residues(stress_pa)
+        if not np.size(poles):
+            return None
+        i = int(np.argmin(np.abs(np.asarray(poles) - star(stress_pa))))
+        return complex(poles[i]), complex(residues[i])
 
     def _tolerance(self, x: np.ndarray) -> np.ndarray:
         """Per channel: a transient under 1e-3 of the noise (or 1e-10 of the signal) is dropped."""
@@ -318,7 +372,10 @@ class Plant:
             if hi <= lo:
                 continue
             tau0 = t0 + lo * dt - seg.t_start
-            synthesize(seg.x, seg.s, tau0, dt, seg.tol, out=physical[:, lo:hi])
+            if seg.generator.harmonics and seg.generator.output_on:
+                _synthesize_periodic(seg, tau0, dt, physical[:, lo:hi])
+            else:
+                synthesize(seg.x, seg.s, tau0, dt, seg.tol, out=physical[:, lo:hi])
             if seg.generator.output_on:
                 physical[3, lo:hi] += seg.generator.offset_v
         return self._to_volts(physical)
@@ -336,3 +393,29 @@ class Plant:
                 noise *= sigma
                 row += noise
         return dict(zip(CONDITIONER_OUTPUTS, physical))
+
+
+def _synthesize_periodic(seg: _Segment, tau0: float, dt: float, out: np.ndarray) -> None:
+    """:func:`synthesize` for a segment driven by a periodic waveform: its steady lines (the
+    harmonics of ``w0``) by one inverse FFT per period when the sampling is commensurate with
+    the period (else one by one), the decaying terms as usual. Same sum:
+    ``2 Re sum_j x_j exp(-i s_j tau)``; with ``tau_m = tau0 + m dt`` and ``N dt = 2 pi / w0``
+    it is ``irfft(N conj(x_k exp(-i k w0 tau0)))[m mod N]``."""
+    w0 = 2.0 * math.pi * seg.generator.frequency_hz
+    k = seg.s.real / w0
+    steady = (seg.s.imag == 0) & (np.abs(k - np.round(k)) < 1e-9) & (k > 0.5)
+    periods = 1.0 / (seg.generator.frequency_hz * dt)
+    n = int(round(periods))
+    if abs(periods - n) > 1e-9 * periods or int(np.round(k[steady]).max(initial=0)) >= n / 2:
+        synthesize(seg.x, seg.s, tau0, dt, seg.tol, out=out)
+        return
+    rest = ~steady
+    if np.any(rest):
+        synthesize(seg.x[:, rest], seg.s[rest], tau0, dt, seg.tol, out=out)
+    kk = np.round(k[steady]).astype(int)
+    spectrum = np.zeros((out.shape[0], n // 2 + 1), complex)
+    np.add.at(spectrum, (slice(None), kk),
+              n * np.conj(seg.x[:, steady] * np.exp(-1j * seg.s[steady].real * tau0)))
+    one = np.fft.irfft(spectrum, n, axis=1)
+    count = out.shape[1]
+    out += np.tile(one, (1, -(-count // n)))[:, :count]

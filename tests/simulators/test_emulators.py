@@ -45,7 +45,8 @@ class SignalSource:
         self.acquired = []
 
     def set_generator(self, frequency_hz, amplitude_vpp, offset_v, output_on,
-                      phase_continuous=True, at=None):
+                      phase_continuous=True, at=None, harmonics=()):
+        self.harmonics = harmonics
         self.drive_changes.append((frequency_hz, amplitude_vpp, offset_v, output_on,
                                    phase_continuous))
         self.changes_at.append(at)
