@@ -18,7 +18,12 @@ each period at line ``k``, ``F_p(k)``, ``a_p(k)``; averages ``F(k)``, ``a(k)`` o
     M(k) = F(k) / a(k) - M_c,
     var M(k) = (var F + |M + M_c|^2 var a - 2 Re[conj(M + M_c) cov(F, a)]) / (P |a|^2)
 
-(first-order propagation; ``var X = sum_p |X_p - X|^2 / (P - 1)``, per period). At a detection
+(first-order propagation; ``var X = sum_p |X_p - X|^2 / (P - 1)``, per period). What repeats
+in every period but is no linear response (nonlinear distortion, and the quantization of a
+signal sampled in step with its period) does not show in that scatter; its level at the
+detection lines of each band, above their noise, is added to the variance of every line of
+the band (for ``F`` and for ``a``, propagated alike): the std is that of the best linear
+approximation, not of the noise alone (Pintelon & Schoukens, ch. 3). At a detection
 line ``j`` the distortion level is ``|F(j)|^2`` against its noise ``var F(j) / P``: in a band,
 ``D = mean_j |F(j)|^2`` over the noise ``N = mean_j var F(j) / P``; without distortion ``D/N``
 is ``1 +- 1/sqrt(n_j)``, so a band is flagged where ``D/N > 1 + z / sqrt(n_j)``.
@@ -249,6 +254,9 @@ def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_k
     fd = _period_spectra(f, n, det)
     d_level = np.abs(fd.mean(axis=0)) ** 2
     d_noise = np.sum(np.abs(fd - fd.mean(axis=0)) ** 2, axis=0) / (p - 1) / p
+    ad = _period_spectra(a, n, det)
+    a_excess = np.maximum(np.abs(ad.mean(axis=0)) ** 2
+                          - np.sum(np.abs(ad - ad.mean(axis=0)) ** 2, axis=0) / (p - 1) / p, 0)
     f_lines, f_det = lines * ms.f0_hz, det * ms.f0_hz
     if band_edges_hz is None:
         edges = np.geomspace(f_lines[0], f_lines[-1] * (1 + 1e-9), 9)
@@ -262,6 +270,8 @@ def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_k
         if not np.any(in_det) or not np.any(in_lin):
             continue
         level, noise = float(np.mean(d_level[in_det])), float(np.mean(d_noise[in_det]))
+        excess_f, excess_a = max(level - noise, 0.0), float(np.mean(a_excess[in_det]))
+        var_m[in_lin] += (excess_f + np.abs(ratio[in_lin]) ** 2 * excess_a) / np.abs(am[in_lin]) ** 2
         ratio_b[b] = level / noise
         flagged[b] = ratio_b[b] > 1 + FLAG_Z / np.sqrt(np.count_nonzero(in_det))
         rel[b] = np.sqrt(max(level - noise, 0.0)) / float(np.mean(np.abs(fm[in_lin])))

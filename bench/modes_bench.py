@@ -4,8 +4,10 @@ sweep time against the achieved uncertainty and the true error of omega*.
     python -m bench.modes_bench [--presets tungsten glass steel] [--repeats 2]
 
 For each preset and repeat (plant seed), the standard plan runs first; the adaptive plan is
-then asked for the standard run's achieved std(|omega*|)/|omega*| (no budget). Time is the
-instrument clock (virtual seconds); the error is against the plant's exact omega*. Writes
+then asked for the standard run's achieved std(|omega*|)/|omega*| (no budget); then one
+multisine (defaults of app/multisine_sweep.py) on the linear plant, and one on the plant with
+the amplitude dependence (``softening`` 0.02), whose distortion per band is listed. Time is
+the instrument clock (virtual seconds); the error is against the plant's exact omega*. Writes
 docs/bench/modes.md and docs/bench/modes_results.json. Not part of the test suite.
 """
 
@@ -23,6 +25,7 @@ import numpy as np
 from effmass.analysis.pole_fit import fit_poles
 from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep
 from effmass.app.commands.wiring import simulated_session
+from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import sweep_to_file
 from effmass.app.spectra import spectrum_of
@@ -33,18 +36,37 @@ from effmass.app.storage.sample import LoadState, Sample
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
 
 
-def _measure(preset: str, seed: int, mode: str, folder: Path, target=None) -> dict:
-    with simulated_session(folder / f"rig-{mode}", preset=preset, fast=True, seed=seed,
-                           timing="realistic") as (sim, _, rig):
+SOFTENING = 0.02
+
+
+def _measure(preset: str, seed: int, mode: str, folder: Path, target=None,
+             softening: float = 0.0) -> dict:
+    with simulated_session(folder / f"rig-{mode}-{softening:g}", preset=preset, fast=True,
+                           seed=seed, timing="realistic", softening=softening) as (sim, _, rig):
         truth = abs(sim.plant.sample.omega_star(sim.plant.sample_stress_pa))
         sample = Sample(material=preset, static_mass_kg=sim.plant.sample.static_mass_kg)
         cup = sim.plant.cup_mass_kg
-        out = folder / f"{mode}.h5"
+        out = folder / f"{mode}-{softening:g}.h5"
         t0, wall = sim.clock.now(), time.perf_counter()
         extra = {}
         if mode == "standard":
             sweep_to_file(rig, RunFileWriter(out, sample, LoadState()), FrequencyPlan(),
                           SweepSettings(), cup_mass=cup)
+        elif mode == "multisine":
+            result = measure_multisine(rig, out, FrequencyPlan(), SweepSettings(),
+                                       MultisineOptions(), sample=sample, cup_mass=cup)
+            star_hz = truth / (2 * np.pi)
+            edges = result.band_edges_hz
+            extra = {"softening": softening, "drive_vpp": result.drive_vpp,
+                     "crest_factor": result.crest_factor,
+                     "flagged_bands": [f"{lo:.0f}-{hi:.0f}" for lo, hi, bad in
+                                       zip(edges[:-1], edges[1:], result.distortion_flagged) if bad],
+                     "star_band": next(f"{lo:.0f}-{hi:.0f}" for lo, hi in zip(edges[:-1], edges[1:])
+                                       if lo <= star_hz < hi),
+                     "distortion_to_noise": [round(float(x), 2) for x in result.distortion_ratio]}
+            run = read_run(out)
+            line_z = np.abs(run.mass - sim.plant.true_mass(run.f_hz)) / run.mass_std
+            extra["median_line_z"] = float(np.median(line_z))
         else:
             result = AdaptiveSweep(rig, out, FrequencyPlan(), SweepSettings(),
                                    AdaptiveOptions(target_rel_std=target), sample=sample,
@@ -55,6 +77,7 @@ def _measure(preset: str, seed: int, mode: str, folder: Path, target=None) -> di
         sweep_s = sim.clock.now() - t0
         wall = time.perf_counter() - wall
     fit = fit_poles(spectrum_of(read_run(out)))
+    mode = f"{mode} (softening {softening:g})" if softening else mode
     return {"preset": preset, "seed": seed, "mode": mode, "points": int(fit.f_hz.size),
             "sweep_s": sweep_s, "wall_s": wall, "rel_std": fit.abs_omega_star_std / fit.abs_omega_star,
             "f_star_hz": fit.f_star_hz, "error_hz": (fit.abs_omega_star - truth) / (2 * np.pi),
@@ -68,7 +91,9 @@ def run(presets, repeats) -> list[dict]:
             with tempfile.TemporaryDirectory() as d:
                 std = _measure(preset, seed, "standard", Path(d))
                 ada = _measure(preset, seed, "adaptive", Path(d), target=std["rel_std"])
-            rows += [std, ada]
+                ms = _measure(preset, seed, "multisine", Path(d))
+                soft = _measure(preset, seed, "multisine", Path(d), softening=SOFTENING)
+            rows += [std, ada, ms, soft]
     return rows
 
 
@@ -93,15 +118,29 @@ def report(rows, command: str) -> str:
                      f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} |")
     ada = [r for r in rows if r["mode"] == "adaptive"]
     std = [r for r in rows if r["mode"] == "standard"]
+    msl = [r for r in rows if r["mode"] == "multisine"]
+    mss = [r for r in rows if r["mode"].startswith("multisine (")]
     ratio = [r["sweep_s"] / base[(r["preset"], r["seed"])] for r in ada]
     reached = [a["rel_std"] <= s["rel_std"] * 1.0001 for a, s in zip(ada, std)]
-    for name, group in (("standard", std), ("adaptive", ada)):
+    for name, group in (("standard", std), ("adaptive", ada), ("multisine", msl)):
         z = np.abs([r["z"] for r in group])
         lines += ["", f"- {name}: |error| within 1 std in {np.mean(z <= 1):.0%}, within 2 std "
                       f"in {np.mean(z <= 2):.0%} of {len(group)} runs"]
     lines += [f"- adaptive time / standard time: median {np.median(ratio):.2f}, max "
               f"{np.max(ratio):.2f} (target <= 0.33); standard's uncertainty reached in "
               f"{sum(reached)} of {len(reached)} runs"]
+    ms_ratio = [r["sweep_s"] / base[(r["preset"], r["seed"])] for r in msl]
+    ms_reached = [m["rel_std"] <= s["rel_std"] * 1.0001 for m, s in zip(msl, std)]
+    lines += [f"- multisine time / standard time: median {np.median(ms_ratio):.3f}, max "
+              f"{np.max(ms_ratio):.3f} (target <= 0.1); standard's uncertainty reached in "
+              f"{sum(ms_reached)} of {len(ms_reached)} runs; median |M - M_true| / std per line "
+              + ", ".join(f"{r['median_line_z']:.2f}" for r in msl) + " (0.83 for noise alone)"]
+    lines += ["", "Distortion per band (D/N at the detection lines, flagged above 1 + 3/sqrt(n)); "
+              "omega*'s band:", ""]
+    for r in msl + mss:
+        lines.append(f"- {r['preset']} seed {r['seed']}, {r['mode']}, {r['drive_vpp']:.2g} Vpp, "
+                     f"crest {r['crest_factor']:.2f}: omega* in {r['star_band']} Hz; flagged "
+                     f"{', '.join(r['flagged_bands']) or 'none'}; D/N {r['distortion_to_noise']}")
     return "\n".join(lines) + "\n"
 
 

@@ -54,6 +54,7 @@ class Shaker:
         self.amplitude_vpp: float | None = None
         self.output_on = False
         self.listing = False
+        self.waveform = False
 
     @classmethod
     def from_config(cls, generator: WaveformGenerator, section: Mapping[str, float],
@@ -111,6 +112,9 @@ class Shaker:
         if self.listing:
             self.generator.end_list()
             self.listing = False
+        if self.waveform:
+            self.generator.function = "SIN"
+            self.waveform = False
         self.generator.set_frequency(f)
         self.frequency_hz = f
         self._level_and_on(vpp)
@@ -141,6 +145,56 @@ class Shaker:
         self.listing = True
         self.generator.run_list([f for f, _ in checked], dwell_s, delay_s)
         self.frequency_hz = checked[-1][0]
+
+    def play_waveform(self, name: str, samples, sample_rate: float, amplitude_vpp: float,
+                      band_hz: tuple[float, float]) -> None:
+        """Drive a periodic arbitrary waveform (one period in ``samples``, -1..+1) at
+        ``amplitude_vpp`` full scale; ``band_hz`` (its lowest and highest line) must lie in
+        the shaker's range. The next :meth:`set_drive` goes back to the sine.
+
+        Raises
+        ------
+        LimitError
+            The band or the amplitude beyond a limit; nothing was sent.
+        """
+        lo, vpp = self.check_drive(band_hz[0], amplitude_vpp)
+        self.check_drive(band_hz[1], vpp)
+        if not self._prepared:
+            self.prepare()
+        if self.listing:
+            self.generator.end_list()
+            self.listing = False
+        if self.output_on:
+            self.generator.output_off()
+            self.output_on = False
+        self.generator.load_arbitrary(name, samples)
+        self.generator.play_arbitrary(name, sample_rate, vpp)
+        self.waveform = True
+        self.amplitude_vpp = vpp
+        self.output_on = True
+        self.frequency_hz = None
+
+    def set_waveform_amplitude(self, amplitude_vpp: float) -> None:
+        """Change the amplitude of the playing waveform (full scale, Vpp).
+
+        Raises
+        ------
+        LimitError
+            No waveform plays, or the amplitude is beyond the limit; nothing was sent.
+        """
+        if not self.waveform:
+            raise LimitError(NAME, "no arbitrary waveform plays; start one with play_waveform")
+        vpp = checked_number(amplitude_vpp, 1e-9, self.limits.max_drive_vpp, "Vpp", NAME,
+                             "drive amplitude")
+        self._level_and_on(vpp)
+
+    def stop_waveform(self) -> None:
+        """Output off, then back to the sine (the arbitrary waveform ends at once)."""
+        self.generator.output_off()
+        self.output_on = False
+        if self.waveform:
+            self.generator.function = "SIN"
+            self.waveform = False
 
     def check_response(self, frequency_hz: float, accel_ms2: complex | float,
                        force_n: complex | float) -> None:

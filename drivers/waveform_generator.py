@@ -28,6 +28,13 @@ from effmass.drivers.transport import VisaTransport
 MIN_FREQUENCY_HZ = 1e-6
 #: Points of one frequency list (LIST:FREQuency); see simulators/generator_emulator.py.
 LIST_MAX_POINTS = 128
+#: Arbitrary waveforms: 8 to 1,000,000 points of volatile memory (the 33500B's standard arb
+#: memory, docs: instrument-timing.md), 1 uSa/s to 250 MSa/s (data-sheet figure, unverified),
+#: loaded as DAC codes -32767..+32767.
+ARB_POINTS = (8, 1_000_000)
+ARB_RATE_SA_S = (1e-6, 250e6)
+ARB_FULL_SCALE = 32767
+ARB_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,11}$")
 #: Sine bandwidth by model number; other 335xx models get the smaller one.
 MAX_SINE_HZ = {**dict.fromkeys(("33509", "33510", "33511", "33512"), 20e6),
                **dict.fromkeys(("33519", "33520", "33521", "33522"), 30e6)}
@@ -121,7 +128,7 @@ class WaveformGenerator(ScpiInstrument):
 
     function = control("FUNC?", "FUNC {}", "Waveform shape (the rig uses 'SIN').",
                        map_values={"SIN": "SIN", "SQU": "SQU", "RAMP": "RAMP",
-                                   "NOIS": "NOIS", "DC": "DC"})
+                                   "NOIS": "NOIS", "DC": "DC", "ARB": "ARB"})
     frequency = control("FREQ?", "FREQ {:.10g}", "Output frequency, Hz.",
                         validator=_check_frequency)
     amplitude = control("VOLT?", "VOLT {:.6g}",
@@ -195,6 +202,46 @@ class WaveformGenerator(ScpiInstrument):
         self._settings.pop("frequency", None)
         self.write(command)
         self.check_errors("frequency list")
+
+    def load_arbitrary(self, name: str, samples) -> None:
+        """Load one period of an arbitrary waveform (values in -1..+1, +-1 being
+        +-amplitude/2) into volatile memory, replacing what was there: ``FUNC SIN``,
+        ``DATA:VOL:CLE`` and ``DATA:ARB:DAC <name>,<codes>`` in one message, then the error
+        queue.
+
+        Raises
+        ------
+        LimitError
+            A bad name, too few or too many points, or values outside -1..+1; nothing sent.
+        InstrumentReportedError
+            The generator refused the waveform.
+        """
+        if not isinstance(name, str) or not ARB_NAME.match(name):
+            raise LimitError(self.NAME, f"arb name {name!r}: 1 to 12 letters, digits or '_', "
+                             "beginning with a letter.")
+        values = [float(v) for v in samples]
+        if not ARB_POINTS[0] <= len(values) <= ARB_POINTS[1]:
+            raise LimitError(self.NAME, f"an arbitrary waveform holds {ARB_POINTS[0]} to "
+                             f"{ARB_POINTS[1]} points, got {len(values)}.")
+        if not all(math.isfinite(v) and abs(v) <= 1.0 for v in values):
+            raise LimitError(self.NAME, "arbitrary waveform values must lie in -1..+1 "
+                             "(scale the waveform to its peak).")
+        codes = ",".join(str(round(v * ARB_FULL_SCALE)) for v in values)
+        self._settings.pop("function", None)
+        self.write(f"FUNC SIN;:DATA:VOL:CLE;:DATA:ARB:DAC {name},{codes}")
+        self.check_errors("arbitrary waveform load")
+
+    def play_arbitrary(self, name: str, sample_rate: float, amplitude: float) -> None:
+        """Play the loaded waveform ``name`` at ``sample_rate`` Sa/s and ``amplitude``
+        (in ``amplitude_unit``, the waveform's full scale), output on: one message, then
+        the error queue."""
+        rate = checked_number(sample_rate, *ARB_RATE_SA_S, "Sa/s", self.NAME, "arb sample rate")
+        amp = _check_amplitude(amplitude, self)
+        command = f"FUNC:ARB {name};:FUNC:ARB:SRAT {rate:.10g};:VOLT {amp:.6g};:FUNC ARB;:OUTP ON"
+        self.write(command)
+        self._settings.update(function="ARB", amplitude=amp, output=True)
+        self._settings.pop("frequency", None)
+        self.check_errors("arbitrary waveform")
 
     def end_list(self) -> None:
         """``FREQ:MODE CW``: back to a fixed frequency (set it next)."""

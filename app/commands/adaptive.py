@@ -1,5 +1,5 @@
-"""``effmass sweep --mode adaptive``: the adaptive stepped sine into a run file (or finish an
-interrupted one from its stages)."""
+"""``effmass sweep --mode adaptive|multisine``: the adaptive stepped sine into a run file (or
+finish an interrupted one from its stages), or one multisine measurement."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from effmass.app.adaptive_sweep import AdaptiveSweep, load_request, stage_folder
 from effmass.app.commands.common import sweep_executor, writable_new_file
 from effmass.app.commands.wiring import open_rig
 from effmass.app.errors import UsageError
+from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.progress import ProgressBar
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.sample import LoadState, Sample
@@ -39,3 +40,20 @@ def run(args, cup, plan, settings, options) -> int:
           f"{len(result.stages)} stages, {result.sweep_s:.1f} s of sweep{std} "
           f"({result.reason}; final check: {result.check})")
     return 0 if result.status == "completed" else 1
+
+
+def run_multisine(args, cup, plan, settings) -> int:
+    """One multisine over ``plan``'s band into ``--out``."""
+    out = writable_new_file(args.out)
+    sample = Sample(material=args.material, static_mass_kg=args.static_mass_kg)
+    with open_rig(args.rig, watchdog=True) as rig:
+        result = measure_multisine(rig, out, plan, settings, MultisineOptions(), sample=sample,
+                                   load=LoadState(stress_pa=args.stress_pa),
+                                   cup_mass=cup.mass_at, calibrations=(cup.record,))
+    flagged = [f"{lo:.0f}-{hi:.0f} Hz" for lo, hi, bad in
+               zip(result.band_edges_hz[:-1], result.band_edges_hz[1:], result.distortion_flagged)
+               if bad]
+    print(f"{args.out}: multisine completed, {result.n_lines} lines in {result.sweep_s:.1f} s of "
+          f"measurement at {result.drive_vpp:.3g} Vpp (crest factor {result.crest_factor:.2f}); "
+          f"distortion above the noise in {', '.join(flagged) if flagged else 'no band'}")
+    return 0

@@ -61,7 +61,7 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
                        help="hard maximum generator amplitude (V peak-to-peak)")
 
 
-MODES = ("standard", "adaptive")
+MODES = ("standard", "adaptive", "multisine")
 
 
 def mode_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,14 +69,16 @@ def mode_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--mode", choices=MODES, default="standard",
                        help="standard: every point of the plan; adaptive: a coarse pass, then "
                             "the points that shrink the uncertainty of omega* fastest, until "
-                            "--target-uncertainty or --time-budget-s (default: %(default)s)")
+                            "--target-uncertainty or --time-budget-s; multisine: the plan's "
+                            "band in one odd random-phase multisine, M per line and the "
+                            "distortion per band (sweep only) (default: %(default)s)")
     group.add_argument("--target-uncertainty", type=float, default=None,
                        help="adaptive: stop at this relative std of |omega*| (e.g. 0.001)")
     group.add_argument("--time-budget-s", type=float, default=None,
                        help="adaptive: most sweep time (instrument clock) to spend, s")
 
 
-def adaptive_options_from_args(args):
+def adaptive_options_from_args(args, multisine_ok: bool = False):
     """The adaptive design the operator asked for (``--mode adaptive``); None for the
     standard plan, which refuses the adaptive options.
 
@@ -91,7 +93,10 @@ def adaptive_options_from_args(args):
     mode = getattr(args, "mode", "standard")
     given = [name for name in ("target_uncertainty", "time_budget_s")
              if getattr(args, name, None) is not None]
-    if mode == "standard":
+    if mode == "multisine" and not multisine_ok:
+        raise UsageError("--mode multisine: only 'effmass sweep' measures a multisine so far; "
+                         "use --mode standard or adaptive here")
+    if mode != "adaptive":
         if given:
             options = ", ".join("--" + n.replace("_", "-") for n in given)
             raise UsageError(f"{options}: only the adaptive mode uses them; add --mode adaptive "

@@ -36,7 +36,11 @@ def _changed_cup(stored, cup, allowed: bool) -> tuple:
 
 def run(args) -> int:
     cup = cup_mass_record(args.cup_mass)
-    options = adaptive_options_from_args(args) if not args.resume else None
+    options = adaptive_options_from_args(args, multisine_ok=True) if not args.resume else None
+    if args.mode == "multisine":
+        if args.resume:
+            raise UsageError("--resume: a multisine is one record; measure it again instead")
+        return adaptive.run_multisine(args, cup, *sweep_from_args(args))
     if args.mode == "adaptive":
         if args.resume:
             refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),

@@ -27,8 +27,8 @@ def _effmass(capsys, *argv):
 def cup(simulated_rig, tmp_path):
     f = np.linspace(100.0, 15000.0, 20)
     path = tmp_path / "cup.json"
-    mass = np.full(20, simulated_rig.plant.cup_mass_kg + 0j)
-    calibrate_cup_mass(f, mass, np.full(20, 1e-6), np.ones(20)).record.save(path)
+    force = np.full(20, simulated_rig.plant.cup_mass_kg + 0j)     # F for a = 1 m/s^2
+    calibrate_cup_mass(f, force, np.ones(20), np.ones(20)).record.save(path)
     return path
 
 

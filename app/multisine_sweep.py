@@ -1,0 +1,241 @@
+"""The multisine mode: the whole M(f) from a few periods of one odd random-phase multisine.
+
+The generator plays one period of the multisine from its arbitrary-waveform memory
+(:meth:`drivers.shaker.Shaker.play_waveform`); the scope, triggered by the generator's sync at
+the start of a period, waits ``settle_periods`` whole periods (the transients of the start)
+and records ``periods`` whole periods of every channel; ``analysis.multisine.estimate_lines``
+gives M per excited line with its noise std from the scatter of the periods, and per band
+the nonlinear distortion at the detection lines against the noise. The level is chosen
+against the shaker's limits: a first record at a low drive measures the response per volt,
+then the drive is set so that the peak cup acceleration is ``peak_fraction`` of the shaker's
+limit (and the drive, the stroke and the force within theirs). The run file is the standard
+layout (one point per excited line, on the multisine's own grid) with ``mode`` =
+``multisine`` and the distortion per band in the run metadata; the shaker is made safe
+whatever ends the measurement.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from effmass.analysis.multisine import estimate_lines, minimise_crest_factor, odd_multisine
+from effmass.app.errors import PlanError
+from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.stop_signals import shielded
+from effmass.app.storage import layout
+from effmass.app.storage.builder import RunHeader, as_record, write_complete_run
+from effmass.app.storage.sample import LoadState, Sample
+
+MODE = "multisine"
+ARB_NAME = "EFFMS"
+COMPUTE_S_PER_SAMPLE = 1e-4
+"""Allowance for producing a record, s per sample and channel, on top of its length: the
+emulated scope synthesises every line of the multisine in the same interpreter (seconds for a
+few 1e4 samples on a loaded machine; the reply guard would otherwise take it for a dead
+scope)."""
+
+
+@dataclass(frozen=True)
+class MultisineOptions:
+    """How the multisine is built and measured.
+
+    Parameters
+    ----------
+    f0_hz : float
+        Resolution (1 / period), Hz: the odd lines are a grid of ``2 f0`` (5 Hz: 10 Hz).
+    periods : int
+        Periods averaged (at least 2: the noise is their scatter).
+    settle_periods : int
+        Whole periods waited after the waveform starts.
+    samples_per_period : int
+        Scope samples per period (the record's dt is ``1 / (f0 n)``).
+    arb_rate_sa_s : float
+        Generator sample rate of the waveform, Sa/s (its points: ``rate / f0``).
+    peak_fraction : float
+        Peak cup acceleration as a fraction of the shaker's limit.
+    probe_vpp : float
+        Drive of the first record that measures the response per volt, V.
+    seed : int
+        Phases and detection lines of the multisine.
+    """
+
+    f0_hz: float = 5.0
+    periods: int = 4
+    settle_periods: int = 5
+    samples_per_period: int = 8000
+    arb_rate_sa_s: float = 100e3
+    peak_fraction: float = 0.5
+    probe_vpp: float = 0.05
+    seed: int = 0
+
+    def __post_init__(self):
+        if not self.periods >= 2 or int(self.periods) != self.periods:
+            raise PlanError(f"periods = {self.periods!r}: average at least 2 whole periods")
+        if self.settle_periods < 0 or int(self.settle_periods) != self.settle_periods:
+            raise PlanError(f"settle_periods = {self.settle_periods!r}: a whole number >= 0")
+        if not 0 < self.peak_fraction <= 1:
+            raise PlanError(f"peak_fraction = {self.peak_fraction!r}: between 0 and 1")
+        for name in ("f0_hz", "arb_rate_sa_s", "probe_vpp"):
+            if not getattr(self, name) > 0:
+                raise PlanError(f"{name} = {getattr(self, name)!r} must be positive")
+
+
+@dataclass(frozen=True)
+class MultisineResult:
+    """How a multisine measurement ended: its file, lines, time and distortion per band."""
+
+    path: Path
+    n_lines: int
+    sweep_s: float
+    drive_vpp: float
+    crest_factor: float
+    band_edges_hz: tuple
+    distortion_ratio: tuple
+    distortion_flagged: tuple
+
+
+def _record(rig, roles, periods: int, n: int, period_s: float, settle_s: float):
+    """One triggered record of ``periods`` whole periods after ``settle_s``, in SI per role."""
+    scope = rig.digitizer
+    scope.set_segments(None)
+    scope.set_trigger_delay(settle_s)
+    scope.set_record(periods * period_s, periods * n)
+    channels = [rig.channels[r] for r in roles]
+    # The record waits for the next period's sync and the settle before it starts; a long
+    # record also takes the (simulated) scope a while to produce: COMPUTE_S_PER_SAMPLE.
+    scope.digitize(channels, settle_s + (periods + 1) * period_s
+                   + COMPUTE_S_PER_SAMPLE * periods * n * len(channels))
+    capture = scope.fetch(channels)
+    if abs(capture.dt * n - period_s) > 1e-9 * period_s:
+        raise PlanError(f"the digitizer samples every {capture.dt:.6g} s, not {n} samples per "
+                        f"{period_s:g} s period; choose samples_per_period for its rates")
+    si = {r: np.asarray(capture.volts[rig.channels[r]], float) / rig.volts_per_unit[r]
+          for r in roles}
+    return si, {r: capture.overload.get(rig.channels[r], False) for r in roles}
+
+
+def _ranges_for(rig, roles, si) -> None:
+    """Each channel's range for what it saw (full scale 3 times its peak scaled to the new
+    drive: headroom for a response that is not quite linear), so the next record neither
+    clips nor wastes the ADC's bits."""
+    for r in roles:
+        peak_v = float(np.max(np.abs(si[r]))) * rig.volts_per_unit[r]
+        rig.digitizer.setup_channel(rig.channels[r], max(3.0 * peak_v, 1e-3))
+
+
+def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
+                      options: MultisineOptions, *, sample: Sample, load: LoadState = LoadState(),
+                      cup_mass=0.0, calibrations=(), metadata=None) -> MultisineResult:
+    """Measure M(f) over ``grid``'s band with one multisine into the run file ``out``.
+
+    Parameters
+    ----------
+    rig : app.rig.Rig
+        Opened; its clock times the measurement.
+    out : path-like
+        The run file to write (must not exist).
+    grid : FrequencyPlan
+        Its band (``start_hz..stop_hz``) is the multisine's.
+    settings : SweepSettings
+        Its ``max_drive_vpp`` caps the drive.
+    options : MultisineOptions
+    sample, load, cup_mass, calibrations, metadata
+        As for a sweep (``cup_mass``: kg, or a function of frequency).
+
+    Returns
+    -------
+    MultisineResult
+
+    Raises
+    ------
+    PlanError
+        The band or the options cannot be played or recorded.
+    InstrumentError
+        An instrument failed; the shaker was made safe first.
+    """
+    f = grid.frequencies()
+    ms = minimise_crest_factor(odd_multisine(float(f.min()), float(f.max()), options.f0_hz,
+                                             seed=options.seed))
+    arb_points = int(round(options.arb_rate_sa_s / options.f0_hz))
+    wave = ms.samples(arb_points)
+    period = ms.period_s
+    n = int(options.samples_per_period)
+    roles = [r for r in ("force", "accel1", "accel2") if r in rig.channels]
+    shaker = rig.shaker
+    limits = shaker.limits
+    band = (float(ms.frequencies_hz[0]), float(ms.frequencies_hz[-1]))
+    t0 = rig.clock.now()
+    try:
+        shaker.play_waveform(ARB_NAME, wave, options.arb_rate_sa_s, options.probe_vpp, band)
+        for r in roles:
+            rig.digitizer.setup_channel(rig.channels[r], settings.initial_range_v)
+        si, _ = _record(rig, roles, 2, n, period, options.settle_periods * period)
+        accel = 0.5 * (si["accel1"] + si["accel2"])
+        # The level against the limits: peak acceleration, stroke and force scale with the drive.
+        w = 2 * np.pi * np.fft.rfftfreq(accel.size, period / n)
+        spectrum = np.fft.rfft(accel)
+        disp = np.fft.irfft(np.where(w > 0, -spectrum / np.maximum(w, 1e-30) ** 2, 0), accel.size)
+        per_volt = np.array([np.max(np.abs(accel)), np.max(np.abs(disp)),
+                             np.max(np.abs(si["force"]))]) / options.probe_vpp
+        allowed = options.peak_fraction * np.array([limits.max_acceleration_ms2,
+                                                    limits.max_displacement_m, limits.max_force_n])
+        vpp = float(min(np.min(allowed / np.maximum(per_volt, 1e-30)), settings.max_drive_vpp,
+                        limits.max_drive_vpp))
+        scale = vpp / options.probe_vpp
+        _ranges_for(rig, roles, {r: si[r] * scale for r in roles})
+        shaker.set_waveform_amplitude(vpp)
+        si, overload = _record(rig, roles, options.periods, n, period,
+                               options.settle_periods * period)
+        for _ in range(2):       # a channel that clipped: range up and record again
+            clipped = [r for r, o in overload.items() if o]
+            if not clipped:
+                break
+            for r in clipped:
+                rig.digitizer.range_up(rig.channels[r])
+            si, overload = _record(rig, roles, options.periods, n, period,
+                                   options.settle_periods * period)
+        shaker.stop_waveform()
+    finally:
+        with shielded():
+            rig.safe()
+    sweep_s = rig.clock.now() - t0
+    clipped = [r for r, o in overload.items() if o]
+    if clipped:
+        raise PlanError(f"the multisine record clipped on {', '.join(clipped)} at {vpp:.3g} Vpp; "
+                        "lower peak_fraction")
+    accel = 0.5 * (si["accel1"] + si["accel2"])
+    cup = cup_mass(ms.frequencies_hz) if callable(cup_mass) else float(cup_mass)
+    est = estimate_lines(si["force"], accel, n, ms, cup_mass_kg=cup)
+    lines = est.f_hz
+    points = {layout.FREQUENCY.path: lines, layout.M1.path: est.mass.real,
+              layout.M2.path: est.mass.imag, layout.M_STD.path: est.mass_std,
+              layout.FORCE.path: est.force, layout.ACCEL1.path: est.accel,
+              layout.ACCEL2.path: est.accel,
+              layout.TIME.path: np.full(lines.size, sweep_s),
+              f"{layout.QUALITY}/drive_vpp": np.full(lines.size, vpp)}
+    design = {
+        "mode": MODE, "f0_hz": ms.f0_hz, "periods": est.periods,
+        "settle_periods": options.settle_periods, "crest_factor": ms.crest_factor(arb_points),
+        "drive_vpp": vpp, "arb_rate_sa_s": options.arb_rate_sa_s, "arb_points": arb_points,
+        "detection_lines": int(ms.detection_odd.size), "sweep_time_s": sweep_s,
+        "distortion_band_edges_hz": [float(x) for x in est.band_edges_hz],
+        "distortion_to_noise": [None if not np.isfinite(x) else float(x)
+                                for x in est.distortion_ratio],
+        "distortion_flagged": [bool(x) for x in est.distortion_flagged],
+        "distortion_rel": [None if not np.isfinite(x) else float(x) for x in est.distortion_rel],
+    }
+    header = RunHeader(
+        run_id=uuid.uuid4().hex, frequencies_hz=lines,
+        plan={**dataclasses.asdict(grid), "mode": MODE}, settings=dataclasses.asdict(settings),
+        level_kind=settings.level_kind, instruments=dict(rig.identities()),
+        metadata={**dict(metadata or {}), **design},
+        records=[as_record(c) for c in calibrations])
+    path = write_complete_run(out, header, sample, load, points)
+    return MultisineResult(path, int(lines.size), sweep_s, vpp, design["crest_factor"],
+                           tuple(est.band_edges_hz), tuple(est.distortion_ratio),
+                           tuple(est.distortion_flagged))

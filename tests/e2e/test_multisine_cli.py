@@ -1,0 +1,53 @@
+"""``effmass sweep --mode multisine`` on the simulated rig: one run file of the multisine's
+lines with the mode and the distortion per band, read by ``effmass analyze`` like any run,
+M per line against the plant's truth within its std, and the shaker off at the end."""
+
+import numpy as np
+import pytest
+
+from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.storage.reader import read_run
+from tests.e2e.test_adaptive_cli import cup  # noqa: F401  (fixture)
+
+BAND = ["--start-hz", "2000", "--stop-hz", "6000"]
+
+
+def _effmass(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_a_multisine_run_holds_every_line_with_its_std(capsys, simulated_rig,
+                                                       simulated_rig_config, cup, tmp_path):  # noqa: F811
+    out = tmp_path / "ms.h5"
+    code, text, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                               "--out", out, "--mode", "multisine", *BAND,
+                               "--static-mass-kg", simulated_rig.plant.sample.static_mass_kg)
+    assert code == 0, err
+    assert "multisine completed" in text
+    run = read_run(out)
+    meta = run.run["metadata"]
+    assert meta["mode"] == "multisine" and run.plan["mode"] == "multisine"
+    assert len(meta["distortion_flagged"]) == len(meta["distortion_band_edges_hz"]) - 1
+    f = run.f_hz
+    assert np.all(np.diff(f) > 0) and np.allclose(f % 10.0, 5.0)       # odd lines of 5 Hz
+    assert f[0] >= 2000 and f[-1] <= 6000 and f.size > 250
+    z = np.abs(run.mass - simulated_rig.plant.true_mass(f)) / run.mass_std
+    assert np.median(z) < 1.5
+    assert not simulated_rig.generator.output_on                       # made safe
+    assert simulated_rig.generator.function == "SIN"
+    code, out_text, err = _effmass(capsys, "analyze", out)
+    assert code in (0, 1) and "ms.h5" in out_text, err
+
+
+@pytest.mark.parametrize("command", [["campaign", "turn", "X", "--turns", "1"],
+                                     ["demo", "--out", "D"]])
+def test_the_multisine_mode_is_refused_where_it_is_not_built(capsys, simulated_rig_config,
+                                                             tmp_path, command):
+    argv = [a.replace("X", str(tmp_path / "c")).replace("D", str(tmp_path / "d"))
+            for a in command]
+    if command[0] == "campaign":
+        argv += ["--rig", str(simulated_rig_config)]
+    code, _, err = _effmass(capsys, *argv, "--mode", "multisine")
+    assert code == EXIT_OPERATOR_ERROR and "only 'effmass sweep'" in err
