@@ -210,6 +210,7 @@ class GeneratorEmulator(ScpiDevice):
         self._list_run = None
         self.plant.cancel_changes_after(t)
         self._phase_cycles, self._phase_t, self.frequency_hz = cycles, t, frequency
+        self.sine_hz = frequency
         self._published = (frequency, self.emf_vpp, self.emf_offset_v, self.output_on,
                            self.function, self.arb_name, self.arb_rate)
 
