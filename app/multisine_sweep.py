@@ -119,6 +119,27 @@ def _record(rig, roles, periods: int, n: int, period_s: float, settle_s: float):
     return si, {r: capture.overload.get(rig.channels[r], False) for r in roles}
 
 
+LEVEL_ROUNDS = 8
+LEVEL_SETTLE_PERIODS = 2
+"""Settle of a level record (its peaks, not its lines, are used), periods."""
+LEVEL_STEP = 40.0
+"""Largest rise of the drive from one level record to the next (the first is a probe)."""
+
+
+def _allowed_vpp(si, period_s: float, n: int, vpp: float, limits, fraction: float) -> float:
+    """The drive at which the peak acceleration, stroke and force of the record ``si`` (taken
+    at ``vpp``), scaled in proportion, reach ``fraction`` of the shaker's limits."""
+    accel = 0.5 * (si["accel1"] + si["accel2"])
+    w = 2 * np.pi * np.fft.rfftfreq(accel.size, period_s / n)
+    spectrum = np.fft.rfft(accel)
+    disp = np.fft.irfft(np.where(w > 0, -spectrum / np.maximum(w, 1e-30) ** 2, 0), accel.size)
+    per_volt = np.array([np.max(np.abs(accel)), np.max(np.abs(disp)),
+                         np.max(np.abs(si["force"]))]) / vpp
+    allowed = fraction * np.array([limits.max_acceleration_ms2, limits.max_displacement_m,
+                                   limits.max_force_n])
+    return float(np.min(allowed / np.maximum(per_volt, 1e-30)))
+
+
 def _ranges_for(rig, roles, si) -> None:
     """Each channel's range for what it saw (full scale 3 times its peak scaled to the new
     drive: headroom for a response that is not quite linear), so the next record neither
@@ -174,21 +195,23 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         shaker.play_waveform(ARB_NAME, wave, options.arb_rate_sa_s, options.probe_vpp, band)
         for r in roles:
             rig.digitizer.setup_channel(rig.channels[r], settings.initial_range_v)
-        si, _ = _record(rig, roles, 2, n, period, options.settle_periods * period)
-        accel = 0.5 * (si["accel1"] + si["accel2"])
-        # The level against the limits: peak acceleration, stroke and force scale with the drive.
-        w = 2 * np.pi * np.fft.rfftfreq(accel.size, period / n)
-        spectrum = np.fft.rfft(accel)
-        disp = np.fft.irfft(np.where(w > 0, -spectrum / np.maximum(w, 1e-30) ** 2, 0), accel.size)
-        per_volt = np.array([np.max(np.abs(accel)), np.max(np.abs(disp)),
-                             np.max(np.abs(si["force"]))]) / options.probe_vpp
-        allowed = options.peak_fraction * np.array([limits.max_acceleration_ms2,
-                                                    limits.max_displacement_m, limits.max_force_n])
-        vpp = float(min(np.min(allowed / np.maximum(per_volt, 1e-30)), settings.max_drive_vpp,
-                        limits.max_drive_vpp))
-        scale = vpp / options.probe_vpp
-        _ranges_for(rig, roles, {r: si[r] * scale for r in roles})
-        shaker.set_waveform_amplitude(vpp)
+        vpp = options.probe_vpp
+        # The level: the response per volt of a short record scales the drive to the limits;
+        # a response that is not linear (a softening sample) is measured again at the new
+        # drive and the drive lowered until it keeps within them.
+        for _ in range(LEVEL_ROUNDS):
+            si, overload = _record(rig, roles, 1, n, period, LEVEL_SETTLE_PERIODS * period)
+            if any(overload.values()):
+                for r in [r for r, o in overload.items() if o]:
+                    rig.digitizer.range_up(rig.channels[r])
+                continue
+            allowed = _allowed_vpp(si, period, n, vpp, limits, options.peak_fraction)
+            target = min(allowed, settings.max_drive_vpp, limits.max_drive_vpp)
+            _ranges_for(rig, roles, {r: si[r] * target / vpp for r in roles})
+            if 0.9 * vpp <= target <= 1.1 * vpp:
+                break
+            vpp = target if target < vpp else min(target, LEVEL_STEP * vpp)
+            shaker.set_waveform_amplitude(vpp)
         si, overload = _record(rig, roles, options.periods, n, period,
                                options.settle_periods * period)
         for _ in range(2):       # a channel that clipped: range up and record again

@@ -5,8 +5,9 @@ sweep time against the achieved uncertainty and the true error of omega*.
 
 For each preset and repeat (plant seed), the standard plan runs first; the adaptive plan is
 then asked for the standard run's achieved std(|omega*|)/|omega*| (no budget); then one
-multisine (defaults of app/multisine_sweep.py) on the linear plant, and one on the plant with
-the amplitude dependence (``softening`` 0.02), whose distortion per band is listed. Time is
+multisine (defaults of app/multisine_sweep.py) and one combined measurement
+(app/combined_sweep.py) on the linear plant, and each on the plant with the amplitude
+dependence (``softening`` 0.02); the multisines' distortion per band is listed. Time is
 the instrument clock (virtual seconds); the error is against the plant's exact omega*. Writes
 docs/bench/modes.md and docs/bench/modes_results.json. Not part of the test suite.
 """
@@ -24,6 +25,7 @@ import numpy as np
 
 from effmass.analysis.pole_fit import fit_poles
 from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep
+from effmass.app.combined_sweep import measure_combined
 from effmass.app.commands.wiring import simulated_session
 from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
@@ -52,6 +54,12 @@ def _measure(preset: str, seed: int, mode: str, folder: Path, target=None,
         if mode == "standard":
             sweep_to_file(rig, RunFileWriter(out, sample, LoadState()), FrequencyPlan(),
                           SweepSettings(), cup_mass=cup)
+        elif mode == "combined":
+            result = measure_combined(rig, out, FrequencyPlan(), SweepSettings(), sample=sample,
+                                      cup_mass=cup)
+            extra = {"softening": softening, "stepped_points": result.stepped_points,
+                     "multisine_lines": result.multisine_lines,
+                     "confirmed": [f"{lo:.0f}-{hi:.0f}" for lo, hi in result.confirmed_bands_hz]}
         elif mode == "multisine":
             result = measure_multisine(rig, out, FrequencyPlan(), SweepSettings(),
                                        MultisineOptions(), sample=sample, cup_mass=cup)
@@ -93,7 +101,9 @@ def run(presets, repeats) -> list[dict]:
                 ada = _measure(preset, seed, "adaptive", Path(d), target=std["rel_std"])
                 ms = _measure(preset, seed, "multisine", Path(d))
                 soft = _measure(preset, seed, "multisine", Path(d), softening=SOFTENING)
-            rows += [std, ada, ms, soft]
+                comb = _measure(preset, seed, "combined", Path(d))
+                comb_soft = _measure(preset, seed, "combined", Path(d), softening=SOFTENING)
+            rows += [std, ada, ms, soft, comb, comb_soft]
     return rows
 
 
@@ -113,16 +123,21 @@ def report(rows, command: str) -> str:
         if r["mode"] == "standard":
             base[key] = r["sweep_s"]
         stages = "; ".join(f"{a} {b:g} {c} {d}" for a, b, c, d in r.get("stages", []))
+        if "confirmed" in r:
+            stages = (f"{r['multisine_lines']} lines + {r['stepped_points']} stepped in "
+                      f"{', '.join(r['confirmed']) or 'no band'}")
         lines.append(f"| {r['preset']} | {r['seed']} | {r['mode']} | {r['points']} | "
                      f"{r['sweep_s']:.1f} | {r['sweep_s'] / base[key]:.2f} | {r['rel_std']:.2e} | "
                      f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} |")
     ada = [r for r in rows if r["mode"] == "adaptive"]
     std = [r for r in rows if r["mode"] == "standard"]
     msl = [r for r in rows if r["mode"] == "multisine"]
+    cbl = [r for r in rows if r["mode"] == "combined"]
     mss = [r for r in rows if r["mode"].startswith("multisine (")]
     ratio = [r["sweep_s"] / base[(r["preset"], r["seed"])] for r in ada]
     reached = [a["rel_std"] <= s["rel_std"] * 1.0001 for a, s in zip(ada, std)]
-    for name, group in (("standard", std), ("adaptive", ada), ("multisine", msl)):
+    for name, group in (("standard", std), ("adaptive", ada), ("multisine", msl),
+                        ("combined", cbl)):
         z = np.abs([r["z"] for r in group])
         lines += ["", f"- {name}: |error| within 1 std in {np.mean(z <= 1):.0%}, within 2 std "
                       f"in {np.mean(z <= 2):.0%} of {len(group)} runs"]

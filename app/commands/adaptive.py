@@ -1,9 +1,11 @@
-"""``effmass sweep --mode adaptive|multisine``: the adaptive stepped sine into a run file (or
-finish an interrupted one from its stages), or one multisine measurement."""
+"""``effmass sweep --mode adaptive|multisine|combined``: the adaptive stepped sine into a run
+file (or finish an interrupted one from its stages), one multisine measurement, or a multisine
+confirmed by the stepped sine where it is distorted."""
 
 from __future__ import annotations
 
 from effmass.app.adaptive_sweep import AdaptiveSweep, load_request, stage_folder
+from effmass.app.combined_sweep import measure_combined
 from effmass.app.commands.common import sweep_executor, writable_new_file
 from effmass.app.commands.wiring import open_rig
 from effmass.app.errors import UsageError
@@ -57,3 +59,18 @@ def run_multisine(args, cup, plan, settings) -> int:
           f"measurement at {result.drive_vpp:.3g} Vpp (crest factor {result.crest_factor:.2f}); "
           f"distortion above the noise in {', '.join(flagged) if flagged else 'no band'}")
     return 0
+
+
+def run_combined(args, cup, plan, settings) -> int:
+    """A multisine, then the stepped sine in its strongly distorted bands, into ``--out``."""
+    sample = Sample(material=args.material, static_mass_kg=args.static_mass_kg)
+    with open_rig(args.rig, watchdog=True) as rig:
+        result = measure_combined(rig, args.out, plan, settings, sample=sample,
+                                  load=LoadState(stress_pa=args.stress_pa), cup_mass=cup.mass_at,
+                                  calibrations=(cup.record,), progress=ProgressBar(),
+                                  execute=sweep_executor(args))
+    bands = ", ".join(f"{lo:.0f}-{hi:.0f} Hz" for lo, hi in result.confirmed_bands_hz) or "none"
+    print(f"{args.out}: combined {result.status}, {result.multisine_lines} multisine lines and "
+          f"{result.stepped_points} stepped-sine points in {result.sweep_s:.1f} s (stepped sine "
+          f"in: {bands})")
+    return 0 if result.status == "completed" else 1

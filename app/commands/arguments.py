@@ -61,7 +61,7 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
                        help="hard maximum generator amplitude (V peak-to-peak)")
 
 
-MODES = ("standard", "adaptive", "multisine")
+MODES = ("standard", "adaptive", "multisine", "combined")
 
 
 def mode_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,7 +71,9 @@ def mode_arguments(parser: argparse.ArgumentParser) -> None:
                             "the points that shrink the uncertainty of omega* fastest, until "
                             "--target-uncertainty or --time-budget-s; multisine: the plan's "
                             "band in one odd random-phase multisine, M per line and the "
-                            "distortion per band (sweep only) (default: %(default)s)")
+                            "distortion per band; combined: the multisine, then the stepped "
+                            "sine where it found strong distortion (these two on sweep only) "
+                            "(default: %(default)s)")
     group.add_argument("--target-uncertainty", type=float, default=None,
                        help="adaptive: stop at this relative std of |omega*| (e.g. 0.001)")
     group.add_argument("--time-budget-s", type=float, default=None,
@@ -93,8 +95,8 @@ def adaptive_options_from_args(args, multisine_ok: bool = False):
     mode = getattr(args, "mode", "standard")
     given = [name for name in ("target_uncertainty", "time_budget_s")
              if getattr(args, name, None) is not None]
-    if mode == "multisine" and not multisine_ok:
-        raise UsageError("--mode multisine: only 'effmass sweep' measures a multisine so far; "
+    if mode in ("multisine", "combined") and not multisine_ok:
+        raise UsageError(f"--mode {mode}: only 'effmass sweep' measures a multisine so far; "
                          "use --mode standard or adaptive here")
     if mode != "adaptive":
         if given:

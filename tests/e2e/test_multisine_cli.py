@@ -51,3 +51,35 @@ def test_the_multisine_mode_is_refused_where_it_is_not_built(capsys, simulated_r
         argv += ["--rig", str(simulated_rig_config)]
     code, _, err = _effmass(capsys, *argv, "--mode", "multisine")
     assert code == EXIT_OPERATOR_ERROR and "only 'effmass sweep'" in err
+
+
+def test_combined_confirms_the_distorted_bands_by_the_stepped_sine(capsys, start_simulated_rig,
+                                                                   tmp_path):
+    from effmass.app.calibration.cup_mass import calibrate_cup_mass
+
+    sim = start_simulated_rig(preset="tungsten", fast=True, seed=0, softening=0.02)
+    config = sim.write_config(tmp_path / "rig")
+    cup_file = tmp_path / "cup.json"
+    f = np.linspace(100.0, 15000.0, 20)
+    calibrate_cup_mass(f, np.full(20, sim.plant.cup_mass_kg + 0j), np.ones(20),
+                       np.ones(20)).record.save(cup_file)
+    out = tmp_path / "c.h5"
+    code, text, err = _effmass(capsys, "sweep", "--rig", config, "--cup-mass", cup_file, "--out", out,
+                               "--mode", "combined", *BAND,
+                               "--static-mass-kg", sim.plant.sample.static_mass_kg)
+    assert code == 0, err
+    run = read_run(out)
+    meta = run.run["metadata"]
+    assert meta["mode"] == "combined" and meta["confirmed_bands_hz"]
+    stepped = np.isclose(run.f_hz % 10.0, 0.0)                   # the standard grid's points
+    inside = np.zeros(run.f_hz.size, bool)
+    for lo, hi in meta["confirmed_bands_hz"]:
+        inside |= (run.f_hz >= lo) & (run.f_hz < hi)
+    assert np.array_equal(stepped, inside) and meta["stepped_points"] == np.count_nonzero(stepped)
+    # (At the shaker's limits the softening sample distorts every band of so narrow a band.)
+    assert meta["multisine_lines"] == np.count_nonzero(~stepped)
+    f_star = abs(sim.plant.sample.omega_star(sim.plant.sample_stress_pa)) / (2 * np.pi)
+    assert any(lo <= f_star < hi for lo, hi in meta["confirmed_bands_hz"])
+    assert not sim.generator.output_on
+    code, out_text, err = _effmass(capsys, "analyze", out)
+    assert code in (0, 1) and "c.h5" in out_text, err
