@@ -2,6 +2,7 @@
 sweep time against the achieved uncertainty and the true error of omega*.
 
     python -m bench.modes_bench [--presets tungsten glass steel] [--repeats 2]
+    python -m bench.modes_bench --render     # rewrite modes.md from modes_results.json
 
 For each preset and repeat (plant seed), the standard plan runs first; the adaptive plan is
 then asked for the standard run's achieved std(|omega*|)/|omega*| (no budget); then one
@@ -159,16 +160,53 @@ def report(rows, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+NOTES = """
+Notes (what the figures say, and what they do not):
+
+- The standard plan's std of omega* is mostly model-order error (analysis.poles._order_spread:
+  how far omega* moves across nested models), not noise; the Fisher design predicts only the
+  noise part, so app/adaptive_sweep.py scales its prediction to the fit's own std. What buys the
+  adaptive plan its time is the coarse pass (every 8th grid point) plus the standard grid across
+  omega*'s peak: the design stages are rarely needed at the standard plan's uncertainty. About
+  three quarters of the adaptive time is the coarse pass's 188 points, mostly instrument
+  overhead of widely spaced points (blocks of 1-3 points) and the low-frequency settles.
+- The multisine's time is its level records, settle (5 periods) and 4 averaged periods of 0.2 s;
+  its lines (the odd multiples of 5 Hz) are offset by 5 Hz from the standard grid.
+- On the linear plant the detection lines show a D/N of 1.2-2.4 in most bands: the emulated
+  scope samples in step with the period (dt = T/8000 exactly) and its 8-bit codes repeat in every
+  period, so their quantization error is periodic, does not average out and lands on the
+  detection lines. It is counted in the lines' std (the best linear approximation's), which keeps
+  |M - M_true|/std near 1; a real scope's clock is not locked to the generator's.
+- The amplitude-dependent plant (softening 0.02) at the multisine's level (the drive at the
+  shaker's 50 % limits, 2 Vpp: far above the stepped sine's 10 m/s^2 per line in total) distorts
+  every band, most at omega*'s (D/N up to 1e6), and biases omega* (the best linear approximation
+  at that level); the combined mode then measures those bands again by the stepped sine (all
+  of them on tungsten: then it costs as much as the standard plan). The "error" on that plant
+  is against the small-amplitude pole: at the stepped sine's 10 m/s^2 the resonance has moved
+  down already (the amplitude dependence itself, up to 2 % on resonance), so the stepped-sine
+  points of the combined runs sit below that truth too; coverage there is not meaningful.
+- Combined on the linear plant confirms no band (D/N stays under its threshold of 10), so it is
+  the multisine.
+"""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--presets", nargs="+", default=["tungsten", "glass", "steel"])
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--render", action="store_true",
+                        help="rewrite modes.md from modes_results.json")
     args = parser.parse_args()
-    rows = run(args.presets, args.repeats)
     command = ("python -m bench.modes_bench --presets " + " ".join(args.presets)
                + f" --repeats {args.repeats}")
-    (OUT / "modes_results.json").write_text(json.dumps(rows, indent=1))
-    (OUT / "modes.md").write_text(report(rows, command))
+    if args.render:
+        data = json.loads((OUT / "modes_results.json").read_text())
+        rows, command = data["rows"], data["command"]
+    else:
+        rows = run(args.presets, args.repeats)
+        (OUT / "modes_results.json").write_text(json.dumps({"command": command, "rows": rows},
+                                                           indent=1))
+    (OUT / "modes.md").write_text(report(rows, command) + NOTES)
 
 
 if __name__ == "__main__":
