@@ -561,14 +561,16 @@ def _without_small_neighbours(fit, prepared, refined):
 def _rival_distance(fit):
     """How far the farthest rival of ``omega*`` lies from it, rad/s (0 without one).
 
-    A rival is a candidate for ``omega*`` (``result.peak_candidates``: a resonant mode at the
-    main peak, not broadened) whose residue reaches ``RIVAL_SHARE`` of ``omega*``'s. On a
+    A rival is a candidate for ``omega*`` (``result.peak_candidates``: a resonant pole at the
+    main peak, broadened or not) whose residue reaches ``RIVAL_SHARE`` of ``omega*``'s. On a
     sample of many modes the residues of the fitted poles at the peak are those of the modes
     plus the unresolved ones they absorbed, so which of two such poles holds the largest
     residue, and is ``omega*``, the data do not decide (packings: docs/bench/packing.md).
     """
     w = 2.0 * np.pi * fit.f_hz
-    rivals = peak_candidates(fit.poles, fit.residues, w, fit.reconstructed.imag, fit.pole_std)
+    # Without the std: a broadened pole passed over for omega* may hold the dominant mode
+    # within its cluster (on packings it did, 1.1 kHz from the mode taken), so it is a rival too.
+    rivals = peak_candidates(fit.poles, fit.residues, w, fit.reconstructed.imag)
     rivals &= np.abs(fit.residues) >= RIVAL_SHARE * abs(fit.residues[fit.star_index])
     rivals[fit.star_index] = False
     return float(np.max(np.abs(fit.poles[rivals] - fit.omega_star))) if np.any(rivals) else 0.0

@@ -4,7 +4,9 @@ import numpy as np
 
 from effmass.analysis.model import oscillator_pole, pole_expansion
 from effmass.analysis.pole_fit import fit_poles
-from effmass.analysis.result import broadened_poles, characteristic_index
+from effmass.analysis.poles import _rival_distance
+from effmass.analysis.prepare import prepare
+from effmass.analysis.result import assemble_fit, broadened_poles, characteristic_index
 from effmass.analysis.synthetic import noisy_spectrum, standard_grid_hz
 
 W = 2 * np.pi * np.linspace(100.0, 15000.0, 1490)
@@ -64,3 +66,14 @@ def test_a_clearly_weaker_neighbour_is_no_rival():
     fit = _fit(modes, 1e-3)
     assert not any("holds a residue as large" in note for note in fit.notes)
     assert abs(fit.omega_star - modes[0][0]) < 5 * abs(fit.omega_star_std)
+
+
+def test_a_broadened_pole_passed_over_for_omega_star_is_its_rival():
+    # The cluster may hold the dominant mode (a packing's did, 1.1 kHz from the mode taken).
+    modes = [_on_parabola(0.03, 5500.0), _on_parabola(0.06, 5900.0, scale=1.6),
+             _on_parabola(0.01, 9000.0), _on_parabola(0.01, 12000.0)]
+    poles, residues = np.array([p for p, _ in modes]), np.array([a for _, a in modes])
+    spectrum, _ = noisy_spectrum(standard_grid_hz(), poles, residues, 1e-4, seed=3)
+    fit = assemble_fit(prepare(spectrum), poles, residues, method="test", covariance=np.eye(16))
+    assert fit.omega_star == poles[0]
+    assert _rival_distance(fit) == abs(poles[1] - poles[0])
