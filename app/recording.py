@@ -21,7 +21,9 @@ from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import SweepRunner
 from effmass.app.storage import layout
 from effmass.app.storage.builder import RunHeader, as_record
+from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
+from effmass.app.storage.sample import Sample
 
 PLAUSIBLE_FRACTION = 0.01
 """A force under 1 % of what the cup alone needs, or an acceleration under 1 % of the level
@@ -180,3 +182,15 @@ def sweep_to_file(rig, writer: RunFileWriter, plan: FrequencyPlan, settings: Swe
         return runner.run(start_index=start_index, metadata=metadata)
     finally:
         writer.close()  # a no-op after RunStop; keeps the lock from outliving a failure
+
+
+def calibration_sweep(rig, path, what: str, plan: FrequencyPlan, settings: SweepSettings,
+                      cup_mass=0.0, calibrations=(), static_mass_kg=None,
+                      progress: Callable | None = None, execute: Callable | None = None):
+    """A sweep of calibration contents (``what``: empty cup, solid mass) into a new run file
+    ``path``; returns its ``RunData`` (``progress``, ``execute`` as :func:`sweep_to_file`)."""
+    writer = RunFileWriter(path, Sample(material=what, static_mass_kg=static_mass_kg),
+                           calibrations=calibrations)
+    sweep_to_file(rig, writer, plan, settings, cup_mass=cup_mass, calibrations=calibrations,
+                  progress=progress, execute=execute)
+    return read_run(path)

@@ -53,7 +53,8 @@ class PressProcedure:
                                    f"must be below force_limit_n {self.force_limit_n} N")
 
 
-def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure()) -> PressCycle:
+def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure(),
+                       on_reading=None) -> PressCycle:
     """Run one load/unload cycle on the stand and return its curve.
 
     Parameters
@@ -63,6 +64,9 @@ def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure(
     clock : app.clock.RealClock or SimulatedClock
         Paces the readings.
     procedure : PressProcedure
+    on_reading : callable, optional
+        ``on_reading(travel_m, force_n)`` after each reading, as the stand reports it (for a
+        live plot; it must return quickly).
 
     Returns
     -------
@@ -82,6 +86,8 @@ def record_press_cycle(press, clock, procedure: PressProcedure = PressProcedure(
         x, f = press.read_travel_force()
         travel.append(x)
         force.append(f)
+        if on_reading is not None:
+            on_reading(x, f)
         return abs(f)
 
     deadline = clock.now() + procedure.max_duration_s

@@ -6,10 +6,12 @@ from dataclasses import replace
 
 from effmass.app.calibration.sensor_check import check_known_mass
 from effmass.app.commands.arguments import sweep_from_args
-from effmass.app.commands.common import calibration_sweep, cup_mass_record, writable_new_file
+from effmass.app.commands.common import cup_mass_record, writable_new_file
 from effmass.app.commands.wiring import open_rig, simulated_operator
 from effmass.app.errors import UsageError
 from effmass.app.plan import check_plan
+from effmass.app.progress import ProgressBar
+from effmass.app.recording import calibration_sweep
 
 
 def run(args) -> int:
@@ -28,7 +30,8 @@ def run(args) -> int:
             run_data = calibration_sweep(rig, out, "solid mass", plan,
                                          settings, cup_mass=cup.mass_at,
                                          calibrations=(cup.record,),
-                                         static_mass_kg=args.mass_kg)
+                                         static_mass_kg=args.mass_kg,
+                                         progress=ProgressBar())
             if hands is not None:
                 hands.load_preset_sample()
     check = check_known_mass(run_data.f_hz, run_data.mass, args.mass_kg, source=str(out))

@@ -46,24 +46,12 @@ def plan_and_settings_of(run) -> tuple[FrequencyPlan, SweepSettings]:
             SweepSettings(**_fields_of(SweepSettings, run.settings)))
 
 
-def calibration_sweep(rig, path, what, plan, settings, cup_mass=0.0, calibrations=(),
-                      static_mass_kg=None):
-    """A sweep of calibration contents (empty cup, solid mass) into ``path``; its RunData."""
-    from effmass.app.recording import sweep_to_file
-    from effmass.app.storage.reader import read_run
-    from effmass.app.storage.runfile import RunFileWriter
-    from effmass.app.storage.sample import Sample
-
-    writer = RunFileWriter(path, Sample(material=what, static_mass_kg=static_mass_kg),
-                           calibrations=calibrations)
-    sweep_to_file(rig, writer, plan, settings, cup_mass=cup_mass, calibrations=calibrations,
-                  progress=ProgressBar())
-    return read_run(path)
-
-
 def calibrate_cup(rig, path, plan, settings, form="constant") -> CupMassCalibration:
     """M_c from a sweep of the empty cup stored at ``path`` (M = 0, so F/a = M_c)."""
-    return cup_mass_from_run(calibration_sweep(rig, path, "empty cup", plan, settings), form=form)
+    from effmass.app.recording import calibration_sweep
+
+    return cup_mass_from_run(calibration_sweep(rig, path, "empty cup", plan, settings,
+                                               progress=ProgressBar()), form=form)
 
 
 def sweep_executor(args):

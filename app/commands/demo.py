@@ -35,11 +35,12 @@ from effmass.app.calibration.press_data import PressProcedure, record_press_cycl
 from effmass.app.calibration.sensor_check import check_known_mass
 from effmass.app.campaign import Campaign
 from effmass.app.commands.arguments import adaptive_options_from_args, sweep_from_args
-from effmass.app.commands.common import calibrate_cup, calibration_sweep
+from effmass.app.commands.common import calibrate_cup
 from effmass.app.commands.wiring import simulated_session
 from effmass.app.errors import CalibrationError, StorageError, UsageError
 from effmass.app.plan import FrequencyPlan, check_plan
 from effmass.app.progress import ProgressBar
+from effmass.app.recording import calibration_sweep
 from effmass.app.storage.sample import Sample
 from effmass.app.storage.truth import write_truth
 
@@ -114,7 +115,7 @@ def run(args) -> int:
         known = calibration_sweep(rig, cal / "known_mass.h5", "solid mass",
                                   calibration_plan, settings, cup_mass=cup_mass.mass_at,
                                   calibrations=(cup_mass.record,),
-                                  static_mass_kg=KNOWN_MASS_KG)
+                                  static_mass_kg=KNOWN_MASS_KG, progress=ProgressBar())
         check = check_known_mass(known.f_hz, known.mass, KNOWN_MASS_KG)
         check.record.save(cal / "known_mass.json")
         check.require()

@@ -10,11 +10,10 @@ from effmass.app.commands.wiring import open_rig, simulated_operator, simulated_
 
 def open_window(rig, hands, campaign=None):
     """The operator's window on the opened ``rig``; ``hands`` (the simulator's control port,
-    or None on hardware) turns the cap before each sweep."""
+    or None on hardware) turns the cap and changes the cup's contents before each sweep."""
     from effmass.app.gui.main_window import OperatorWindow
 
-    turn = None if hands is None else (lambda turns: setattr(hands, "cap_turns", turns))
-    window = OperatorWindow(rig, set_cap_turns=turn)
+    window = OperatorWindow(rig, hands=hands)
     if campaign is not None:
         window.campaign_panel.open_campaign(campaign)
     return window

@@ -11,7 +11,6 @@ GUI thread. The abort button is outside the tabs, always visible, always enabled
 from __future__ import annotations
 
 import datetime
-from collections.abc import Callable
 from pathlib import Path
 
 from PySide6.QtCore import Qt
@@ -31,6 +30,7 @@ from effmass.app.errors import EffmassError, StorageError
 from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop, StepRecord
 from effmass.app.gui.analysis_panel import AnalysisPanel
 from effmass.app.gui.bridge import EventBridge
+from effmass.app.gui.calibrations_panel import CalibrationsPanel
 from effmass.app.gui.campaign_panel import CampaignPanel
 from effmass.app.gui.instruments_panel import InstrumentsPanel
 from effmass.app.gui.live_panel import LivePanel
@@ -47,28 +47,35 @@ class OperatorWindow(QMainWindow):
     ----------
     rig : app.rig.Rig
         The opened rig (closed by the caller after the window).
-    set_cap_turns : callable, optional
-        The simulated operator's hand: ``set_cap_turns(turns)`` before each sweep (on the
-        real rig the operator turns the cap, and this is None).
+    hands : optional
+        The simulated operator's hands (the simulator's control client: ``cap_turns``,
+        ``load_empty_cup()``, ``load_solid_mass(kg)``, ``load_preset_sample()``), used on the
+        worker thread before each sweep; None on the real rig, where the operator acts.
     redraw_hz : float
         Highest redraw rate.
     stop_timeout_s : float
         How long closing the window waits for an aborted sweep to be safe, s.
     """
 
-    def __init__(self, rig, *, set_cap_turns: Callable[[float], None] | None = None,
+    def __init__(self, rig, *, hands=None,
                  redraw_hz: float = 30.0, stop_timeout_s: float = 30.0, parent=None):
         super().__init__(parent)
         self.rig = rig
-        self.set_cap_turns = set_cap_turns
+        self.hands = hands
         self.stop_timeout_s = stop_timeout_s
         self._min_interval_s = 1.0 / redraw_hz
         self.setWindowTitle("effmass")
+        self.bridge = EventBridge(self)
+        self.bridge.event.connect(self._on_event, Qt.ConnectionType.QueuedConnection)
+        self.worker = SweepWorker(self)
+        self.worker.finished.connect(self._on_finished)
         self.instruments = InstrumentsPanel(rig)
         self.campaign_panel = CampaignPanel()
         self.live = LivePanel()
         self.tabs = QTabWidget()
         self.tabs.addTab(self.instruments, "Instruments")
+        self.calibrations = CalibrationsPanel(self)
+        self.tabs.addTab(self.calibrations, "Calibrations")
         self.tabs.addTab(self.campaign_panel, "Campaign")
         self.tabs.addTab(self.live, "Live sweep")
         self.analysis = AnalysisPanel(self._campaign_analysis)
@@ -89,13 +96,14 @@ class OperatorWindow(QMainWindow):
         self.pause_button.clicked.connect(self._toggle_pause)
         self.abort_button.clicked.connect(lambda: self.abort("aborted by the operator (window)"))
         bar = QHBoxLayout()
-        for widget in (self.start_button, self.why_label, self.pause_button):
+        for widget in (self.start_button, self.pause_button):
             bar.addWidget(widget)
         bar.addWidget(self.progress, stretch=1)
         bar.addWidget(self.abort_button)
         layout = QVBoxLayout()
         layout.addWidget(self.tabs, stretch=1)
         layout.addLayout(bar)
+        layout.addWidget(self.why_label)
         layout.addWidget(self.status_label)
         layout.addWidget(self.log_label)
         central = QWidget()
@@ -103,15 +111,13 @@ class OperatorWindow(QMainWindow):
         self.setCentralWidget(central)
         self.resize(1400, 950)
 
-        self.bridge = EventBridge(self)
-        self.bridge.event.connect(self._on_event, Qt.ConnectionType.QueuedConnection)
-        self.worker = SweepWorker(self)
-        self.worker.finished.connect(self._on_finished)
         self._pacer = RedrawPacer(self, self._min_interval_s, self.redraw)
         self.redraws = 0
         self.run_status = "ready"
         self._paused = False
         self._stop: RunStop | None = None
+        self._context: str | None = None
+        self._on_done = self._campaign_run_done
         self.last_result = None
         self.campaign_panel.turns_changed.connect(self._update_controls)
         self.campaign_panel.campaign_changed.connect(self._update_controls)
@@ -155,22 +161,32 @@ class OperatorWindow(QMainWindow):
             return
         campaign = self.campaign_panel.campaign
         turns = self.campaign_panel.turns.value
-        progress, hand = self.bridge.subscriber, self.set_cap_turns
+        progress, hands, rig = self.bridge.subscriber, self.hands, self.rig
         if campaign.incomplete_run() is not None:
             def job(execute):
-                return campaign.resume_incomplete(self.rig, progress=progress, execute=execute)
+                return campaign.resume_incomplete(rig, progress=progress, execute=execute)
         else:
             def job(execute):
-                if hand is not None:
-                    hand(turns)
-                return campaign.run_turn(self.rig, turns, progress=progress, execute=execute)
+                if hands is not None:
+                    hands.cap_turns = turns
+                return campaign.run_turn(rig, turns, progress=progress, execute=execute)
+        self.run_job(job, None, self._campaign_run_done)
+
+    def run_job(self, job, context: str | None, on_done) -> None:
+        """Run ``job(execute)`` on the worker (a sweep or a press cycle); ``context`` labels
+        its live plots (None: the campaign's current run); ``on_done(result)`` returns the
+        status line after it succeeded."""
         self._paused = False
         self._stop = None
+        self._context = context
+        self._on_done = on_done
         self.log_label.setText("")
         self.run_status = "starting"
         self.worker.start(job)
         self.instruments.set_sweeping(True)
-        self.tabs.setCurrentWidget(self.live)
+        self.calibrations.update_buttons()
+        if context is None or "sweep" in context or "check" in context:
+            self.tabs.setCurrentWidget(self.live)
         self._pacer.start()
         self._update_controls()
         self._update_status()
@@ -212,20 +228,26 @@ class OperatorWindow(QMainWindow):
             self.run_status = f"{event.status}: {event.reason}"
 
     def _begin(self, event: RunStart) -> None:
+        if self._context is not None:
+            self.live.begin(event, self._context)
+        else:
+            self.live.begin(event, *self._campaign_context())
+        self.progress.setRange(0, max(self.live.trace.to_measure, 1))
+        self.run_status = "running"
+
+    def _campaign_context(self):
+        """The current campaign run's context line and the earlier completed runs."""
         campaign = self.campaign_panel.campaign
-        entry = campaign.runs[-1] if campaign.runs else None
+        entry = campaign.runs[-1]
         earlier = []
         for run in sorted((r for r in campaign.runs[:-1] if r.status == "completed"),
                           key=lambda r: r.stress_pa):
             data = read_run(campaign.folder / run.file)
             earlier.append((f"{run.stress_pa / 1e3:.0f} kPa", data.f_hz, data.mass))
         s = campaign.sample
-        context = (f"file {campaign.folder / entry.file}  |  sample {s.material}, M0 "
-                   f"{s.static_mass_kg * 1e3:g} g  |  stress {entry.stress_pa / 1e3:.1f} kPa  |  "
-                   f"cap {entry.turns:g} turns  |  {entry.branch.value} branch")
-        self.live.begin(event, context, earlier)
-        self.progress.setRange(0, max(self.live.trace.to_measure, 1))
-        self.run_status = "running"
+        return (f"file {campaign.folder / entry.file}  |  sample {s.material}, M0 "
+                f"{s.static_mass_kg * 1e3:g} g  |  stress {entry.stress_pa / 1e3:.1f} kPa  |  "
+                f"cap {entry.turns:g} turns  |  {entry.branch.value} branch"), earlier
 
     def redraw(self) -> None:
         """Draw the points received since the last redraw and refresh progress and status."""
@@ -252,17 +274,20 @@ class OperatorWindow(QMainWindow):
         self.last_result = result
         self._paused = False
         if isinstance(result, BaseException):
-            self.run_status = f"the sweep stopped: {_explain(result)}"
+            self.run_status = f"stopped: {_explain(result)}"
             self.log_label.setText(self._kept_note())
         else:
-            self.run_status = f"run {result.index}: {result.file} {result.status} " \
-                              f"({result.completed_points} points)"
-        campaign = self.campaign_panel.campaign
-        if campaign is not None:
+            self.run_status = self._on_done(result)
+        if self.campaign_panel.campaign is not None:
             self.campaign_panel.refresh_runs()
         self.instruments.set_sweeping(False)
+        self.calibrations.update_buttons()
         self._update_controls()
         self._update_status()
+
+    @staticmethod
+    def _campaign_run_done(entry) -> str:
+        return f"run {entry.index}: {entry.file} {entry.status} ({entry.completed_points} points)"
 
     def _kept_note(self) -> str:
         campaign = self.campaign_panel.campaign

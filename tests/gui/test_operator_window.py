@@ -23,7 +23,7 @@ def operator(qtbot, sim, tmp_path):
     folder = tmp_path / "campaign"
     prepared_campaign(folder, simulated, rig)
     with ControlClient.from_address(simulated.resources["control"]) as hands:
-        window = OperatorWindow(rig, set_cap_turns=lambda t: setattr(hands, "cap_turns", t),
+        window = OperatorWindow(rig, hands=hands,
                                 stop_timeout_s=10.0)
         window.show()
         try:
@@ -192,3 +192,58 @@ def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, o
     assert not simulated.generator.output_on
     stored = read_run(folder / Campaign.open(folder).runs[0].file)
     assert stored.status == "aborted" and stored.completed_points >= 3
+
+
+def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, tmp_path):
+    simulated, rig = sim
+    with ControlClient.from_address(simulated.resources["control"]) as hands:
+        window = OperatorWindow(rig, hands=hands, stop_timeout_s=10.0)
+        qtbot.addWidget(window)
+        window.show()
+        cal = window.calibrations
+        window.tabs.setCurrentWidget(cal)
+        assert not cal.cup_button.isEnabled()
+        assert "calibrations folder: enter the folder" in cal.why_label.text()
+        _type(qtbot, cal.folder, str(tmp_path / "cal"))
+        assert cal.cup_button.isEnabled() and not cal.mass_button.isEnabled()
+        assert "sweep the empty cup first" in cal.why_label.text()
+
+        _finish(qtbot, window, lambda: _click(qtbot, cal.cup_button))
+        assert cal.cup is not None and (tmp_path / "cal" / "cup_mass.json").exists()
+        assert cal.results["cup"].text().startswith(f"M_c = {cal.cup.mass_kg * 1e3:.3f} +- ")
+        assert cal.cup.mass_kg == pytest.approx(simulated.plant.cup_mass_kg, rel=0.01)
+        assert window.live.trace.measured == 149          # the sweep was drawn live
+
+        _finish(qtbot, window, lambda: _click(qtbot, cal.mass_button))
+        assert cal.check.passed and cal.results["mass"].text().startswith("PASSED: worst ")
+        band = [i for i in cal.plots["mass"].items if type(i).__name__ == "FillBetweenItem"]
+        assert len(band) == 1
+
+        _type(qtbot, cal.force_limit, "2500")
+        _finish(qtbot, window, lambda: _click(qtbot, cal.press_button))
+        assert cal.results["press"].text().startswith(f"alpha = {cal.press.alpha:.4f} +- ")
+        x, stress = cal._press_curve.xData, cal._press_curve.yData
+        assert x.size > 20 and stress.max() > 0.9 * 2500 / (np.pi * 0.0127**2)
+        window.tabs.setCurrentWidget(cal)
+        save_screenshot(window, "calibrations")
+
+        panel = window.campaign_panel
+        window.tabs.setCurrentWidget(panel)
+        assert panel.cup_file.value == tmp_path / "cal" / "cup_mass.json"
+        assert panel.press_file.value == tmp_path / "cal" / "press.json"
+        assert not panel.create_button.isEnabled()
+        assert panel.create_reason.text() == ("cannot create yet: enter the campaign folder "
+                                             "above")
+        panel.folder_edit.setText(str(tmp_path / "new"))
+        _type(qtbot, panel.material, "tungsten powder")
+        _type(qtbot, panel.static_mass, "-1")
+        assert panel.static_mass.message.text() == "-1 kg: must be a positive number"
+        _type(qtbot, panel.static_mass, "0.1019")
+        _type(qtbot, panel.step_hz, "500")
+        assert panel.create_button.isEnabled()
+        _click(qtbot, panel.create_button)
+        made = Campaign.open(tmp_path / "new")
+        assert made.plan.step_hz == 500.0 and made.sample.static_mass_kg == 0.1019
+        assert made.cup_mass.mass_kg == cal.cup.mass_kg
+        assert panel.campaign is not None and panel.runs_table.rowCount() == 0
+        window.close()
