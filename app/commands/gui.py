@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import signal
 import tempfile
 
 from effmass.app.commands.wiring import open_rig, simulated_operator, simulated_session
@@ -39,8 +40,12 @@ def run(args) -> int:
     from effmass.app.gui.app import qt_application
 
     app = qt_application()
+    from effmass.app.gui.stop_signals import window_stops_on_signals
+
     with _session(args) as (rig, hands):
         window = open_window(rig, hands, args.campaign)
         window.show()
-        app.exec()
-    return 0
+        with window_stops_on_signals(window):
+            app.exec()
+    # A signal that closed the window ends the program as it ends a CLI sweep: 128 + signum.
+    return 0 if window.signalled is None else 128 + signal.Signals[window.signalled].value

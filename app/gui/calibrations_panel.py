@@ -21,7 +21,7 @@ from effmass.app.calibration.cup_mass import CupMassCalibration, cup_mass_from_r
 from effmass.app.calibration.press import CUP_INNER_DIAMETER_M, calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
 from effmass.app.calibration.sensor_check import check_known_mass
-from effmass.app.errors import StorageError
+from effmass.app.errors import CalibrationError, StorageError
 from effmass.app.gui.fields import CheckedField, positive_number
 from effmass.app.gui.sweep_plots import fast_curve, plain_axes
 from effmass.app.plan import FrequencyPlan, SweepSettings
@@ -215,15 +215,21 @@ class CalibrationsPanel(QWidget):
     def start_press(self) -> None:
         folder, rig, hands = self.folder.value, self.window.rig, self.window.hands
         procedure = PressProcedure(force_limit_n=self.force_limit.value)
-        emit = self._reading.emit
+        emit, worker = self._reading.emit, self.window.worker
         self._readings = []
+
+        def on_reading(travel_m, force_n):
+            emit(travel_m, force_n)
+            if worker.abort_reason is not None:  # the cycle stops the stand on its way out
+                raise CalibrationError(f"press cycle stopped ({worker.abort_reason}); the "
+                                       "plunger was stopped and nothing was saved")
 
         def job(execute):
             if hands is not None:
                 hands.load_preset_sample()
             path = _new_file(folder / "press.json")
             press = calibrate_press(record_press_cycle(rig.press, rig.clock, procedure,
-                                                       on_reading=emit))
+                                                       on_reading=on_reading))
             press.record.save(path)
             return press
 

@@ -119,6 +119,8 @@ class OperatorWindow(QMainWindow):
         self._context: str | None = None
         self._on_done = self._campaign_run_done
         self.last_result = None
+        #: The stop signal that closed the window (None: none did).
+        self.signalled: str | None = None
         self.campaign_panel.turns_changed.connect(self._update_controls)
         self.campaign_panel.campaign_changed.connect(self._update_controls)
         self._update_controls()
@@ -274,7 +276,12 @@ class OperatorWindow(QMainWindow):
         self.last_result = result
         self._paused = False
         if isinstance(result, BaseException):
-            self.run_status = f"stopped: {_explain(result)}"
+            campaign = self.campaign_panel.campaign
+            held = campaign is not None and campaign.incomplete_run() is not None
+            # An instrument that dropped out leaves the run paused, not lost: its points are
+            # in the file and 'Continue' reconnects and goes on from the first one missing.
+            self.run_status = (f"paused: {_explain(result)}" if held and isinstance(result, InstrumentError)
+                               else f"stopped: {_explain(result)}")
             self.log_label.setText(self._kept_note())
         else:
             self.run_status = self._on_done(result)
@@ -300,8 +307,17 @@ class OperatorWindow(QMainWindow):
                 f"press 'Continue run {run.index}'")
 
     # -- closing --------------------------------------------------------------------------------
-    def closeEvent(self, event) -> None:
+    def stop_on_signal(self, name: str) -> None:
+        """A stop signal (``name``: SIGTERM, ...): abort the sweep, wait for the safe path
+        (ramp down, output off, points kept) and close without asking."""
+        self.signalled = name
         if self.worker.running:
+            self.worker.abort(f"interrupted ({name})")
+            self.worker.wait(self.stop_timeout_s)
+        self.close()
+
+    def closeEvent(self, event) -> None:
+        if self.worker.running and self.signalled is None:
             answer = QMessageBox.question(
                 self, "effmass: a sweep is running",
                 "A sweep is running. Stop it (shaker ramped down, output off, every point "

@@ -89,6 +89,13 @@ class SweepWorker(QObject):
             if self._runner is not None:
                 self._runner.abort(reason)
 
+    @property
+    def abort_reason(self) -> str | None:
+        """Why the operator asked the job to stop (None: not asked), for a job without a
+        runner (a press cycle) to check between its steps."""
+        with self._lock:
+            return self._abort_reason
+
     def wait(self, timeout_s: float) -> bool:
         """Block until the job's thread ended (at most ``timeout_s``); True if it did."""
         if self._thread is not None:

@@ -1,19 +1,45 @@
 """The operator's window driving a campaign on the fast simulated rig, as an operator would."""
 
+import contextlib
+import os
+import signal
+
 import numpy as np
 import pytest
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtWidgets import QApplication, QMessageBox
 
+from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.campaign import Campaign
 from effmass.app.gui.main_window import OperatorWindow
+from effmass.app.gui.stop_signals import window_stops_on_signals
+from effmass.app.records import CalibrationRecord
 from effmass.app.storage.reader import read_run
 from effmass.simulators.control import ControlClient
+from effmass.simulators.faults import Fault
 from tests.gui.operator import PLAN, prepared_campaign, save_screenshot
 
 # Generous: the machine may be loaded (a wait ends as soon as its condition holds).
 WAIT_MS = 30_000
 FINISH_MS = 120_000
+
+
+@contextlib.contextmanager
+def window_on(simulated, rig):
+    """The operator's window on ``rig``, the simulator's control port as the operator's hands;
+    any sweep still running at the end is aborted and waited for before the window closes."""
+    with ControlClient.from_address(simulated.resources["control"]) as hands:
+        window = OperatorWindow(rig, hands=hands, stop_timeout_s=10.0)
+        window.show()
+        try:
+            yield window
+        finally:
+            # Not qtbot.addWidget: pytest-qt closes its widgets before the fixtures' teardown,
+            # and closing mid-sweep asks the operator (a modal box no test would answer).
+            window.worker.abort("test ended")
+            assert window.worker.wait(30.0), "the sweep did not stop within 30 s of an abort"
+            window.close()
+            window.deleteLater()
 
 
 @pytest.fixture
@@ -22,19 +48,8 @@ def operator(qtbot, sim, tmp_path):
     simulated, rig = sim
     folder = tmp_path / "campaign"
     prepared_campaign(folder, simulated, rig)
-    with ControlClient.from_address(simulated.resources["control"]) as hands:
-        window = OperatorWindow(rig, hands=hands,
-                                stop_timeout_s=10.0)
-        window.show()
-        try:
-            yield window, simulated, folder
-        finally:
-            # Not qtbot.addWidget: pytest-qt closes its widgets before the fixtures' teardown,
-            # and closing mid-sweep asks the operator (a modal box no test would answer).
-            window.worker.abort("test ended")
-            assert window.worker.wait(30.0), "the sweep did not stop within 30 s of an abort"
-            window.close()
-            window.deleteLater()
+    with window_on(simulated, rig) as window:
+        yield window, simulated, folder
 
 
 def _type(qtbot, field, text):
@@ -196,10 +211,7 @@ def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, o
 
 def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, tmp_path):
     simulated, rig = sim
-    with ControlClient.from_address(simulated.resources["control"]) as hands:
-        window = OperatorWindow(rig, hands=hands, stop_timeout_s=10.0)
-        qtbot.addWidget(window)
-        window.show()
+    with window_on(simulated, rig) as window:
         cal = window.calibrations
         window.tabs.setCurrentWidget(cal)
         assert not cal.cup_button.isEnabled()
@@ -213,17 +225,41 @@ def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, 
         assert cal.results["cup"].text().startswith(f"M_c = {cal.cup.mass_kg * 1e3:.3f} +- ")
         assert cal.cup.mass_kg == pytest.approx(simulated.plant.cup_mass_kg, rel=0.01)
         assert window.live.trace.measured == 149          # the sweep was drawn live
+        written = CupMassCalibration.from_record(CalibrationRecord.load(tmp_path / "cal" / "cup_mass.json"))
+        assert written.mass_kg == cal.cup.mass_kg and written.std_kg == cal.cup.std_kg
+        swept = read_run(tmp_path / "cal" / "cup_empty.h5")
+        assert swept.status == "completed" and swept.completed_points == 149
+        np.testing.assert_array_equal(window.live.plots.curves["M1"].yData, swept.mass.real)
+        drawn = [c for c in cal.plots["cup"].listDataItems() if c.xData.size > 2]
+        np.testing.assert_array_equal(drawn[0].yData, swept.mass.real)
 
         _finish(qtbot, window, lambda: _click(qtbot, cal.mass_button))
         assert cal.check.passed and cal.results["mass"].text().startswith("PASSED: worst ")
-        band = [i for i in cal.plots["mass"].items if type(i).__name__ == "FillBetweenItem"]
-        assert len(band) == 1
+        [band] = [i for i in cal.plots["mass"].items if type(i).__name__ == "FillBetweenItem"]
+        low, high = (c.getData()[1] for c in (band.curves[0], band.curves[1]))
+        m = cal.known_mass.value
+        np.testing.assert_allclose([low.min(), high.max()], [m * 0.98, m * 1.02])
+        check = CalibrationRecord.load(tmp_path / "cal" / "known_mass.json")
+        assert check.kind == "sensor_check" and check == cal.check.record
+        assert read_run(tmp_path / "cal" / "known_mass.h5").completed_points == 149
+        with ControlClient.from_address(simulated.resources["control"]) as look:
+            assert look.query("SAMPle:LOAD?") == "PRES"      # the sample is back in the cup
+
+        # The abort button stops a press cycle too: the stand stops, nothing is saved.
+        _click(qtbot, cal.press_button)
+        qtbot.waitUntil(lambda: len(cal._readings) >= 3, timeout=10000)
+        stopped = _finish(qtbot, window, lambda: _click(qtbot, window.abort_button))
+        assert "press cycle stopped (aborted by the operator" in str(stopped)
+        assert window.status_label.text().startswith("stopped: press cycle stopped")
+        assert simulated.press.direction == 0 and not (tmp_path / "cal" / "press.json").exists()
 
         _type(qtbot, cal.force_limit, "2500")
         _finish(qtbot, window, lambda: _click(qtbot, cal.press_button))
         assert cal.results["press"].text().startswith(f"alpha = {cal.press.alpha:.4f} +- ")
         x, stress = cal._press_curve.xData, cal._press_curve.yData
         assert x.size > 20 and stress.max() > 0.9 * 2500 / (np.pi * 0.0127**2)
+        press = CalibrationRecord.load(tmp_path / "cal" / "press.json")
+        assert press == cal.press.record and press.kind == "press"
         window.tabs.setCurrentWidget(cal)
         save_screenshot(window, "calibrations")
 
@@ -247,3 +283,49 @@ def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, 
         assert made.cup_mass.mass_kg == cal.cup.mass_kg
         assert panel.campaign is not None and panel.runs_table.rowCount() == 0
         window.close()
+
+
+def test_an_instrument_that_drops_out_pauses_the_sweep_with_its_points_kept(qtbot, operator):
+    window, simulated, folder = operator
+    window.campaign_panel.open_campaign(folder)
+    _type(qtbot, window.campaign_panel.turns, "1")
+    # The scope reboots at its 40th waveform transfer and refuses connections meanwhile.
+    simulated.faults["digitizer"].add(Fault("refuse", match="DATA", at=40, duration_s=600.0))
+    failed = _finish(qtbot, window, lambda: _click(qtbot, window.start_button))
+    assert "digitizer" in str(failed)
+    assert window.status_label.text().startswith("paused: an instrument stopped answering")
+    assert not simulated.generator.output_on
+    run = Campaign.open(folder).runs[0]
+    kept = read_run(folder / run.file)
+    assert 0 < kept.completed_points < PLAN.n_points
+    assert window.log_label.text() == (f"{kept.completed_points} points of run 1 are kept in "
+                                       f"{folder / run.file}; fix the cause, then press "
+                                       "'Continue run 1'")
+    assert window.start_button.text() == "Continue run 1" and window.start_button.isEnabled()
+    save_screenshot(window, "live_sweep_instrument_dropped")
+
+    simulated.faults["digitizer"].clear()       # the scope is back
+    entry = _finish(qtbot, window, lambda: _click(qtbot, window.start_button))
+    assert entry.status == "completed" and entry.completed_points == PLAN.n_points
+    stored = read_run(folder / entry.file)
+    n = kept.completed_points
+    np.testing.assert_array_equal(stored.mass[:n], kept.mass[:n])   # the kept points, unchanged
+    assert np.isfinite(stored.mass).all() and not simulated.generator.output_on
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_a_stop_signal_stops_the_sweep_safely_and_closes_the_window(qtbot, operator, signum):
+    window, simulated, folder = operator
+    window.campaign_panel.open_campaign(folder)
+    _type(qtbot, window.campaign_panel.turns, "1")
+    before = signal.getsignal(signum)
+    with window_stops_on_signals(window):
+        _click(qtbot, window.start_button)
+        qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=10000)
+        os.kill(os.getpid(), signum)
+        qtbot.waitUntil(lambda: not window.isVisible(), timeout=30000)
+    assert window.signalled == signum.name and not window.worker.running
+    assert not simulated.generator.output_on
+    stored = read_run(folder / Campaign.open(folder).runs[0].file)
+    assert stored.status == "aborted" and stored.completed_points >= 3
+    assert signal.getsignal(signum) == before     # the handler before the block is back
