@@ -175,6 +175,10 @@ class SweepSettings:
         clock (a frequency list), one scope segment per point, one transfer per channel per
         block (app/blocks.py groups them); a point that fails its checks is measured again
         on its own. "step": every point set, recorded and transferred on its own.
+    keep_raw_records : bool
+        Also store each kept point's raw record (every channel's samples, compressed) in
+        the run file, for the scope view of a stored run; off by default (its size per
+        sweep is in the README).
     """
 
     # Defaults at the knee of the run-time/error front (docs/bench/sweep.md): 10 settle
@@ -205,6 +209,7 @@ class SweepSettings:
     max_overload_retries: int = 3
     monitor_drive: bool = True
     acquisition: str = "block"
+    keep_raw_records: bool = False
 
     def __post_init__(self):
         above_zero = ("measure_cycles", "level_value", "level_tolerance_db", "max_step_db",

@@ -52,7 +52,8 @@ class RunRecorder:
         elif isinstance(event, RunStop):
             self.writer.close(event.status)
         elif isinstance(event, StepRecord):
-            return  # the raw record follows its point, which waits for the writer's idle()
+            # Kept only if the run keeps raw records; written with the points at idle().
+            self.writer.add_raw(event.index, event.dt, event.volts)
         else:
             self.writer.flush()  # a pause or a message: no point waits through it
 

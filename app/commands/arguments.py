@@ -53,6 +53,10 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
                        help="block: the generator steps runs of neighbouring points on its own "
                             "clock, one scope segment each; step: one point at a time "
                             "(default: %(default)s)")
+    group.add_argument("--raw-records", action="store_true",
+                       default=SweepSettings.keep_raw_records,
+                       help="also keep each step's raw record (every channel's samples, "
+                            "compressed) in the run file, for the scope view of a stored run")
     group.add_argument("--accel-ms2", type=float, default=None,
                        help="hold the cup acceleration amplitude at this level (m/s^2)")
     group.add_argument("--displacement-m", type=float, default=None,
@@ -175,4 +179,4 @@ def settings_from_args(args) -> SweepSettings:
                          measure_cycles=args.measure_cycles, measure_min_s=args.measure_min_s,
                          adaptive_settle=args.adaptive_settle, monitor_drive=args.monitor_drive,
                          max_drive_vpp=args.max_drive_vpp, acquisition=args.acquisition,
-                         **level)
+                         keep_raw_records=args.raw_records, **level)

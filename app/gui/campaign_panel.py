@@ -7,6 +7,7 @@ from pathlib import Path
 
 from PySide6.QtCore import Signal
 from PySide6.QtWidgets import (
+    QCheckBox,
     QGroupBox,
     QHBoxLayout,
     QLabel,
@@ -76,6 +77,8 @@ class CampaignPanel(QWidget):
         self.step_hz = CheckedField("step (Hz)", positive_number("Hz"), f"{FrequencyPlan.step_hz:g}")
         self.create_fields = (self.material, self.static_mass, self.cup_file, self.press_file,
                               self.start_hz, self.stop_hz, self.step_hz)
+        self.raw_records = QCheckBox("keep each step's raw record in the run files (compressed, "
+                                     "about 1 MB per 1490-point sweep; for the scope view offline)")
         self.create_button = QPushButton("Create the campaign in this folder")
         self.create_button.clicked.connect(self.create_campaign)
         self.create_reason = QLabel("")
@@ -83,6 +86,7 @@ class CampaignPanel(QWidget):
         for field in self.create_fields:
             form.addWidget(field)
             field.changed.connect(self._update_create)
+        form.addWidget(self.raw_records)
         form.addWidget(self.create_button)
         form.addWidget(self.create_reason)
         self.create_box = QGroupBox("new campaign (sample, calibrations, plan)")
@@ -150,7 +154,8 @@ class CampaignPanel(QWidget):
             campaign = Campaign.create(self.folder_edit.text().strip(),
                                        Sample(material=self.material.value,
                                               static_mass_kg=self.static_mass.value),
-                                       records, plan, SweepSettings())
+                                       records, plan,
+                                       SweepSettings(keep_raw_records=self.raw_records.isChecked()))
         except EffmassError as exc:
             self.status_label.setText(f"cannot create the campaign: {exc}")
             return

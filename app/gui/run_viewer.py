@@ -10,16 +10,17 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
-from PySide6.QtCore import QTimer
-from PySide6.QtWidgets import QLabel, QMainWindow, QMessageBox
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtWidgets import QLabel, QMainWindow, QMessageBox, QSpinBox, QSplitter, QVBoxLayout, QWidget
 
 from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import StorageError
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.options import checked_positive
+from effmass.app.gui.scope_view import ScopeView
 from effmass.app.gui.sweep_plots import SweepPlots
 from effmass.app.storage import layout
-from effmass.app.storage.reader import LiveRun, RunData, dataset_units, read_run
+from effmass.app.storage.reader import LiveRun, RunData, dataset_units, read_raw_record, read_run
 
 # Axis key of SweepPlots -> the dataset whose "units" attribute labels that axis.
 _UNIT_SOURCES = {
@@ -97,7 +98,20 @@ class RunViewerWindow(QMainWindow):
             raise
         self.setWindowTitle(f"effmass: {self.path.name}")
         self.plots = SweepPlots(units)
-        self.setCentralWidget(self.plots)
+        # The scope view of a stored point, when the run kept its raw records.
+        self.scope = ScopeView()
+        self.point_box = QSpinBox()
+        self.point_box.setPrefix("raw record of point ")
+        self.point_box.valueChanged.connect(self.show_raw_record)
+        scope_pane = QWidget()
+        pane = QVBoxLayout(scope_pane)
+        pane.addWidget(self.point_box)
+        pane.addWidget(self.scope, stretch=1)
+        splitter = QSplitter(Qt.Orientation.Vertical)
+        splitter.addWidget(self.plots)
+        splitter.addWidget(scope_pane)
+        scope_pane.setVisible(bool(data.run.get("raw_records")))
+        self.setCentralWidget(splitter)
         self.info_label = QLabel()
         self.statusBar().addWidget(self.info_label, 1)
         self.resize(1100, 650)
@@ -127,8 +141,30 @@ class RunViewerWindow(QMainWindow):
         self.plots.set_data(data.f_hz, data.mass, data.mass_std, snr,
                             data.quality["accel_ratio"])
         self.info_label.setText(_describe(data))
+        if data.run.get("raw_records") and data.completed_points:
+            last = data.completed_points - 1
+            self.point_box.setRange(0, last)
+            if self.point_box.value() == last:
+                self.show_raw_record(last)
+            else:
+                self.point_box.setValue(last)   # shows it
         if data.status != "running":
             self._stop_following()
+
+    def show_raw_record(self, index: int) -> None:
+        """Draw the stored raw record of point ``index`` in the scope view."""
+        try:
+            with _damage_is_storage_error(self.path):
+                record = read_raw_record(self.path, index)
+        except StorageError as exc:
+            self._fail(exc)
+            return
+        if record is None:
+            self.scope.show_record(1.0, {}, f"point {index}: no raw record stored")
+        else:
+            f = self.data.f_hz[index]
+            self.scope.show_record(record.dt, record.volts,
+                                   f"raw record of point {index} ({f:.1f} Hz), from the file")
 
     def _fail(self, exc: StorageError) -> None:
         """Keep what is shown, stop following and tell the operator why (non-modal)."""

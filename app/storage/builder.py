@@ -20,6 +20,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.errors import StorageError
 from effmass.app.records import CalibrationRecord, utc_now
 from effmass.app.storage import layout
@@ -157,6 +158,9 @@ def _build(f: h5py.File, header: RunHeader, sample: Sample, load: LoadState) -> 
         dset = f.create_dataset(field.path, data=np.full(n, fill_value(field.dtype), field.dtype))
         dset.attrs.update({"units": field.units, "long_name": field.long_name})
 
+    if header.settings.get("keep_raw_records"):
+        _build_raw(f, n)
+
     _write_fields(_collection(f, layout.SAMPLE, "NXsample"),
                   {**sample.to_dict(), **load.to_dict()}, "")
     instrument = _collection(f, layout.INSTRUMENT, "NXinstrument")
@@ -175,6 +179,21 @@ def _build(f: h5py.File, header: RunHeader, sample: Sample, load: LoadState) -> 
     f.create_dataset(layout.RESUME_COUNT, data=np.int32(0)).attrs["units"] = "1"
     f.create_dataset(layout.STATUS, data=np.bytes_("running"), dtype=layout.STATUS_DTYPE)
     f.create_dataset(layout.END_TIME, data=np.bytes_(""), dtype=layout.TIME_DTYPE)
+
+
+def _build_raw(f: h5py.File, n: int) -> None:
+    """The raw-record group: per-point index datasets (allocated now) and one growing,
+    compressed dataset of samples per signal role (SWMR lets existing datasets grow)."""
+    raw = _collection(f, layout.RAW)
+    raw.attrs["roles"] = list(SIGNAL_ROLES)
+    for field in layout.RAW_INDEX_FIELDS:
+        dset = f.create_dataset(field.path, data=np.full(n, fill_value(field.dtype), field.dtype))
+        dset.attrs.update({"units": field.units, "long_name": field.long_name})
+    for role in SIGNAL_ROLES:
+        dset = f.create_dataset(layout.raw_channel(role), shape=(0,), maxshape=(None,),
+                                dtype=layout.RAW_SAMPLE_DTYPE, chunks=(layout.RAW_CHUNK,),
+                                fillvalue=np.nan, **layout.RAW_COMPRESSION)
+        dset.attrs.update({"units": "V", "long_name": f"raw samples of {role} at the scope"})
 
 
 def create_run_file(path: Path, header: RunHeader, sample: Sample, load: LoadState,

@@ -10,13 +10,15 @@ from dataclasses import dataclass
 
 from effmass.app.channels import SIGNAL_ROLES
 
-LAYOUT_VERSION = "1.2"
-#: Versions the reader and the resume read: 1.2 added the sweep mode (``mode`` in the plan
+LAYOUT_VERSION = "1.3"
+#: Versions the reader and the resume read: 1.3 added the optional raw records (the
+#: ``raw`` group under ``measurement``, present only in a run whose settings keep them);
+#: 1.2 added the sweep mode (``mode`` in the plan
 #: group and the run metadata of an adaptive run, whose frequency axis is the non-uniform
 #: grid it measured; a file without it is a standard run); 1.1 added the ``from_point`` attribute of an
 #: embedded calibration (a resume with another calibration) and the campaign identity in the
 #: run metadata (``docs/runfile.md``); a 1.0 file reads as one whose records all apply from 0.
-READABLE_VERSIONS = ("1.0", "1.1", "1.2")
+READABLE_VERSIONS = ("1.0", "1.1", "1.2", "1.3")
 FROM_POINT = "from_point"
 
 ENTRY = "entry"
@@ -71,6 +73,24 @@ ACCEL1 = _field(MEASUREMENT, "accel1", "c16", "m/s^2", "acceleration phasor a1")
 ACCEL2 = _field(MEASUREMENT, "accel2", "c16", "m/s^2", "acceleration phasor a2")
 DRIVE = _field(MEASUREMENT, "drive", "c16", "V", "drive monitor phasor")
 MEASUREMENT_FIELDS = (TIME, FORCE, ACCEL1, ACCEL2, DRIVE)
+
+# Raw records (settings.keep_raw_records): each kept point's record, every signal role's
+# samples in V at the scope appended to one compressed dataset per role; per point the first
+# sample, the sample count (-1: none stored) and the sample interval.
+RAW = f"{MEASUREMENT}/raw"
+RAW_START = _field(RAW, "start", "i8", "1", "first sample of the point's raw record")
+RAW_LENGTH = _field(RAW, "length", "i8", "1", "samples in the point's raw record (-1: none)")
+RAW_DT = _field(RAW, "dt", "f8", "s", "sample interval of the point's raw record")
+RAW_INDEX_FIELDS = (RAW_START, RAW_LENGTH, RAW_DT)
+RAW_SAMPLE_DTYPE = "f4"   # 8- or 16-bit codes at the scope: float32 holds them exactly
+RAW_CHUNK = 16384
+RAW_COMPRESSION = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+
+
+def raw_channel(role: str) -> str:
+    """Path of the raw samples of one signal role."""
+    return f"{RAW}/{role}"
+
 
 # Event attribute -> per-point field, for the PointMeasured attributes stored one-to-one.
 EVENT_FIELDS = {

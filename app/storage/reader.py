@@ -153,6 +153,7 @@ def _read(f: h5py.File, path: Path) -> RunData:
             "end_time": _text(f[layout.END_TIME][()]),
             "resume_count": int(f[layout.RESUME_COUNT][()]),
             "metadata": json.loads(f[layout.RUN].attrs.get("metadata_json", "{}")),
+            "raw_records": layout.RAW in f,
         }
         instruments = {name: _text(group["identity"][()])
                        for name, group in f[layout.INSTRUMENT].items()
@@ -203,6 +204,46 @@ def read_run(path) -> RunData:
     path = Path(path)
     with _open(path, swmr=False) as f:
         return _read(f, path)
+
+
+@dataclass(frozen=True)
+class RawRecord:
+    """The raw record a stored point was measured from: ``volts`` by signal role (V at the
+    scope), sampled every ``dt`` s."""
+
+    index: int
+    dt: float
+    volts: Mapping[str, np.ndarray]
+
+
+def read_raw_record(path, index: int) -> RawRecord | None:
+    """The raw record of stored point ``index`` of run file ``path`` (None if the run does
+    not keep raw records or holds none for that point).
+
+    Raises
+    ------
+    StorageError
+        As :func:`read_run`, or if ``index`` is not a stored point.
+    """
+    path = Path(path)
+    with _open(path, swmr=False) as f:
+        n = int(f[layout.COMPLETED_POINTS][()])
+        if not 0 <= int(index) < n:
+            raise StorageError(f"{path} holds points 0..{n - 1}; point {index} is not stored")
+        if layout.RAW not in f:
+            return None
+        length = int(f[layout.RAW_LENGTH.path][index])
+        if length <= 0:
+            return None
+        start = int(f[layout.RAW_START.path][index])
+        volts = {}
+        for role in f[layout.RAW].attrs["roles"]:
+            dset = f[layout.raw_channel(_text(role))]
+            if dset.shape[0] >= start + length:
+                samples = dset[start:start + length]
+                if np.isfinite(samples).all():   # a role not recorded is NaN-filled
+                    volts[_text(role)] = samples
+        return RawRecord(int(index), float(f[layout.RAW_DT.path][index]), volts)
 
 
 def dataset_units(path, datasets: Mapping[str, str]) -> dict[str, str]:

@@ -89,6 +89,10 @@ class RunFileWriter:
         self._datasets: dict[str, h5py.Dataset] = {}
         self._n = 0
         self._pending: dict[int, dict[str, object]] = {}
+        self._pending_raw: dict[int, tuple[float, Mapping[str, np.ndarray]]] = {}
+        self._raw_index: dict[str, h5py.Dataset] = {}
+        self._raw_samples: dict[str, h5py.Dataset] = {}
+        self._raw_end = 0
         self._pending_since = 0.0
         self._written_at = -float("inf")
         self.completed_points = 0
@@ -159,6 +163,7 @@ class RunFileWriter:
         self._n = planned.size
         self._datasets = {p.path: f[p.path] for p in point_fields()}
         self.completed_points = self.resume_index = int(f[layout.COMPLETED_POINTS][()])
+        self._open_raw()
         if new_records:
             # Groups and attributes cannot be added once SWMR writing has started.
             embed_calibrations(f[layout.CALIBRATION], new_records, from_point=self.resume_index)
@@ -207,7 +212,33 @@ class RunFileWriter:
             raise
         self._datasets = {p.path: self._file[p.path] for p in point_fields()}
         self._n = header.frequencies_hz.size
+        self._open_raw()
         self.status = "running"
+
+    def _open_raw(self) -> None:
+        """The raw-record datasets, if the run keeps them; raw samples of points beyond the
+        stored ones (written before a crash, their point not counted) are written over."""
+        f = self._file
+        if layout.RAW not in f:
+            return
+        self._raw_index = {p.path: f[p.path] for p in layout.RAW_INDEX_FIELDS}
+        self._raw_samples = {_text(role): f[layout.raw_channel(_text(role))]
+                             for role in f[layout.RAW].attrs["roles"]}
+        n = self.completed_points
+        start = self._raw_index[layout.RAW_START.path][:n]
+        length = self._raw_index[layout.RAW_LENGTH.path][:n]
+        kept = length > 0
+        self._raw_end = int((start[kept] + length[kept]).max()) if kept.any() else 0
+
+    @property
+    def keeps_raw_records(self) -> bool:
+        return bool(self._raw_samples)
+
+    def add_raw(self, index: int, dt: float, volts: Mapping[str, np.ndarray]) -> None:
+        """Queue the raw record of point ``index`` (``volts`` by signal role, V; ``dt`` its
+        sample interval, s), written with the points; ignored unless the run keeps them."""
+        if self._raw_samples:
+            self._pending_raw[int(index)] = (float(dt), volts)
 
     def add_point(self, index: int, values: Mapping[str, object]) -> None:
         """Queue point ``index`` for writing: ``values`` maps per-point dataset paths
@@ -242,7 +273,9 @@ class RunFileWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Write and flush every point received and not yet stored."""
+        """Write and flush every point (and raw record) received and not yet stored."""
+        if self._pending_raw and self._file is not None:
+            self._write_raw()
         if not self._pending or self._file is None:
             return
         indices = sorted(self._pending)
@@ -267,6 +300,27 @@ class RunFileWriter:
         self.completed_points = completed
         self._pending.clear()
         self._written_at = time.monotonic()
+
+    def _write_raw(self) -> None:
+        """Append the queued raw records (samples first, then their index entries: a record
+        is stored whole or its point has none)."""
+        indices = sorted(self._pending_raw)
+        with storage_errors(self.path, f"writing the raw records of points {indices[0]}.."
+                            f"{indices[-1]} to", self.completed_points):
+            for i in indices:
+                dt, volts = self._pending_raw[i]
+                length = len(next(iter(volts.values())))
+                start, end = self._raw_end, self._raw_end + length
+                for role, samples in volts.items():
+                    dset = self._raw_samples[role]
+                    dset.resize((max(dset.shape[0], end),))
+                    dset[start:end] = np.asarray(samples, dtype=dset.dtype)
+                index = self._raw_index
+                index[layout.RAW_START.path][i] = start
+                index[layout.RAW_LENGTH.path][i] = length
+                index[layout.RAW_DT.path][i] = dt
+                self._raw_end = end
+        self._pending_raw.clear()
 
     # -- the end --------------------------------------------------------------------------
     def close(self, status: str | None = None) -> None:
@@ -293,6 +347,7 @@ class RunFileWriter:
                 self._file.close()
             self._file = None
             self._datasets = {}
+            self._raw_index, self._raw_samples = {}, {}
 
     def __enter__(self) -> RunFileWriter:
         return self

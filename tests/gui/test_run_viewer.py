@@ -58,6 +58,7 @@ def test_viewer_shows_a_run_measured_on_the_simulated_rig(qtbot, sim, tmp_path):
     assert plots["M2"].getAxis("bottom").labelText == f"frequency ({f_units})"
     assert f"status completed  |  {SHORT.n_points} of {SHORT.n_points} points" in \
         window.info_label.text()
+    assert window.scope.parentWidget().isHidden()       # no raw records kept: no scope view
     assert not window.following
 
 
@@ -148,3 +149,31 @@ def test_show_run_file_puts_the_error_in_a_message_box_and_raises(qtbot, tmp_pat
     with pytest.raises(StorageError) as err:
         show_run_file(path)
     assert shown == [str(err.value)] and str(path) in shown[0]
+
+
+def test_the_scope_view_shows_a_stored_runs_raw_records_offline(qtbot, sim, tmp_path):
+    import dataclasses
+
+    from effmass.app.events import StepRecord
+
+    simulated, rig = sim
+    path, records = tmp_path / "raw.h5", {}
+
+    def keep(event):
+        if isinstance(event, StepRecord):
+            records[event.index] = event
+
+    SweepRunner(rig, SHORT, dataclasses.replace(SETTINGS, keep_raw_records=True),
+                cup_mass=simulated.plant.cup_mass_kg, clock=rig.clock,
+                subscribers=[keep, RunRecorder(RunFileWriter(path, SAMPLE))]).run()
+    window = _viewer(qtbot, path)                  # from the file alone: no rig involved
+    last = SHORT.n_points - 1
+    assert window.point_box.maximum() == last and window.point_box.value() == last
+    for index in (last, 2):
+        window.point_box.setValue(index)
+        event = records[index]
+        x, y = window.scope.curves["force"].getData()
+        np.testing.assert_array_equal(y, np.asarray(event.volts["force"], np.float32))
+        np.testing.assert_allclose(x[1] - x[0], event.dt)
+        assert window.scope.plot.titleLabel.text.startswith(f"raw record of point {index} (")
+
