@@ -78,7 +78,7 @@ class CampaignPanel(QWidget):
         self.create_fields = (self.material, self.static_mass, self.cup_file, self.press_file,
                               self.start_hz, self.stop_hz, self.step_hz)
         self.raw_records = QCheckBox("keep each step's raw record in the run files (compressed, "
-                                     "about 1 MB per 1490-point sweep; for the scope view offline)")
+                                     "about 2 MB more per 1490-point sweep; for the scope view offline)")
         self.create_button = QPushButton("Create the campaign in this folder")
         self.create_button.clicked.connect(self.create_campaign)
         self.create_reason = QLabel("")

@@ -92,7 +92,10 @@ class RunFileWriter:
         self._pending_raw: dict[int, tuple[float, Mapping[str, np.ndarray]]] = {}
         self._raw_index: dict[str, h5py.Dataset] = {}
         self._raw_samples: dict[str, h5py.Dataset] = {}
-        self._raw_end = 0
+        self._raw_end = 0       # samples queued or stored
+        self._raw_written = 0   # samples on disk
+        self._raw_tail: dict[str, list[np.ndarray]] = {}
+        self._raw_waiting: list[tuple[int, int, int, float]] = []
         self._pending_since = 0.0
         self._written_at = -float("inf")
         self.completed_points = 0
@@ -229,6 +232,14 @@ class RunFileWriter:
         length = self._raw_index[layout.RAW_LENGTH.path][:n]
         kept = length > 0
         self._raw_end = int((start[kept] + length[kept]).max()) if kept.any() else 0
+        # The chunk the next samples go into is written again whole: its stored part waits.
+        self._raw_written = self._raw_end // layout.RAW_CHUNK * layout.RAW_CHUNK
+        self._raw_tail = {}
+        for role, dset in self._raw_samples.items():
+            stored = dset[self._raw_written:min(self._raw_end, dset.shape[0])]
+            gap = np.full(self._raw_end - self._raw_written - stored.size, np.nan,
+                          layout.RAW_SAMPLE_DTYPE)
+            self._raw_tail[role] = [stored, gap]
 
     @property
     def keeps_raw_records(self) -> bool:
@@ -301,26 +312,43 @@ class RunFileWriter:
         self._pending.clear()
         self._written_at = time.monotonic()
 
-    def _write_raw(self) -> None:
-        """Append the queued raw records (samples first, then their index entries: a record
-        is stored whole or its point has none)."""
-        indices = sorted(self._pending_raw)
-        with storage_errors(self.path, f"writing the raw records of points {indices[0]}.."
-                            f"{indices[-1]} to", self.completed_points):
-            for i in indices:
-                dt, volts = self._pending_raw[i]
-                length = len(next(iter(volts.values())))
-                start, end = self._raw_end, self._raw_end + length
-                for role, samples in volts.items():
-                    dset = self._raw_samples[role]
-                    dset.resize((max(dset.shape[0], end),))
-                    dset[start:end] = np.asarray(samples, dtype=dset.dtype)
-                index = self._raw_index
+    def _write_raw(self, final: bool = False) -> None:
+        """Append the queued raw records. Compressed chunks are written whole, once (a chunk
+        rewritten at every flush leaves its old copy as dead space: 6.6 bytes per float32
+        sample against 1.8, docs/bench/raw_records.md), so samples wait in memory up to a
+        chunk boundary, the rest at close (``final``). A record's index entries are written only once its samples
+        are on disk: a record is stored whole or its point has none."""
+        chunk = layout.RAW_CHUNK
+        for i in sorted(self._pending_raw):
+            dt, volts = self._pending_raw[i]
+            length = len(next(iter(volts.values())))
+            for role, tail in self._raw_tail.items():
+                tail.append(np.asarray(volts[role], dtype=layout.RAW_SAMPLE_DTYPE)
+                            if role in volts else np.full(length, np.nan, layout.RAW_SAMPLE_DTYPE))
+            self._raw_waiting.append((i, self._raw_end, length, dt))
+            self._raw_end += length
+        self._pending_raw.clear()
+        upto = self._raw_end if final else self._raw_end // chunk * chunk
+        if upto <= self._raw_written:
+            return
+        with storage_errors(self.path, "writing raw records to", self.completed_points):
+            for role, tail in self._raw_tail.items():
+                samples = np.concatenate(tail)
+                dset = self._raw_samples[role]
+                dset.resize((max(dset.shape[0], upto),))
+                dset[self._raw_written:upto] = samples[:upto - self._raw_written]
+                self._raw_tail[role] = [samples[upto - self._raw_written:]]
+            index = self._raw_index
+            waiting = []
+            for i, start, length, dt in self._raw_waiting:
+                if start + length > upto:
+                    waiting.append((i, start, length, dt))
+                    continue
                 index[layout.RAW_START.path][i] = start
                 index[layout.RAW_LENGTH.path][i] = length
                 index[layout.RAW_DT.path][i] = dt
-                self._raw_end = end
-        self._pending_raw.clear()
+            self._raw_waiting = waiting
+        self._raw_written = upto
 
     # -- the end --------------------------------------------------------------------------
     def close(self, status: str | None = None) -> None:
@@ -330,6 +358,9 @@ class RunFileWriter:
             return
         try:
             self.flush()
+            if self._raw_samples:
+                self._write_raw(final=True)
+                self._file.flush()
             if status is not None:
                 final = status if status in layout.STATUSES else "failed"
                 with storage_errors(self.path, "closing", self.completed_points):

@@ -246,9 +246,9 @@ def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, 
             assert look.query("SAMPle:LOAD?") == "PRES"      # the sample is back in the cup
 
         # The abort button stops a press cycle too: the stand stops, nothing is saved.
-        _click(qtbot, cal.press_button)
-        qtbot.waitUntil(lambda: len(cal._readings) >= 3, timeout=10000)
-        stopped = _finish(qtbot, window, lambda: _click(qtbot, window.abort_button))
+        # (pressed at once: on simulated time a whole cycle can end before a frame is drawn)
+        stopped = _finish(qtbot, window, lambda: (_click(qtbot, cal.press_button),
+                                                  _click(qtbot, window.abort_button)))
         assert "press cycle stopped (aborted by the operator" in str(stopped)
         assert window.status_label.text().startswith("stopped: press cycle stopped")
         assert simulated.press.direction == 0 and not (tmp_path / "cal" / "press.json").exists()
@@ -321,9 +321,9 @@ def test_a_stop_signal_stops_the_sweep_safely_and_closes_the_window(qtbot, opera
     before = signal.getsignal(signum)
     with window_stops_on_signals(window):
         _click(qtbot, window.start_button)
-        qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=10000)
+        qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=WAIT_MS)
         os.kill(os.getpid(), signum)
-        qtbot.waitUntil(lambda: not window.isVisible(), timeout=30000)
+        qtbot.waitUntil(lambda: not window.isVisible(), timeout=FINISH_MS)
     assert window.signalled == signum.name and not window.worker.running
     assert not simulated.generator.output_on
     stored = read_run(folder / Campaign.open(folder).runs[0].file)
