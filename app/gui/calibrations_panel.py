@@ -29,6 +29,9 @@ from effmass.app.recording import calibration_sweep
 from effmass.app.records import CalibrationRecord
 from effmass.common.stress_path import LoadBranch
 
+PRESS_AXIS_LIVE = "crosshead travel from the start of the cycle (m)"
+PRESS_AXIS_DONE = "displacement from first contact (m)"
+
 #: Relative tolerance of the known-mass check (as ``effmass check-mass``).
 KNOWN_MASS_TOLERANCE = 0.02
 
@@ -88,7 +91,7 @@ class CalibrationsPanel(QWidget):
         for col, (name, left, bottom) in enumerate((
                 ("cup", "M1 of the empty cup (kg)", "frequency (Hz)"),
                 ("mass", "M1 of the known mass (kg)", "frequency (Hz)"),
-                ("press", "stress (Pa)", "displacement from first contact (m)"))):
+                ("press", "stress (Pa)", PRESS_AXIS_DONE))):
             self.plots[name] = plots.addPlot(row=0, col=col)
             plain_axes(self.plots[name], left, bottom)
             self.plots[name].getAxis("left").setWidth(85)   # room for 0.05512-style ticks
@@ -233,6 +236,7 @@ class CalibrationsPanel(QWidget):
             press.record.save(path)
             return press
 
+        self.plots["press"].setLabel("bottom", PRESS_AXIS_LIVE)
         self._press_timer.start()
         self.window.run_job(job, "press load/unload cycle", self._press_done)
 
@@ -251,8 +255,10 @@ class CalibrationsPanel(QWidget):
         self._draw_readings()   # the last readings (a fast cycle can end between two frames)
         self.press = press
         plot = self.plots["press"]
+        # The live curve (travel from the cycle's start, approach included) gives way to the
+        # branches the fit used, against displacement from first contact.
         plot.clear()
-        plot.addItem(self._press_curve)
+        plot.setLabel("bottom", PRESS_AXIS_DONE)
         r = press.record
         for branch, colour in ((LoadBranch.LOAD, "#f0c040"), (LoadBranch.UNLOAD, "#e8574c")):
             name = branch.value
@@ -262,7 +268,8 @@ class CalibrationsPanel(QWidget):
         x = x[x > 0]
         fit = r.number("prefactor_load") * x ** r.number("alpha_load")
         plot.plot(x, fit, pen=pg.mkPen("#ffffff", width=1.5, style=Qt.PenStyle.DashLine))
-        text = f"alpha = {press.alpha:.4f} +- {press.alpha_std:.4f} (load: yellow, unload: red, fit: dashed)"
+        text = (f"alpha = {press.alpha:.4f} +- {press.alpha_std:.2g} (load: yellow, unload: red, "
+                "fit: dashed)")
         self.results["press"].setText(text)
         self.window.campaign_panel.press_file.edit.setText(str(self.folder.value / "press.json"))
         return text

@@ -89,6 +89,7 @@ class OperatorWindow(QMainWindow):
         self.progress = QProgressBar()
         self.progress.setTextVisible(True)
         self.status_label = QLabel("ready")
+        self.status_label.setWordWrap(True)   # a long fault message must not widen the window
         self.log_label = QLabel("")
         self.log_label.setWordWrap(True)
         self.log_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)

@@ -260,6 +260,10 @@ def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, 
         assert x.size > 20 and stress.max() > 0.9 * 2500 / (np.pi * 0.0127**2)
         press = CalibrationRecord.load(tmp_path / "cal" / "press.json")
         assert press == cal.press.record and press.kind == "press"
+        drawn = cal.plots["press"].listDataItems()
+        assert cal._press_curve not in drawn          # the live curve gave way to the fit's
+        np.testing.assert_array_equal(drawn[0].yData, press.array("load_stress_pa"))
+        np.testing.assert_array_equal(drawn[1].xData, press.array("unload_displacement_m"))
         window.tabs.setCurrentWidget(cal)
         save_screenshot(window, "calibrations")
 
