@@ -175,5 +175,5 @@ def test_the_scope_view_shows_a_stored_runs_raw_records_offline(qtbot, sim, tmp_
         x, y = window.scope.curves["force"].getData()
         np.testing.assert_array_equal(y, np.asarray(event.volts["force"], np.float32))
         np.testing.assert_allclose(x[1] - x[0], event.dt)
-        assert window.scope.plot.titleLabel.text.startswith(f"raw record of point {index} (")
+        assert window.scope.caption.toPlainText().startswith(f"raw record of point {index} (")
 
