@@ -18,7 +18,7 @@ import logging
 import math
 import sys
 
-from effmass.app.commands.arguments import gui_argument, mode_arguments, plan_arguments
+from effmass.app.commands.arguments import PLAUSIBLE_MAX, gui_argument, mode_arguments, plan_arguments
 
 EXIT_OPERATOR_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -37,7 +37,8 @@ class _Parser(argparse.ArgumentParser):
 
     def parse_known_args(self, args=None, namespace=None):
         """Also refuse, for every option of this (sub)command, what no option can mean: an
-        empty text or one with a NUL byte, a number that is NaN or infinite."""
+        empty text or one with a NUL byte, a number that is NaN, infinite or beyond
+        ``PLAUSIBLE_MAX``."""
         namespace, extras = super().parse_known_args(args, namespace)
         for action in self._actions:
             given = getattr(namespace, action.dest, action.default)
@@ -50,6 +51,9 @@ class _Parser(argparse.ArgumentParser):
                 if isinstance(value, float) and not math.isfinite(value):
                     self.error(f"argument {name} ({action.dest}): {value} is not finite; give a "
                                "finite number")
+                if isinstance(value, float) and abs(value) > PLAUSIBLE_MAX.get(action.dest, math.inf):
+                    self.error(f"argument {name} ({action.dest}): {value:g} is beyond any rig of "
+                               f"this kind (at most {PLAUSIBLE_MAX[action.dest]:g}); give a real value")
         return namespace, extras
 
 

@@ -26,6 +26,20 @@ _DEFAULTS = {**_PLAN_DEFAULTS, "stress_pa": None, "static_mass_kg": None, "mater
              "max_force_n": None, "speed_mm_min": None}
 
 
+#: The largest value an option can mean on this kind of rig (by option dest, in its SI unit):
+#: a larger one is a typing slip, refused before anything is opened. The rig's own limits
+#: (dry check) and the plan's size checks come on top.
+PLAUSIBLE_MAX = {
+    "step_hz": 30e6,            # the 33500B's sine bandwidth
+    "max_drive_vpp": 20.0,      # the 33500B's largest EMF
+    "accel_ms2": 1e6, "displacement_m": 1.0,   # as the shaker limits (drivers.shaker_limits)
+    "stress_pa": 1e10,          # 10 GPa: no granular packing in a cup holds more
+    "static_mass_kg": 1e3, "mass_kg": 1e3,     # a tonne in a shaker's cup
+    "turns": 1e4, "pitch_m": 1.0,              # of the cap's thread
+    "max_force_n": 1e6, "speed_mm_min": 1e4,   # a test stand
+}
+
+
 def plan_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("frequency plan (Hz)")
     group.add_argument("--start-hz", type=float, default=FrequencyPlan.start_hz)

@@ -43,7 +43,7 @@ BASE = {
     ("figures",): ["figures", "{tmp}/camp", "--out", "{tmp}/figures"],
 }
 
-_NUMBER = ["abc", "", "nan", "inf", "-inf", "1e400"]
+_NUMBER = ["abc", "", "nan", "inf", "-inf", "1e300", "1e400"]
 _TEXT = ["", "a\x00b"]
 
 
