@@ -183,6 +183,9 @@ class Rig:
             sensors = load_sensor_file(config.sensor_file)
             gen = WaveformGenerator.open(config.generator.resource, config.generator.timeout_s)
             opened.append(gen)
+            # An error an earlier controller left queued (a query it was stopped in, -410)
+            # is not this session's: it would fail the first checked setting.
+            gen.clear_status()
             gen.output_off()
             scope = Digitizer.open(config.digitizer.resource, config.digitizer.timeout_s)
             opened.append(scope)

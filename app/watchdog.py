@@ -75,6 +75,7 @@ def switch_off(resource: str, timeout_s: float, retry_for_s: float = RETRY_FOR_S
     while True:
         try:
             with WaveformGenerator.open(resource, timeout_s) as gen:  # its exit: output off again
+                gen.clear_status()  # the dead controller's queued errors are not a refusal
                 gen.output = False
                 if gen.output is False:
                     return True, f"generator output switched OFF (read back) at {resource}"

@@ -44,6 +44,7 @@ DEADLINE_S = 90.0
 #: Records measured again after a late digitizer reply (the reply guard), over every command
 #: run so far: read from the warnings each command printed.
 REMEASURED = [0]
+LATE_REPLY = "so that record is not used"   # in the runner's warning of a ReplyOverdue
 
 
 @dataclass
@@ -125,7 +126,7 @@ def run_cli(argv: list[str]) -> tuple[int | None, str]:
     worker.join(HANG_S)
     if worker.is_alive():
         return None, "hang"
-    REMEASURED[0] += result.get("err", "").count("measuring again")
+    REMEASURED[0] += result.get("err", "").count(LATE_REPLY)
     return result.get("code"), result.get("err", "")
 
 
@@ -265,7 +266,7 @@ def finish(proc) -> tuple[int | None, str]:
         proc.kill()
         proc.communicate(timeout=DEADLINE_S)
         return None, ""
-    REMEASURED[0] += err.count("measuring again")
+    REMEASURED[0] += err.count(LATE_REPLY)
     return proc.returncode, err
 
 

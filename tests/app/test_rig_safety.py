@@ -71,3 +71,14 @@ def test_a_silent_digitizer_has_the_drive_switched_off_before_its_timeout(simula
     assert [p.index for p in points] == list(range(plan.n_points))
     assert any(isinstance(e, LogMessage) and "measuring again" in e.text for e in events)
     assert not simulated_rig.generator.output_on
+
+
+def test_an_error_an_earlier_controller_left_queued_does_not_fail_the_next_open(
+        simulated_rig, simulated_rig_config):
+    """Seen in the fault campaign: a sweep stopped inside a query leaves -410 in the
+    generator's queue; the next process's first checked setting must not inherit it."""
+    simulated_rig.generator.errors.push(-410, "Query INTERRUPTED")
+    with open_rig(simulated_rig_config) as rig:
+        rig.shaker.set_drive(1000.0, 0.5)
+        assert simulated_rig.generator.output_on
+    assert not simulated_rig.generator.output_on
