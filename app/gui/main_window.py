@@ -82,6 +82,9 @@ class OperatorWindow(QMainWindow):
         self.tabs.addTab(self.analysis, "Analysis")
 
         self.start_button = QPushButton("Start")
+        # Room for its longest text: "Continue run 1" was clipped to "ontinue run 1".
+        self.start_button.setMinimumWidth(
+            self.start_button.fontMetrics().horizontalAdvance("Continue run 000") + 24)
         self.pause_button = QPushButton("Pause")
         self.abort_button = QPushButton("ABORT")
         self.abort_button.setStyleSheet("background-color: #b02020; color: white; font-weight: bold;")
