@@ -117,6 +117,9 @@ class OperatorWindow(QMainWindow):
 
         self._pacer = RedrawPacer(self, self._min_interval_s, self.redraw)
         self.redraws = 0
+        # Completed runs never change: each is read once for the overlays, not at every start
+        # (reading a campaign's runs held the interpreter for ~80 ms per run as a sweep began).
+        self._completed_runs: dict = {}
         self.run_status = "ready"
         self._paused = False
         self._stop: RunStop | None = None
@@ -248,7 +251,11 @@ class OperatorWindow(QMainWindow):
         earlier = []
         for run in sorted((r for r in campaign.runs[:-1] if r.status == "completed"),
                           key=lambda r: r.stress_pa):
-            data = read_run(campaign.folder / run.file)
+            path = campaign.folder / run.file
+            key = (path, path.stat().st_mtime_ns)
+            data = self._completed_runs.get(key)
+            if data is None:
+                data = self._completed_runs[key] = read_run(path)
             earlier.append((f"{run.stress_pa / 1e3:.0f} kPa", data.f_hz, data.mass))
         s = campaign.sample
         return (f"file {campaign.folder / entry.file}  |  sample {s.material}, M0 "
