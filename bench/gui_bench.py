@@ -223,7 +223,7 @@ def _sweeps(pairs: int, profile: bool):
                 sim, hands, rig):
         campaign = prepared_campaign(Path(tmp) / "campaign", sim, rig, FULL_PLAN)
         with ControlClient.from_address(sim.resources["control"]) as hand:
-            window = OperatorWindow(rig, set_cap_turns=lambda t: setattr(hand, "cap_turns", t))
+            window = OperatorWindow(rig, hands=hand)
             window.resize(*WINDOW_SIZE)
             window.show()
             counter = PaintCounter()
