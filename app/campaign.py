@@ -1,12 +1,14 @@
 """A measurement campaign: one sample in one cup with one set of calibrations, in a folder.
 
 The folder holds ``campaign.json`` (sample, calibration ids, plan, settings, the runs with
-their cap turns, stress, branch and status), the calibration records as JSON under
+their cap turns, stress, branch, sweep mode and status), the calibration records as JSON under
 ``calibrations/`` and one run file ``run_XX_<stress>Pa.h5`` per cap setting. The operator
 turns the cap, enters the turn count, sees the stress it maps to (:meth:`Campaign.load_for_turns`)
 and starts the sweep (:meth:`Campaign.run_turn`). Turning back after turning forward moves
 onto the unload branch of the press map. A campaign interrupted mid-sweep continues with
-:meth:`Campaign.resume_incomplete`, from the run file's completed points.
+:meth:`Campaign.resume_incomplete`, from the run file's completed points (an adaptive run
+from its stages, a combined run from its finished multisine and stepped-sine points; a
+multisine, one record, is measured again).
 
 ``campaign.json`` is rewritten atomically (temporary file + rename) before and after every
 sweep, so it always lists the run being measured.
@@ -26,8 +28,10 @@ from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep, load_requ
 from effmass.app.calibration.cap import DEFAULT_PITCH_M, CapCalibration
 from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.calibration.press import PressCalibration
+from effmass.app.combined_sweep import measure_combined
 from effmass.app.errors import CalibrationError, StorageError
 from effmass.app.events import LogMessage
+from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import sweep_to_file
 from effmass.app.records import CalibrationRecord, read_json, utc_now, write_json
@@ -58,6 +62,7 @@ def inside(folder: Path, name: str, what: str) -> Path:
 FORMAT = "effmass-campaign"
 FORMAT_VERSION = 1
 _FINISHED = ("completed",)
+MODES = ("standard", "adaptive", "multisine", "combined")
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,7 @@ class RunEntry:
     status: str
     completed_points: int
     started_utc: str = ""
+    mode: str = "standard"
 
     def to_json(self) -> dict:
         """The entry as ``campaign.json`` lists it."""
@@ -246,7 +252,7 @@ class Campaign:
 
     def run_turn(self, rig, turns: float, progress: Callable | None = None,
                  execute: Callable | None = None,
-                 adaptive: AdaptiveOptions | None = None) -> RunEntry:
+                 adaptive: AdaptiveOptions | None = None, mode: str | None = None) -> RunEntry:
         """Measure one sweep at ``turns`` cap rotations and store ``run_XX_<stress>Pa.h5``.
 
         Parameters
@@ -262,6 +268,11 @@ class Campaign:
         adaptive : AdaptiveOptions, optional
             Measure the run with the adaptive plan (``app.adaptive_sweep``) on the campaign's
             plan as its grid, instead of the standard plan.
+        mode : {"standard", "adaptive", "multisine", "combined"}, optional
+            How the run is measured (default: "adaptive" with ``adaptive``, else "standard"):
+            "multisine" one multisine over the plan's band (``app.multisine_sweep``),
+            "combined" the multisine and the stepped sine in its distorted bands
+            (``app.combined_sweep``). ``campaign.json`` records it with the run.
 
         Returns
         -------
@@ -272,20 +283,27 @@ class Campaign:
             run = self.incomplete_run()
             raise StorageError(f"run {run.index} ({run.file}) is {run.status}; continue it with "
                                "resume_incomplete before measuring a new cap setting")
+        mode = mode or ("adaptive" if adaptive is not None else "standard")
+        if mode not in MODES or (mode == "adaptive") != (adaptive is not None):
+            raise ValueError(f"mode {mode!r} with adaptive options {adaptive!r}: the adaptive "
+                             "mode takes them, the others none")
         load = self.load_for_turns(turns)
         index = len(self.runs) + 1
         entry = RunEntry(index=index, file=f"run_{index:02d}_{load.stress_pa:.0f}Pa.h5",
                          turns=float(turns), stress_pa=load.stress_pa, branch=load.branch,
-                         status="running", completed_points=0, started_utc=utc_now())
+                         status="running", completed_points=0, started_utc=utc_now(),
+                         mode=mode)
         writer = (RunFileWriter(self.folder / entry.file, self.sample, load, self.records)
-                  if adaptive is None else None)
+                  if mode == "standard" else None)
         self.runs.append(entry)
         self.save()
         if progress is not None:
             progress(LogMessage("info", f"cap at {turns:g} turns: {load.stress_pa / 1e3:.1f} kPa "
                                         f"on the {load.branch.value} branch -> {entry.file}"))
-        if adaptive is not None:
+        if mode == "adaptive":
             return self._adaptive(rig, entry, load, adaptive, progress, execute)
+        if mode != "standard":
+            return self._multisine(rig, entry, load, progress, execute)
         return self._sweep(rig, entry, writer, 0, progress, execute)
 
     def _metadata(self, entry: RunEntry) -> dict:
@@ -306,6 +324,30 @@ class Campaign:
                 self._record(entry, path)
         return self.runs[entry.index - 1]
 
+    def _multisine(self, rig, entry: RunEntry, load: LoadState, progress: Callable | None,
+                   execute: Callable | None) -> RunEntry:
+        """Measure ``entry`` as a multisine, or combined (its stages reused: see
+        ``app.combined_sweep``)."""
+        path = self.folder / entry.file
+        try:
+            if entry.mode == "multisine":
+                measure_multisine(rig, path, self.plan, self.settings, MultisineOptions(),
+                                  sample=self.sample, load=load, cup_mass=self.cup_mass.mass_at,
+                                  calibrations=self.records, metadata=self._metadata(entry))
+            else:
+                measure_combined(rig, path, self.plan, self.settings, sample=self.sample,
+                                 load=load, cup_mass=self.cup_mass.mass_at,
+                                 calibrations=self.records, metadata=self._metadata(entry),
+                                 progress=progress, execute=execute)
+        finally:
+            if path.exists():
+                self._record(entry, path)
+            elif entry.mode == "multisine":
+                # Nothing was stored (a multisine is written whole at its end): forget it.
+                del self.runs[entry.index - 1]
+                self.save()
+        return self.runs[entry.index - 1]
+
     def resume_incomplete(self, rig, progress: Callable | None = None,
                           execute: Callable | None = None) -> RunEntry | None:
         """Continue the run that did not complete from its stored points; None if none."""
@@ -314,13 +356,21 @@ class Campaign:
             return None
         path = self.folder / entry.file
         self.check_run_file(entry)
+        load = LoadState(entry.stress_pa, entry.branch, entry.turns)
+        if entry.mode in ("multisine", "combined"):
+            if path.exists():
+                if read_run(path).status == "completed":
+                    # Written whole at the end: a completed file is the finished run.
+                    return self._record(entry, path)
+                # Cut off while it was written: kept aside, not mistaken for the run.
+                path.rename(path.with_name(path.stem + ".interrupted.h5"))
+            # A multisine is one record: measured again; combined keeps its finished stages.
+            return self._multisine(rig, entry, load, progress, execute)
         if not path.exists() and stage_folder(path).is_dir():
             _, _, options = load_request(stage_folder(path))
-            load = LoadState(entry.stress_pa, entry.branch, entry.turns)
             return self._adaptive(rig, entry, load, options, progress, execute)
         if not path.exists():
             # The sweep died before its file was created: measure it from the start.
-            load = LoadState(entry.stress_pa, entry.branch, entry.turns)
             writer = RunFileWriter(path, self.sample, load, self.records)
             return self._sweep(rig, entry, writer, 0, progress, execute)
         writer = RunFileWriter.resume(path, self.plan.frequencies())

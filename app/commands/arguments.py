@@ -90,15 +90,14 @@ def mode_arguments(parser: argparse.ArgumentParser) -> None:
                             "--target-uncertainty or --time-budget-s; multisine: the plan's "
                             "band in one odd random-phase multisine, M per line and the "
                             "distortion per band; combined: the multisine, then the stepped "
-                            "sine where it found strong distortion (these two on sweep only) "
-                            "(default: %(default)s)")
+                            "sine where it found strong distortion (default: %(default)s)")
     group.add_argument("--target-uncertainty", type=float, default=None,
                        help="adaptive: stop at this relative std of |omega*| (e.g. 0.001)")
     group.add_argument("--time-budget-s", type=float, default=None,
                        help="adaptive: most sweep time (instrument clock) to spend, s")
 
 
-def adaptive_options_from_args(args, multisine_ok: bool = False):
+def adaptive_options_from_args(args):
     """The adaptive design the operator asked for (``--mode adaptive``); None for the
     standard plan, which refuses the adaptive options.
 
@@ -113,9 +112,6 @@ def adaptive_options_from_args(args, multisine_ok: bool = False):
     mode = getattr(args, "mode", "standard")
     given = [name for name in ("target_uncertainty", "time_budget_s")
              if getattr(args, name, None) is not None]
-    if mode in ("multisine", "combined") and not multisine_ok:
-        raise UsageError(f"--mode {mode}: only 'effmass sweep' measures a multisine so far; "
-                         "use --mode standard or adaptive here")
     if mode != "adaptive":
         if given:
             options = ", ".join("--" + n.replace("_", "-") for n in given)

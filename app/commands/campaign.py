@@ -46,7 +46,8 @@ def _turn(args) -> None:
         if hands is not None:
             hands.cap_turns = args.turns
         entry = campaign.run_turn(rig, args.turns, progress=ProgressBar(),
-                                  execute=sweep_executor(args), adaptive=adaptive)
+                                  execute=sweep_executor(args), adaptive=adaptive,
+                                  mode=args.mode)
         if hands is not None:         # a simulated rig: its sample's exact poles beside the run
             write_truth(campaign.folder / entry.file, hands.sample_poles())
     print(f"run {entry.index}: {entry.file} {entry.status} ({entry.completed_points} points)")

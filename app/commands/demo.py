@@ -140,7 +140,8 @@ def run(args) -> int:
             hands.cap_turns = turns
             _say(f"    [{k}/{len(stresses)}] cap at {turns:.4f} turns -> "
                  f"{campaign.stress_for_turns(turns) / 1e3:.1f} kPa")
-            entry = campaign.run_turn(rig, turns, progress=ProgressBar(), adaptive=adaptive)
+            entry = campaign.run_turn(rig, turns, progress=ProgressBar(), adaptive=adaptive,
+                                       mode=args.mode)
             write_truth(campaign.folder / entry.file, hands.sample_poles())
     acquisition_s = time.perf_counter() - started
 

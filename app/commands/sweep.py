@@ -36,7 +36,7 @@ def _changed_cup(stored, cup, allowed: bool) -> tuple:
 
 def run(args) -> int:
     cup = cup_mass_record(args.cup_mass)
-    options = adaptive_options_from_args(args, multisine_ok=True) if not args.resume else None
+    options = adaptive_options_from_args(args) if not args.resume else None
     if args.mode == "combined":
         # A resume is the same call: the parts measured already are taken from its stages.
         return adaptive.run_combined(args, cup, *sweep_from_args(args))

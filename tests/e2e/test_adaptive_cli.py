@@ -111,15 +111,23 @@ def test_an_interrupted_adaptive_sweep_resumes_at_its_stage(sim, tmp_path):
     assert read_run(out).completed_points == sum(s.n_points for s in done.stages)
 
 
-def test_a_campaign_turn_in_adaptive_mode_is_a_run_of_the_campaign(capsys, simulated_rig_config,
-                                                                   cup, tmp_path):
-    rig, camp = simulated_rig_config, tmp_path / "camp"
+def new_campaign(capsys, rig, cup, tmp_path, plan):
+    """``tmp_path/camp``: a tungsten campaign with ``plan`` and a press calibration of ``rig``."""
+    camp = tmp_path / "camp"
     code, _, err = _effmass(capsys, "calibrate-press", "--rig", rig, "--out",
                             tmp_path / "press.json", "--max-force-n", 3500)
     assert code == 0, err
-    assert _effmass(capsys, "campaign", "new", camp, "--material", "tungsten",
-                    "--static-mass-kg", 0.1019, "--cup-mass", cup,
-                    "--press", tmp_path / "press.json", *BAND)[0] == 0
+    code, _, err = _effmass(capsys, "campaign", "new", camp, "--material", "tungsten",
+                            "--static-mass-kg", 0.1019, "--cup-mass", cup,
+                            "--press", tmp_path / "press.json", *plan)
+    assert code == 0, err
+    return camp
+
+
+def test_a_campaign_turn_in_adaptive_mode_is_a_run_of_the_campaign(capsys, simulated_rig_config,
+                                                                   cup, tmp_path):
+    rig, camp = simulated_rig_config, new_campaign(capsys, simulated_rig_config, cup, tmp_path,
+                                                    BAND)
     code, out, err = _effmass(capsys, "campaign", "turn", camp, "--rig", rig, "--turns", 0.3,
                               "--mode", "adaptive", "--time-budget-s", 2,
                               "--target-uncertainty", 0.001)

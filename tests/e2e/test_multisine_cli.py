@@ -3,9 +3,8 @@ lines with the mode and the distortion per band, read by ``effmass analyze`` lik
 M per line against the plant's truth within its std, and the shaker off at the end."""
 
 import numpy as np
-import pytest
 
-from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.cli import main
 from effmass.app.storage.reader import read_run
 from tests.e2e.test_adaptive_cli import cup  # noqa: F401  (fixture)
 
@@ -39,18 +38,6 @@ def test_a_multisine_run_holds_every_line_with_its_std(capsys, simulated_rig,
     assert simulated_rig.generator.function == "SIN"
     code, out_text, err = _effmass(capsys, "analyze", out)
     assert code in (0, 1) and "ms.h5" in out_text, err
-
-
-@pytest.mark.parametrize("command", [["campaign", "turn", "X", "--turns", "1"],
-                                     ["demo", "--out", "D"]])
-def test_the_multisine_mode_is_refused_where_it_is_not_built(capsys, simulated_rig_config,
-                                                             tmp_path, command):
-    argv = [a.replace("X", str(tmp_path / "c")).replace("D", str(tmp_path / "d"))
-            for a in command]
-    if command[0] == "campaign":
-        argv += ["--rig", str(simulated_rig_config)]
-    code, _, err = _effmass(capsys, *argv, "--mode", "multisine")
-    assert code == EXIT_OPERATOR_ERROR and "only 'effmass sweep'" in err
 
 
 def test_combined_confirms_the_distorted_bands_by_the_stepped_sine(capsys, start_simulated_rig,
