@@ -41,6 +41,13 @@ class HeldRange:
         """Forget the values held: the next :meth:`include` sets the range afresh."""
         self._held = None
 
+    def restart(self) -> None:
+        """Start over from the values held so far (the previous run's, on the same scene):
+        the range is set once now, with its margins, instead of widening as points arrive."""
+        held, self._held = self._held, None
+        if held is not None:
+            self.include(np.power(10.0, held) if self.log else np.asarray(held))
+
     def include(self, values: np.ndarray, *, alone: bool = False) -> bool:
         """Make the range show ``values`` (finite; positive on a log axis) as well as those
         held before, or ``alone`` (only these, e.g. a new record); True if it moved."""

@@ -63,13 +63,15 @@ class LivePanel(QWidget):
         self._record_shown_s = -np.inf
 
     def begin(self, event: RunStart, context: str,
-              earlier: Sequence[tuple[str, np.ndarray, np.ndarray]] = ()) -> None:
-        """A run starts: new arrays, the plan's span, the earlier runs drawn once."""
+              earlier: Sequence[tuple[str, np.ndarray, np.ndarray]] = (), *,
+              keep_ranges: bool = False) -> None:
+        """A run starts: new arrays, the plan's span, the earlier runs drawn once; with
+        ``keep_ranges`` (a run of the same campaign as the previous one) the plots start
+        over the previous run's ranges (``SweepPlots.begin_live``)."""
         self.trace.start(event)
         planned = event.plan.frequencies()
-        self.plots.set_overlays(earlier)
         self.plots.set_frequency_span(float(planned.min()), float(planned.max()))
-        self.plots.begin_live()
+        self.plots.begin_live(earlier, keep_ranges=keep_ranges)
         self.context_label.setText(context)
 
     def on_point(self, event: PointMeasured) -> None:

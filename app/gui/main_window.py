@@ -36,7 +36,7 @@ from effmass.app.gui.instruments_panel import InstrumentsPanel
 from effmass.app.gui.live_panel import LivePanel
 from effmass.app.gui.pacing import RedrawPacer
 from effmass.app.gui.sweep_worker import SweepWorker, toggle_pause
-from effmass.app.storage.reader import read_run
+from effmass.app.storage.reader import read_mass_curve, read_run
 from effmass.drivers.errors import InstrumentError
 
 
@@ -120,6 +120,8 @@ class OperatorWindow(QMainWindow):
         # Completed runs never change: each is read once for the overlays, not at every start
         # (reading a campaign's runs held the interpreter for ~80 ms per run as a sweep began).
         self._completed_runs: dict = {}
+        # The campaign whose run the live plots' ranges were last held for (None: not one).
+        self._ranges_of: Path | None = None
         self.run_status = "ready"
         self._paused = False
         self._stop: RunStop | None = None
@@ -239,8 +241,11 @@ class OperatorWindow(QMainWindow):
     def _begin(self, event: RunStart) -> None:
         if self._context is not None:
             self.live.begin(event, self._context)
+            self._ranges_of = None
         else:
-            self.live.begin(event, *self._campaign_context())
+            folder = self.campaign_panel.campaign.folder
+            self.live.begin(event, *self._campaign_context(), keep_ranges=folder == self._ranges_of)
+            self._ranges_of = folder
         self.progress.setRange(0, max(self.live.trace.to_measure, 1))
         self.run_status = "running"
 
@@ -253,10 +258,10 @@ class OperatorWindow(QMainWindow):
                           key=lambda r: r.stress_pa):
             path = campaign.folder / run.file
             key = (path, path.stat().st_mtime_ns)
-            data = self._completed_runs.get(key)
-            if data is None:
-                data = self._completed_runs[key] = read_run(path)
-            earlier.append((f"{run.stress_pa / 1e3:.0f} kPa", data.f_hz, data.mass))
+            curve = self._completed_runs.get(key)
+            if curve is None:
+                curve = self._completed_runs[key] = read_mass_curve(path)
+            earlier.append((f"{run.stress_pa / 1e3:.0f} kPa", *curve))
         s = campaign.sample
         return (f"file {campaign.folder / entry.file}  |  sample {s.material}, M0 "
                 f"{s.static_mass_kg * 1e3:g} g  |  stress {entry.stress_pa / 1e3:.1f} kPa  |  "

@@ -151,15 +151,27 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         """Fix the shared frequency axis (the plan's span), so it does not jump per point."""
         self.plots["M1"].setXRange(low_hz, high_hz, padding=0.02)
 
-    def begin_live(self) -> None:
+    def begin_live(self, overlays: Sequence[tuple[str, np.ndarray, np.ndarray]] | None = None,
+                   *, keep_ranges: bool = False) -> None:
         """A run starts: its points are cleared, and from now on the y ranges are set by
         hand, widened only when a point leaves them; M1 and M2 start over the earlier runs
-        (:meth:`set_overlays` first), where the new one most likely lies."""
+        (:meth:`set_overlays` first), where the new one most likely lies, and with
+        ``keep_ranges`` (the same campaign) every plot over the previous live run's values
+        too, so the ranges are set once, at the start, not widened (each a full repaint)
+        as the first points arrive. ``overlays``: the earlier runs to draw (see
+        :meth:`set_overlays`; None: keep those drawn), set once autorange is off, so that
+        changing them does not queue an autorange for the coming paint."""
+        for plot in self.plots.values():
+            plot.disableAutoRange()
+        if overlays is not None:
+            self.set_overlays(overlays)
         self.clear_points()
         self._live = True
-        for name, plot in self.plots.items():
-            plot.disableAutoRange()
-            self.ranges[name].reset()
+        for name in self.plots:
+            if keep_ranges:
+                self.ranges[name].restart()
+            else:
+                self.ranges[name].reset()
         for _label, m1, m2 in self.overlays:
             for name, curve in (("M1", m1), ("M2", m2)):
                 self.ranges[name].include(curve.yData)
@@ -169,6 +181,11 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         self._live = False
         for plot in self.plots.values():
             plot.enableAutoRange(axis="y")
+            # Ranged now, not in the coming paint: a range changed during a paint causes a
+            # second full paint.
+            view = plot.getViewBox()
+            view.updateAutoRange()
+            view.updateMatrix()
 
     # -- data ------------------------------------------------------------------------------------
     def set_overlays(self, runs: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> None:

@@ -128,7 +128,7 @@ def _open(path: Path, swmr: bool) -> h5py.File:
         raise StorageError(f"cannot open {path} ({exc}); {hint}") from None
 
 
-def _read(f: h5py.File, path: Path) -> RunData:
+def _layout_version(f: h5py.File, path: Path) -> str:
     try:
         version = _text(f.attrs.get("layout_version", ""))
     except (OSError, RuntimeError) as exc:  # a damaged root object header
@@ -139,6 +139,16 @@ def _read(f: h5py.File, path: Path) -> RunData:
                            f"{' or '.join(layout.READABLE_VERSIONS)} "
                            f"(layout_version {version!r}); convert it with `effmass import` "
                            "or open it with a matching version")
+    return version
+
+
+def _damaged(path: Path, exc: BaseException) -> StorageError:
+    return StorageError(f"{path} is damaged or incomplete ({exc!r}); restore it from a "
+                        "copy or re-import its data")
+
+
+def _read(f: h5py.File, path: Path) -> RunData:
+    version = _layout_version(f, path)
     try:
         n = int(f[layout.COMPLETED_POINTS][()])
         point = {p.path: f[p.path][:n] for p in layout.MASS_FIELDS + layout.MEASUREMENT_FIELDS}
@@ -180,8 +190,7 @@ def _read(f: h5py.File, path: Path) -> RunData:
         )
     # HDF5 reports checksum and heap damage as RuntimeError, the rest as OSError/KeyError.
     except (KeyError, OSError, RuntimeError, ValueError, TypeError, CalibrationError) as exc:
-        raise StorageError(f"{path} is damaged or incomplete ({exc!r}); restore it from a "
-                           "copy or re-import its data") from None
+        raise _damaged(path, exc) from None
 
 
 def read_run(path) -> RunData:
@@ -204,6 +213,27 @@ def read_run(path) -> RunData:
     path = Path(path)
     with _open(path, swmr=False) as f:
         return _read(f, path)
+
+
+def read_mass_curve(path) -> tuple[np.ndarray, np.ndarray]:
+    """The frequencies (Hz) and complex mass (kg, ``M1 + i M2``) of the completed points of
+    run file ``path``, and nothing else: what an overlay of the run needs, at a fraction of
+    :func:`read_run`'s cost (which reads every group).
+
+    Raises
+    ------
+    StorageError
+        As :func:`read_run`.
+    """
+    path = Path(path)
+    with _open(path, swmr=False) as f:
+        _layout_version(f, path)
+        try:
+            n = int(f[layout.COMPLETED_POINTS][()])
+            return (f[layout.FREQUENCY.path][:n],
+                    f[layout.M1.path][:n] + 1j * f[layout.M2.path][:n])
+        except (KeyError, OSError, RuntimeError, ValueError, TypeError) as exc:
+            raise _damaged(path, exc) from None
 
 
 @dataclass(frozen=True)

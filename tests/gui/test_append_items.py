@@ -237,3 +237,28 @@ def test_the_screen_after_many_small_repaints_equals_a_full_repaint(qtbot):
     _frame(plots)
     full = screen.grabWindow(plots.winId()).toImage()
     assert not incremental.isNull() and incremental == full
+
+
+def test_a_run_of_the_same_campaign_starts_over_the_previous_runs_ranges(qtbot):
+    n = 60
+    plots, trace = _live_plots(qtbot, n)
+    for i in range(n):
+        trace.add(_event(i))
+    plots.show_trace(trace)
+    plots.end_live()
+    # Ranged at once (not in the coming paint) over all the data.
+    ratio = plots.curves["accel_ratio"].yData
+    low, high = plots.plots["accel_ratio"].viewRange()[1]
+    assert low <= ratio.min() and ratio.max() <= high
+    plots.begin_live(keep_ranges=True)
+    assert plots.curves["accel_ratio"].xData.size == 0
+    for name in ("accel_ratio", "drive_vpp", "snr_db"):
+        low, high = plots.plots[name].viewRange()[1]
+        assert low < plots.ranges[name]._held[0] <= plots.ranges[name]._held[1] < high, name
+    # The first points of the new run lie inside: no range moves as they arrive.
+    before = {name: plot.viewRange()[1] for name, plot in plots.plots.items()}
+    trace.start(run_start(n))
+    for i in range(5):
+        trace.add(_event(i))
+    plots.show_trace(trace)
+    assert {name: plot.viewRange()[1] for name, plot in plots.plots.items()} == before
