@@ -35,7 +35,23 @@ def qt_application() -> QApplication:
                           "not set); run on the lab desktop, log in with `ssh -X`, or leave "
                           "out the live view")
     _probe_qt()
-    return pg.mkQApp("effmass")
+    app = pg.mkQApp("effmass")
+    _collect_garbage_on_the_gui_thread()
+    return app
+
+
+_collector = None
+
+
+def _collect_garbage_on_the_gui_thread() -> None:
+    # Python's collector runs in whichever thread happens to allocate: a sweep worker or an
+    # emulator thread destroying a Qt object of a dead cycle deadlocks against the GUI thread
+    # (seen: a window test hung with an emulator thread in ~QObject waiting for the GIL
+    # the GUI thread held while it waited for Qt's lock). Collect only on the GUI thread.
+    global _collector
+    if _collector is None:
+        from pyqtgraph.util.garbage_collector import GarbageCollector
+        _collector = GarbageCollector(interval=1.0)
 
 
 def _probe_qt() -> None:
