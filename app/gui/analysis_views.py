@@ -44,19 +44,28 @@ def _legend(widget, row: int, col: int = 0, colspan: int = 1) -> pg.LegendItem:
 def spectra_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     """M1 and M2 against f for every run, coloured by stress (paper Fig. experiment a-b)."""
     widget = _layout()
-    m1 = widget.addPlot(row=0, col=0)
-    m2 = widget.addPlot(row=1, col=0)
-    plain_axes(m1, "M1 (kg)", "frequency (Hz)")
-    plain_axes(m2, "M2 (kg)", "frequency (Hz)")
-    m2.setXLink(m1)
-    legend = _legend(widget, 2)
+    _real_over_imaginary(widget, 0, analysis, ("M1 (kg)", "M2 (kg)"), "frequency (Hz)",
+                         lambda run: (run.spectrum.f_hz, run.spectrum.mass))
+    return widget
+
+
+def _real_over_imaginary(widget, row, analysis, y_labels, x_label, curve) -> None:
+    """Two x-linked plots from ``row``, real part over imaginary, one pen per run by stress.
+
+    ``curve(run)`` gives the run's x values and complex y values.
+    """
+    top = widget.addPlot(row=row, col=0)
+    bottom = widget.addPlot(row=row + 1, col=0)
+    plain_axes(top, y_labels[0], x_label)
+    plain_axes(bottom, y_labels[1], x_label)
+    bottom.setXLink(top)
+    legend = _legend(widget, row + 2)
     runs = by_stress(analysis)
     for k, run in enumerate(runs):
-        s = run.spectrum
+        x, y = curve(run)
         pen = pg.mkPen(stress_colour(k, len(runs)), width=1.5)
-        legend.addItem(m1.plot(s.f_hz, s.mass.real, pen=pen), run_label(run))
-        m2.plot(s.f_hz, s.mass.imag, pen=pen)
-    return widget
+        legend.addItem(top.plot(x, y.real, pen=pen), run_label(run))
+        bottom.plot(x, y.imag, pen=pen)
 
 
 def fit_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
@@ -211,20 +220,9 @@ def collapse_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     note = (f"spread scaled / raw = {sc.collapse.ratio:.3f}" if sc is not None and
             sc.collapse is not None else "no collapse metric (fewer than two stresses)")
     widget.addLabel(note, row=0, col=0)
-    m1 = widget.addPlot(row=1, col=0)
-    m2 = widget.addPlot(row=2, col=0)
-    plain_axes(m1, "M1/M0 (1)", "omega/|omega*| (1)")
-    plain_axes(m2, "M2/M0 (1)", "omega/|omega*| (1)")
-    m2.setXLink(m1)
-    legend = _legend(widget, 3)
-    runs = by_stress(analysis)
-    for k, run in enumerate(runs):
-        s = run.spectrum
-        x = _TWO_PI * s.f_hz / abs(run.fit.omega_star)
-        y = s.mass / s.static_mass_kg
-        pen = pg.mkPen(stress_colour(k, len(runs)), width=1.5)
-        legend.addItem(m1.plot(x, y.real, pen=pen), run_label(run))
-        m2.plot(x, y.imag, pen=pen)
+    _real_over_imaginary(widget, 1, analysis, ("M1/M0 (1)", "M2/M0 (1)"), "omega/|omega*| (1)",
+                         lambda run: (_TWO_PI * run.spectrum.f_hz / abs(run.fit.omega_star),
+                                      run.spectrum.mass / run.spectrum.static_mass_kg))
     return widget
 
 
