@@ -148,7 +148,7 @@ def _second(run):
     k = run.second_mode_index
     if k is None:
         return None
-    return run.fit.poles[k], abs(complex(*run.fit.pole_std[k]))
+    return run.fit.poles[k], abs(complex(run.fit.pole_std[k]))
 
 
 def _log_points(plot, stress, f, std, colour, name, legend):
