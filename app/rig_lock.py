@@ -11,7 +11,6 @@ refused before it opens any instrument, so it cannot disturb a running sweep.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
 import os
 import re
@@ -22,6 +21,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from effmass.app.errors import EffmassError
+from effmass.common.file_lock import release, try_lock
 
 ENV_LOCK_DIR = "EFFMASS_LOCK_DIR"
 
@@ -121,21 +121,18 @@ class RigLock:
     def _take(self, resource: str) -> None:
         path = lock_path(resource)
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+            fd = try_lock(path, 0o666)
         except OSError as exc:
             raise EffmassError(f"cannot open the rig lock {path} ({exc.strerror}); set "
                                f"{ENV_LOCK_DIR} to a writable local folder") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
+        if fd is None:
             holder = _read_holder(path)
             pid = holder.get("pid")
             hint = (f"wait for it to end, or stop it with 'kill {pid}' (it switches the output "
                     "off and keeps its points)") if isinstance(pid, int) and pid != os.getpid() \
                 else "close the other rig first"
             raise RigBusy(f"the rig is in use: {resource} is held by {describe_holder(holder)}; "
-                          f"{hint}. Nothing was sent to the instruments.", holder) from None
+                          f"{hint}. Nothing was sent to the instruments.", holder)
         # Ours now; whatever the file said before was a holder that is gone (stale).
         record = json.dumps({"pid": os.getpid(), "command": " ".join(["effmass", *sys.argv[1:]])[:200],
                              "since": time.time(), "resource": resource})
@@ -149,7 +146,7 @@ class RigLock:
             fd = self._held.pop()
             with contextlib.suppress(OSError):
                 os.ftruncate(fd, 0)
-            os.close(fd)  # closing the descriptor drops the flock
+            release(fd)
 
     def __enter__(self) -> RigLock:
         return self.acquire()

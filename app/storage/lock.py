@@ -7,12 +7,10 @@ same file is refused with a message naming the lock.
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
-import os
 from pathlib import Path
 
 from effmass.app.errors import StorageError
+from effmass.common.file_lock import release, try_lock
 
 
 class WriteLock:
@@ -24,21 +22,16 @@ class WriteLock:
 
     def acquire(self, run_path: Path) -> None:
         try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = try_lock(self.path)
         except OSError as exc:
             raise StorageError(f"cannot create the lock {self.path} for {run_path}: "
                                f"{exc.strerror}; check the folder is writable") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
+        if fd is None:
             raise StorageError(f"{run_path} is being written by another process (it holds "
-                               f"{self.path}); wait for that run to end or stop it") from None
+                               f"{self.path}); wait for that run to end or stop it")
         self._fd = fd
 
     def release(self) -> None:
         if self._fd is not None:
-            with contextlib.suppress(FileNotFoundError):
-                self.path.unlink()
-            os.close(self._fd)
+            release(self._fd, remove=self.path)
             self._fd = None
