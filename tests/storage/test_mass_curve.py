@@ -1,10 +1,8 @@
-"""read_mass_curve: an overlay's frequencies and complex mass, as read_run reads them."""
+"""read_mass_curve: an overlay's frequencies and complex mass, as read_run reads them (the
+files both refuse: test_reader_errors.py)."""
 
-import h5py
 import numpy as np
-import pytest
 
-from effmass.app.errors import StorageError
 from effmass.app.storage.reader import read_mass_curve, read_run
 
 
@@ -15,17 +13,3 @@ def test_the_curve_is_the_runs_frequencies_and_mass(finished_run):
     np.testing.assert_array_equal(f_hz, run.f_hz)
     np.testing.assert_array_equal(mass, run.mass)
 
-
-def test_a_run_missing_its_mass_is_a_storage_error(finished_run):
-    with h5py.File(finished_run, "r+") as f:
-        del f["entry/mass/M2"]
-    with pytest.raises(StorageError, match="damaged or incomplete"):
-        read_mass_curve(finished_run)
-
-
-def test_a_file_that_is_not_a_run(tmp_path):
-    path = tmp_path / "other.h5"
-    with h5py.File(path, "w") as f:
-        f["x"] = np.arange(3)
-    with pytest.raises(StorageError, match="other.h5 is not an effmass run file"):
-        read_mass_curve(path)

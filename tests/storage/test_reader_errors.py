@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from effmass.app.errors import StorageError
-from effmass.app.storage.reader import read_run
+from effmass.app.storage.reader import read_mass_curve, read_run
 from effmass.app.storage.superblock import clear_write_flags, lookup3
 
 
@@ -28,19 +28,25 @@ def test_a_truncated_run_file(finished_run):
         read_run(finished_run)
 
 
-def test_an_hdf5_file_that_is_not_a_run(tmp_path):
+# The overlays' reader (frequencies and mass only) refuses these files as the full reader does.
+READERS = pytest.mark.parametrize("read", [read_run, read_mass_curve])
+
+
+@READERS
+def test_an_hdf5_file_that_is_not_a_run(tmp_path, read):
     path = tmp_path / "other.h5"
     with h5py.File(path, "w") as f:
         f["x"] = np.arange(3)
     with pytest.raises(StorageError, match="other.h5 is not an effmass run file"):
-        read_run(path)
+        read(path)
 
 
-def test_a_run_missing_a_dataset(finished_run):
+@READERS
+def test_a_run_missing_a_dataset(finished_run, read):
     with h5py.File(finished_run, "r+") as f:
         del f["entry/mass/M2"]
     with pytest.raises(StorageError, match="damaged or incomplete"):
-        read_run(finished_run)
+        read(finished_run)
 
 
 def test_lookup3_reproduces_the_superblock_checksum_hdf5_wrote(tmp_path):
