@@ -22,7 +22,10 @@ case-insensitive, spaces between number and unit optional. Any command may inste
 ``*<code>`` (e.g. ``*10``: invalid command), raised as InstrumentReportedError.
 
 Identity: the stand has no ``*IDN?``. :meth:`Press.identify` requires that ``p``
-answers a valid status and that the gauge answers ``/?\`` with a force reading.
+answers a valid status and that the gauge answers ``/?\`` with a force reading; the
+identity it records names the stand, the status it answered and the gauge's force unit,
+e.g. ``Mark-10 ESM303 stand + force gauge (status SC: stopped, PC control; gauge in lbF)``
+(the status letters alone, "SC", named nothing).
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ _STATUS = re.compile(r"^[UDS][CLM]$")
 _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z\u00b5]+)\s*$")
 _ERROR = re.compile(r"^\*(\d+)$")
 _ERROR_MEANINGS = {10: "invalid command", 11: "invalid parameter", 12: "not allowed now"}
+_DIRECTIONS = {"U": "moving up", "D": "moving down", "S": "stopped"}
+_MODES = {"C": "PC control", "L": "stopped at a travel limit", "M": "manual control"}
 
 
 def parse_quantity(text: str, kind: str) -> float:
@@ -95,6 +100,11 @@ class Press(Instrument):
     def identify(self) -> str:
         """Check the stand's status reply and that a gauge answers with a force.
 
+        Returns
+        -------
+        str
+            The identity (module docstring), also in :attr:`identity`.
+
         Raises
         ------
         IdentityMismatch
@@ -102,12 +112,16 @@ class Press(Instrument):
         """
         status = super().identify()
         try:
-            self.read_force()
+            reading = self.ask(GAUGE_READ)
+            self._quantity(GAUGE_READ, reading, "force")
         except MalformedReply as exc:
             raise self._no_gauge(exc.reply) from exc
         except InstrumentReportedError as exc:
             raise self._no_gauge(exc.instrument_message) from exc
-        return status
+        unit = _QUANTITY.match(reading).group(2)
+        self.identity = (f"Mark-10 ESM303 stand + force gauge (status {status}: "
+                         f"{_DIRECTIONS[status[0]]}, {_MODES[status[1]]}; gauge in {unit})")
+        return self.identity
 
     def _no_gauge(self, answered: str) -> IdentityMismatch:
         """The stand answers but its gauge answered ``answered`` (maybe nothing) instead of a force."""

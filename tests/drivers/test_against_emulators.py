@@ -106,7 +106,8 @@ def test_overload_is_flagged_and_range_up_clears_it(simulated_rig, generator, sc
 
 def test_press_identity_readings_and_motion(simulated_rig):
     with Press.open(simulated_rig.resources["press"], timeout_s=1.0) as press:
-        assert press.identity[0] in "UDS"
+        assert press.identity.startswith("Mark-10 ESM303 stand + force gauge (status S")
+        assert press.identity.endswith("; gauge in N)")
         travel, force = press.read_travel_force()
         assert math.isfinite(travel) and math.isfinite(force)
         press.zero()

@@ -20,7 +20,8 @@ IDENTIFY = [("p", "SC"), ("/?\\", "-18.78 lbF")]
 
 def test_identify_checks_status_and_gauge():
     with expected_protocol(Press, IDENTIFY, connect=True) as press:
-        assert press.identity == "SC"
+        assert press.identity == ("Mark-10 ESM303 stand + force gauge (status SC: stopped, "
+                                  "PC control; gauge in lbF)")
 
 
 @pytest.mark.parametrize("exchanges, error", [
