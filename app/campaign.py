@@ -32,7 +32,7 @@ from effmass.app.combined_sweep import measure_combined
 from effmass.app.errors import CalibrationError, StorageError
 from effmass.app.events import LogMessage
 from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
-from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.plan import MODES, FrequencyPlan, SweepSettings
 from effmass.app.recording import sweep_to_file
 from effmass.app.records import CalibrationRecord, read_json, utc_now, write_json
 from effmass.app.spectra import spectrum_of
@@ -62,7 +62,6 @@ def inside(folder: Path, name: str, what: str) -> Path:
 FORMAT = "effmass-campaign"
 FORMAT_VERSION = 1
 _FINISHED = ("completed",)
-MODES = ("standard", "adaptive", "multisine", "combined")
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,17 @@ MAX_SWEEP_SIGNAL_S = 24 * 3600.0
 MAX_PLAN_POINTS = 100_000
 """Most frequencies one plan may hold (the standard plan has 1490; a 1 Hz step over the whole
 shaker band 20000): checked from the parameters before any array is built."""
+#: How a sweep can be measured, with what each mode does: the choices of the CLI's
+#: ``--mode`` and of the Campaign tab, and the mode a campaign run records. Only the adaptive
+#: mode takes a target uncertainty and a time budget (``app.adaptive_sweep.AdaptiveOptions``).
+MODES = {
+    "standard": "every point of the plan",
+    "adaptive": "a coarse pass, then the points that shrink the uncertainty of omega* "
+                "fastest, until the target uncertainty or the time budget",
+    "multisine": "the plan's band in one odd random-phase multisine, M per line and the "
+                 "distortion per band",
+    "combined": "the multisine, then the stepped sine where it found strong distortion",
+}
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from effmass.app.errors import PlanError, UsageError
-from effmass.app.plan import FrequencyPlan, SweepSettings, check_workload
+from effmass.app.plan import MODES, FrequencyPlan, SweepSettings, check_workload
 
 #: Defaults of the plan and settings options (to tell which ones an operator gave).
 _PLAN_DEFAULTS = {
@@ -79,18 +79,11 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
                        help="hard maximum generator amplitude (V peak-to-peak)")
 
 
-MODES = ("standard", "adaptive", "multisine", "combined")
-
-
 def mode_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("sweep mode")
     group.add_argument("--mode", choices=MODES, default="standard",
-                       help="standard: every point of the plan; adaptive: a coarse pass, then "
-                            "the points that shrink the uncertainty of omega* fastest, until "
-                            "--target-uncertainty or --time-budget-s; multisine: the plan's "
-                            "band in one odd random-phase multisine, M per line and the "
-                            "distortion per band; combined: the multisine, then the stepped "
-                            "sine where it found strong distortion (default: %(default)s)")
+                       help="; ".join(f"{name}: {what}" for name, what in MODES.items())
+                       + " (default: %(default)s)")
     group.add_argument("--target-uncertainty", type=float, default=None,
                        help="adaptive: stop at this relative std of |omega*| (e.g. 0.001)")
     group.add_argument("--time-budget-s", type=float, default=None,
