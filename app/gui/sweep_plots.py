@@ -26,8 +26,12 @@ from PySide6.QtWidgets import QGraphicsItem
 from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.gui.append_items import AppendBand, AppendCurve, AppendMarks
 from effmass.app.gui.held_range import HeldRange
+from effmass.app.gui.log_axis import LogValueAxis
 
-CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#e8574c", "accel2": "#5cc15c", "drive": "#b0b0b0"}
+# One colour per meaning, none shared (a legend names each): the current run amber, its
+# marks red, orange and cyan, the channels blue, green, white and grey, the earlier runs a
+# ramp of their own (stress_colour).
+CHANNEL_PENS = {"force": "#4c9be8", "accel1": "#5cc15c", "accel2": "#e8e8e8", "drive": "#8c8c8c"}
 _CURRENT = "#f0c040"
 _BAND = (240, 192, 64, 90)
 #: Marked point kinds: (symbol, colour, legend text).
@@ -62,9 +66,11 @@ def fast_curve(plot: pg.PlotItem, pen, name: str | None = None, **options) -> pg
 
 
 def stress_colour(k: int, n: int) -> QColor:
-    """The colour of run ``k`` of ``n`` in stress order: bright hues from blue (lowest) to
-    red (highest), readable on the dark background."""
-    return QColor.fromHsvF(0.62 * (1 - k / max(n - 1, 1)), 0.75, 1.0)
+    """The colour of earlier run ``k`` of ``n`` in stress order: from violet (lowest) to a
+    pale magenta (highest), hues at least 30 degrees from every other meaning's (the channels'
+    blue and green, the current run's amber, the marks' red, orange and cyan)."""
+    t = k / max(n - 1, 1)
+    return QColor.fromHsvF(0.74 + 0.16 * t, 0.75 - 0.35 * t, 0.8 + 0.2 * t)
 
 
 class SweepPlots(pg.GraphicsLayoutWidget):
@@ -99,11 +105,13 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         titles = {"M1": f"M1 ({units['M1']})", "snr_db": f"SNR ({units['snr_db']})",
                   "M2": f"M2 ({units['M2']})",
                   "accel_ratio": f"|a2/a1| ({units['accel_ratio']})",
-                  "mass_std": f"M std ({units['M1']})", "drive_vpp": "drive (V peak-to-peak)"}
+                  "mass_std": f"M std ({units['M1']})", "drive_vpp": "drive (Vpp)"}
         cells = ((0, 0), (0, 1), (1, 0), (1, 1), (2, 0), (2, 1))
         self.plots: dict[str, pg.PlotItem] = {}
         for (name, title), (row, col) in zip(titles.items(), cells):
-            plot = self.addPlot(row=row, col=col)
+            # M std spans decades or a fraction of one: round values, never crowded.
+            plot = self.addPlot(row=row, col=col, axisItems={"left": LogValueAxis("left")}
+                                if name == "mass_std" else None)
             plain_axes(plot, title, f_label)
             # Equal axis widths: x-linked views of different widths would show different spans.
             plot.getAxis("left").setWidth(_AXIS_WIDTH_PX)
