@@ -19,14 +19,21 @@ each period at line ``k``, ``F_p(k)``, ``a_p(k)``; averages ``F(k)``, ``a(k)`` o
     var M(k) = (var F + |M + M_c|^2 var a - 2 Re[conj(M + M_c) cov(F, a)]) / (P |a|^2)
 
 (first-order propagation; ``var X = sum_p |X_p - X|^2 / (P - 1)``, per period). What repeats
-in every period but is no linear response (nonlinear distortion, and the quantization of a
-signal sampled in step with its period) does not show in that scatter; its level at the
+in every period but is no linear response (nonlinear distortion) does not show in that scatter; its level at the
 detection lines of each band, above their noise, is added to the variance of every line of
 the band (for ``F`` and for ``a``, propagated alike): the std is that of the best linear
 approximation, not of the noise alone (Pintelon & Schoukens, ch. 3). At a detection
 line ``j`` the distortion level is ``|F(j)|^2`` against its noise ``var F(j) / P``: in a band,
 ``D = mean_j |F(j)|^2`` over the noise ``N = mean_j var F(j) / P``; without distortion ``D/N``
-is ``1 +- 1/sqrt(n_j)``, so a band is flagged where ``D/N > 1 + z / sqrt(n_j)``.
+is ``1 +- sqrt((1 + 1/(P - 1)) / n_j)`` (``D`` and ``N`` each from ``n_j`` lines, ``N`` with
+``P - 1`` periods' scatter), so a band is flagged where ``D/N`` is ``z`` of those above 1.
+
+The scope's sample clock is not the generator's: a scope clock fast by ``e`` (a few ppm)
+takes ``n (1 + e)`` samples per period, so the lines drift by ``2 pi k e`` per period and, in
+a rectangular window of ``n`` samples, leak onto every other line by about ``e`` of their
+amplitude, more than the noise on the detection lines. ``e`` is estimated from the drift of the
+acceleration's lines from period to period (`clock_drift`); the lines are then moved onto the
+generator's grid (`_on_generator_grid`) before the estimation above.
 
 Crest factor (peak / rms): minimised by the iterative clipping of Van der Ouderaa, Schoukens and
 Renneboog (1988): clip the time signal at a fraction of its peak, keep the phases of its
@@ -37,6 +44,7 @@ All functions are pure; the results are immutable.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -160,6 +168,169 @@ def minimise_crest_factor(ms: Multisine, n: int | None = None, iterations: int =
 
 
 @dataclass(frozen=True)
+class PeriodSpectra:
+    """Per-period line phasors of force and acceleration, their clock drift taken out.
+
+    Attributes
+    ----------
+    force, accel : ndarray of complex, shape (P, L)
+        At the excited lines (N and m/s^2, peak amplitude, ``exp(-i omega t)`` convention).
+    force_det, accel_det : ndarray of complex, shape (P, D)
+        At the detection lines.
+    detection : ndarray of int
+        Harmonic numbers of the detection lines.
+    clock_error, clock_error_std : float
+        The scope's sample clock against the generator's (relative; 1e-6: the scope's clock
+        1 ppm fast), as estimated from the acceleration's drift, and its std.
+    """
+
+    force: np.ndarray
+    accel: np.ndarray
+    force_det: np.ndarray
+    accel_det: np.ndarray
+    detection: np.ndarray
+    clock_error: float
+    clock_error_std: float
+
+    @property
+    def periods(self) -> int:
+        return self.force.shape[0]
+
+
+TAYLOR_TOL = 1e-9
+"""Bound on the relative error of the truncated Taylor step of `_phasors`."""
+
+
+def _phasors(periods: np.ndarray, lines: np.ndarray, clock_error: float) -> np.ndarray:
+    """Per-period phasors ``(P, len(lines))`` of ``periods`` (shape (P, n)) at
+    ``k / (1 + e)`` cycles per ``n`` samples, each referred to the record's start.
+
+    A scope clock fast by ``e`` takes ``n (1 + e)`` samples per period of the generator, so
+    its line ``k`` is at ``k (1 + g)`` cycles per ``n`` samples, ``g = -e / (1 + e)``;
+    evaluated there, its leakage onto the other lines is of order ``e`` (not ``k e``).
+    ``sum_j x_j exp(-2 pi i k (1 + g) j / n)`` is the DFT of ``x_j`` times a Taylor series in
+    ``-2 pi i k g j / n`` (one DFT of ``j^q x_j`` per order ``q``, until the next term is below
+    ``TAYLOR_TOL``); period ``p`` starts ``2 pi k g p`` later in the line's phase, taken out.
+    The DFT's ``exp(-i w t)``, for ``x = Re[X e^{-iwt}]``, gives ``X = conj(2 DFT / n)``."""
+    p, n = periods.shape
+    g = -clock_error / (1.0 + clock_error)
+    spectra = np.fft.rfft(periods, axis=1)[:, lines]
+    step = -2j * np.pi * lines * g / n
+    reach = float(np.max(np.abs(step), initial=0.0)) * n
+    weighted, term, order = periods, np.ones(lines.size, complex), 0
+    while reach ** (order + 1) / math.factorial(order + 1) > TAYLOR_TOL:
+        order += 1
+        weighted = weighted * np.arange(n)
+        term = term * step / order
+        spectra = spectra + term * np.fft.rfft(weighted, axis=1)[:, lines]
+    drift = np.exp(-2j * np.pi * np.outer(np.arange(p), lines * g))
+    return np.conj(2.0 * spectra * drift / n)
+
+
+def _on_generator_grid(periods: np.ndarray, lines: np.ndarray, clock_error: float) -> np.ndarray:
+    """``periods`` (shape (P, n), the scope's samples) with their excited lines moved onto the
+    generator's sample grid: the record exactly periodic in its lines again.
+
+    Evaluated where they are (`_phasors`), lines still leak onto every other line by about
+    ``e`` of their amplitude whatever the distance (a rectangular window over a non-whole
+    number of cycles): together more than the noise on the detection lines. So the lines'
+    mean phasors ``B_k`` give their model at the scope's instants, period ``p``, sample ``j``:
+    ``Re sum_k B_k exp(2 pi i k g p) exp(2 pi i k (1 + g) j / n)`` (a Taylor series in ``j``
+    as in `_phasors`), which is replaced by the same lines at the generator's instants
+    ``Re sum_k B_k exp(2 pi i k j / n)``. What is not a line (noise, distortion) stays where
+    it was: its own leakage is ``e`` of itself."""
+    p, n = periods.shape
+    g = -clock_error / (1.0 + clock_error)
+    b = np.conj(_phasors(periods, lines, clock_error).mean(axis=0))
+    step = 2j * np.pi * lines * g / n
+    reach = float(np.max(np.abs(step), initial=0.0)) * n
+    out = np.array(periods, dtype=float)
+    spectrum = np.zeros(n // 2 + 1, complex)
+    spectrum[lines] = 0.5 * n * b
+    out += np.fft.irfft(spectrum, n)
+    powers = np.ones(n)
+    order = 0
+    while True:
+        spectrum = np.zeros((p, n // 2 + 1), complex)
+        spectrum[:, lines] = (0.5 * n * b * step ** order / math.factorial(order)
+                              * np.exp(2j * np.pi * np.outer(np.arange(p), lines * g)))
+        out -= powers * np.fft.irfft(spectrum, n, axis=1)
+        if reach ** (order + 1) / math.factorial(order + 1) <= TAYLOR_TOL:
+            return out
+        order += 1
+        powers = powers * np.arange(n)
+
+
+def clock_drift(accel, n_per_period: int, ms: Multisine) -> tuple[float, float]:
+    """The scope's clock error against the generator's from whole periods of ``accel``.
+
+    Each excited line ``k`` of the phasors turns by ``2 pi k s``, ``s = e / (1 + e)``, from one
+    period of ``n`` samples to the next (`_phasors`); ``s`` is the weighted least-squares slope
+    of those turns against ``k`` (weights ``|sum_p conj(X_p) X_{p+1}|``, the lines' power), its
+    std from the scatter about the slope and, added to it, ``2 e^2``: evaluated on the
+    generator's grid, the other lines leak onto each by about ``e`` of their amplitude, with
+    their own drift, which biases the slope by about ``1.5 e^2`` (seen on known offsets; 6e-12
+    at 2 ppm, immaterial to M but a few times the noise's std at the rig's noise). The turns
+    must stay within +-pi: ``|e| < 1 / (2 k_max)`` (1.7e-4 for lines up to 15 kHz at 5 Hz).
+
+    Returns
+    -------
+    (clock_error, std) : tuple of float
+    """
+    periods = np.asarray(accel, float).reshape(-1, int(n_per_period))
+    if periods.shape[0] < 2:
+        raise AnalysisError("the clock drift needs two or more whole periods")
+    x = _phasors(periods, ms.lines, 0.0)
+    turn = np.sum(np.conj(x[:-1]) * x[1:], axis=0)
+    w, phi, k = np.abs(turn), np.angle(turn), ms.lines.astype(float)
+    slope = np.sum(w * k * phi) / np.sum(w * k * k)
+    var = np.sum(w * (phi - slope * k) ** 2) / max(k.size - 1, 1) / np.sum(w * k * k)
+    s = slope / (2 * np.pi)
+    e = s / (1 - s)
+    return float(e), float(np.hypot(np.sqrt(var) / (2 * np.pi) / (1 - s) ** 2, 2 * e * e))
+
+
+def period_spectra(force, accel, n_per_period: int, ms: Multisine, *,
+                   clock_error: float | None = None) -> PeriodSpectra:
+    """The per-period phasors of whole periods of ``force`` and ``accel`` (N, m/s^2; the
+    record starting at a period's start), at the lines as the scope's clock sees them.
+
+    Parameters
+    ----------
+    force, accel : array_like of float
+        ``P * n_per_period`` samples each (``P >= 2``).
+    n_per_period : int
+        Samples per period (of the scope's clock).
+    ms : Multisine
+    clock_error : float, optional
+        The scope's clock error, if known (locked clocks: 0); default: from `clock_drift`.
+
+    Raises
+    ------
+    AnalysisError
+        Fewer than two periods, or a length that is not whole periods.
+    """
+    f = np.asarray(force, float)
+    a = np.asarray(accel, float)
+    n = int(n_per_period)
+    if f.shape != a.shape or f.size % n or f.size // n < 2:
+        raise AnalysisError(f"{f.size} force and {a.size} acceleration samples are not two or "
+                            f"more whole periods of {n} samples; record whole periods")
+    lines = ms.lines
+    det = np.sort(np.concatenate([ms.detection_odd,
+                                  np.arange(lines.min() + 1, lines.max(), 2)]))
+    if clock_error is None:
+        e, e_std = clock_drift(a, n, ms)
+    else:
+        e, e_std = float(clock_error), 0.0
+    fp, ap = f.reshape(-1, n), a.reshape(-1, n)
+    if e != 0.0:
+        fp, ap = _on_generator_grid(fp, lines, e), _on_generator_grid(ap, lines, e)
+    return PeriodSpectra(_phasors(fp, lines, 0.0), _phasors(ap, lines, 0.0),
+                         _phasors(fp, det, 0.0), _phasors(ap, det, 0.0), det, e, e_std)
+
+
+@dataclass(frozen=True)
 class LineEstimate:
     """The effective mass per excited line and the distortion per band.
 
@@ -177,12 +348,14 @@ class LineEstimate:
     distortion_ratio : ndarray
         ``D/N`` per band (module docstring); NaN where a band has no detection line.
     distortion_flagged : ndarray of bool
-        Bands whose distortion exceeds the noise (``D/N > 1 + FLAG_Z / sqrt(n_j)``).
+        Bands whose distortion exceeds the noise (``D/N`` ``FLAG_Z`` std above 1).
     distortion_rel : ndarray
         ``sqrt(max(D - N, 0))`` over the band's mean ``|F|`` at the excited lines: the
         distortion's size relative to the signal, per band.
     periods : int
         Periods averaged.
+    clock_error, clock_error_std : float
+        The scope's clock against the generator's (`PeriodSpectra`).
     """
 
     f_hz: np.ndarray
@@ -195,20 +368,14 @@ class LineEstimate:
     distortion_flagged: np.ndarray
     distortion_rel: np.ndarray
     periods: int
-
-
-def _period_spectra(x: np.ndarray, n: int, lines: np.ndarray) -> np.ndarray:
-    """Per-period line phasors of ``x`` (shape (P n,)): ``(P, len(lines))``, peak amplitude,
-    ``exp(-i omega t)`` convention (``X = a - i b`` for ``a cos + b sin`` ... conjugated DFT)."""
-    periods = x.reshape(-1, n)
-    # DFT uses exp(-i w t); the phasor convention exp(-i w t) for x = Re[X e^{-iwt}] gives
-    # X = conj(2 DFT / n).
-    return np.conj(2.0 * np.fft.rfft(periods, axis=1)[:, lines] / n)
+    clock_error: float = 0.0
+    clock_error_std: float = 0.0
 
 
 def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_kg=0.0,
-                   band_edges_hz=None) -> LineEstimate:
-    """``M`` per excited line from whole periods of force and acceleration (module docstring).
+                   band_edges_hz=None, clock_error: float | None = None) -> LineEstimate:
+    """``M`` per excited line from whole periods of force and acceleration (module docstring):
+    `lines_from_spectra` of `period_spectra`.
 
     Parameters
     ----------
@@ -223,6 +390,8 @@ def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_k
         ``M_c`` (kg), constant or per excited line.
     band_edges_hz : array_like, optional
         Edges of the distortion bands (default: 8 bands of equal log width over the lines).
+    clock_error : float, optional
+        As for `period_spectra`.
 
     Returns
     -------
@@ -233,17 +402,26 @@ def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_k
     AnalysisError
         Fewer than two periods, or a length that is not whole periods.
     """
-    f = np.asarray(force, float)
-    a = np.asarray(accel, float)
-    n = int(n_per_period)
-    if f.shape != a.shape or f.size % n or f.size // n < 2:
-        raise AnalysisError(f"{f.size} force and {a.size} acceleration samples are not two or "
-                            f"more whole periods of {n} samples; record whole periods")
-    p = f.size // n
-    lines = ms.lines
-    det = np.sort(np.concatenate([ms.detection_odd,
-                                  np.arange(lines.min() + 1, lines.max(), 2)]))
-    fp, ap = _period_spectra(f, n, lines), _period_spectra(a, n, lines)
+    return lines_from_spectra(period_spectra(force, accel, n_per_period, ms,
+                                             clock_error=clock_error),
+                              ms, cup_mass_kg=cup_mass_kg, band_edges_hz=band_edges_hz)
+
+
+def lines_from_spectra(spectra: PeriodSpectra, ms: Multisine, *, cup_mass_kg=0.0,
+                       band_edges_hz=None) -> LineEstimate:
+    """``M`` per excited line and the distortion per band from per-period phasors (module
+    docstring; arguments as for `estimate_lines`).
+
+    Raises
+    ------
+    AnalysisError
+        Fewer than two periods.
+    """
+    p = spectra.periods
+    if p < 2:
+        raise AnalysisError(f"{p} period(s) after the settle: average two or more")
+    lines, det = ms.lines, spectra.detection
+    fp, ap = spectra.force, spectra.accel
     fm, am = fp.mean(axis=0), ap.mean(axis=0)
     var_f = np.sum(np.abs(fp - fm) ** 2, axis=0) / (p - 1)
     var_a = np.sum(np.abs(ap - am) ** 2, axis=0) / (p - 1)
@@ -251,10 +429,9 @@ def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_k
     ratio = fm / am
     var_m = (var_f + np.abs(ratio) ** 2 * var_a - 2 * np.real(np.conj(ratio) * cov)) / (p * np.abs(am) ** 2)
     mass = ratio - np.asarray(cup_mass_kg, float)
-    fd = _period_spectra(f, n, det)
+    fd, ad = spectra.force_det, spectra.accel_det
     d_level = np.abs(fd.mean(axis=0)) ** 2
     d_noise = np.sum(np.abs(fd - fd.mean(axis=0)) ** 2, axis=0) / (p - 1) / p
-    ad = _period_spectra(a, n, det)
     a_excess = np.maximum(np.abs(ad.mean(axis=0)) ** 2
                           - np.sum(np.abs(ad - ad.mean(axis=0)) ** 2, axis=0) / (p - 1) / p, 0)
     f_lines, f_det = lines * ms.f0_hz, det * ms.f0_hz
@@ -273,10 +450,12 @@ def estimate_lines(force, accel, n_per_period: int, ms: Multisine, *, cup_mass_k
         excess_f, excess_a = max(level - noise, 0.0), float(np.mean(a_excess[in_det]))
         var_m[in_lin] += (excess_f + np.abs(ratio[in_lin]) ** 2 * excess_a) / np.abs(am[in_lin]) ** 2
         ratio_b[b] = level / noise
-        flagged[b] = ratio_b[b] > 1 + FLAG_Z / np.sqrt(np.count_nonzero(in_det))
+        flagged[b] = ratio_b[b] > 1 + FLAG_Z * np.sqrt((1 + 1 / (p - 1))
+                                                       / np.count_nonzero(in_det))
         rel[b] = np.sqrt(max(level - noise, 0.0)) / float(np.mean(np.abs(fm[in_lin])))
     out = LineEstimate(f_lines.astype(float), mass, np.sqrt(np.maximum(var_m, 0.0)), fm, am,
-                       edges, ratio_b, flagged, rel, p)
+                       edges, ratio_b, flagged, rel, p, spectra.clock_error,
+                       spectra.clock_error_std)
     for arr in (out.f_hz, out.mass, out.mass_std, out.force, out.accel, out.band_edges_hz,
                 out.distortion_ratio, out.distortion_flagged, out.distortion_rel):
         arr.setflags(write=False)

@@ -244,7 +244,8 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
     design = {
         "mode": MODE, "f0_hz": ms.f0_hz, "periods": est.periods,
         "settle_periods": options.settle_periods, "crest_factor": ms.crest_factor(arb_points),
-        "drive_vpp": vpp, "arb_rate_sa_s": options.arb_rate_sa_s, "arb_points": arb_points,
+        "drive_vpp": vpp, "clock_error": est.clock_error, "clock_error_std": est.clock_error_std,
+        "arb_rate_sa_s": options.arb_rate_sa_s, "arb_points": arb_points,
         "detection_lines": int(ms.detection_odd.size), "sweep_time_s": sweep_s,
         "distortion_band_edges_hz": [float(x) for x in est.band_edges_hz],
         "distortion_to_noise": [None if not np.isfinite(x) else float(x)

@@ -27,6 +27,10 @@ The record stays until the next acquisition, so it can be read while the generat
 AC coupling removes the record's mean (the real 3.5 Hz high-pass is not modelled: the ICP
 signals have no DC of their own).
 
+The scope's physics (simulators/plant/scope_frontend.py): its sample clock runs on its own
+oscillator, so its samples are ``dt / (1 + error)`` apart in the generator's (the plant's)
+time, and its converter adds its own noise before quantising.
+
 Quantisation over the channel's range (8 divisions x scale, centred on the offset):
 
 - ADC of 12 bits; ``WORD`` data are the 12-bit codes left-justified in 16 bits:
@@ -55,6 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from effmass.simulators.clock import SimClock
+from effmass.simulators.plant.scope_frontend import ScopeFrontEnd
 from effmass.simulators.scpi_parser import (
     Call,
     Command,
@@ -166,6 +171,9 @@ class DigitizerEmulator(ScpiDevice):
         CH4 drive).
     timing : DeviceTiming, optional
         Processing, arm/complete and transfer times (default: none).
+    frontend : ScopeFrontEnd, optional
+        The scope's sample clock against the generator's and its converter noise
+        (simulators/plant/scope_frontend.py; default: locked, noiseless).
     """
 
     idn = "KEYSIGHT TECHNOLOGIES,DSOX3024T,MY00000002,07.50.2021102830"
@@ -173,8 +181,10 @@ class DigitizerEmulator(ScpiDevice):
     def __init__(self, plant, clock: SimClock,
                  trigger: Callable[[float], float | None] | None = None,
                  channel_map: dict[int, str] | None = None,
-                 timing: DeviceTiming | None = None) -> None:
+                 timing: DeviceTiming | None = None,
+                 frontend: ScopeFrontEnd | None = None) -> None:
         self.plant = plant
+        self.frontend = frontend or ScopeFrontEnd()
         self.clock = clock
         self.trigger = trigger
         self.channel_map = dict(channel_map or DEFAULT_CHANNEL_MAP)
@@ -229,8 +239,11 @@ class DigitizerEmulator(ScpiDevice):
             edge = self.trigger(armed) if external else None
             t0s.append((armed if edge is None else edge) + x_origin)
             armed = t0s[-1] + n * dt + REARM_S
+        # The record's window is the scope's own (n samples of its clock); the plant is
+        # sampled at those instants in the generator's time.
         timing.busy_until(t0s[-1] + n * dt)
-        signals = [self.plant.acquire(t0, n, dt) for t0 in t0s]
+        true_dt = self.frontend.sample_interval(dt)
+        signals = [self.plant.acquire(t0, n, true_dt) for t0 in t0s]
         timing.spend(timing.draw(timing.profile.digitize_complete))
         traces = {}
         for ch in channels:
@@ -242,7 +255,8 @@ class DigitizerEmulator(ScpiDevice):
                     finite = np.isfinite(row)
                     if finite.any():
                         row -= row[finite].mean()
-            traces[ch] = _Trace(volts, settings.range_v, settings.offset_v)
+            traces[ch] = _Trace(self.frontend.digitise(volts, settings.range_v),
+                                settings.range_v, settings.offset_v)
         self.record = _Record(dt=dt, x_origin=x_origin, t0s=tuple(t0s), traces=traces)
         self.segment_index = len(t0s)
         self.running = False

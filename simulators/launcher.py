@@ -27,6 +27,7 @@ from effmass.simulators.line_server import LineServer
 from effmass.simulators.plant.press import PressPlant
 from effmass.simulators.plant.rig import Plant
 from effmass.simulators.plant.sample import SampleModel
+from effmass.simulators.plant.scope_frontend import ScopeFrontEnd
 from effmass.simulators.press_emulator import PressEmulator
 from effmass.simulators.timing import DEFAULT_PROFILE, DeviceTiming, profile
 
@@ -106,7 +107,8 @@ class SimulatedRig:
     fast : bool
         Virtual time (True) or real time (False); see `SimClock`.
     seed : int
-        Seeds the sample's random modes and the plant's noise.
+        Seeds the sample's random modes, the plant's noise and the scope's clock error and
+        converter noise (`ScopeFrontEnd.realistic`).
     replay : path or object, optional
         Replay a recorded M(f) instead of the preset (CSV path, or an object with ``f_hz``,
         ``mass`` and ``stress_pa`` such as an analysis Spectrum).
@@ -154,7 +156,8 @@ class SimulatedRig:
             self.plant, self.clock, DeviceTiming(self.timing, self.clock, (seed, 1)))
         self.digitizer = DigitizerEmulator(
             self.plant, self.clock, trigger=self.generator.next_sync_edge,
-            timing=DeviceTiming(self.timing, self.clock, (seed, 2)))
+            timing=DeviceTiming(self.timing, self.clock, (seed, 2)),
+            frontend=ScopeFrontEnd.realistic(seed))
         self.press = PressEmulator(PressPlant.for_sample(self.plant.sample, self.plant.cup),
                                    self.clock)
         self.control = ControlDevice(self.plant, self.clock, preset if replay is None

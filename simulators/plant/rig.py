@@ -395,27 +395,50 @@ class Plant:
         return dict(zip(CONDITIONER_OUTPUTS, physical))
 
 
+TAYLOR_TOL = 1e-9
+"""Bound on the relative error of the truncated Taylor step of `_synthesize_periodic`."""
+MAX_TAYLOR_ORDER = 8
+
+
 def _synthesize_periodic(seg: _Segment, tau0: float, dt: float, out: np.ndarray) -> None:
     """:func:`synthesize` for a segment driven by a periodic waveform: its steady lines (the
-    harmonics of ``w0``) by one inverse FFT per period when the sampling is commensurate with
-    the period (else one by one), the decaying terms as usual. Same sum:
-    ``2 Re sum_j x_j exp(-i s_j tau)``; with ``tau_m = tau0 + m dt`` and ``N dt = 2 pi / w0``
-    it is ``irfft(N conj(x_k exp(-i k w0 tau0)))[m mod N]``."""
+    harmonics of ``w0``) by inverse FFTs, the decaying terms as usual. Same sum:
+    ``2 Re sum_j x_j exp(-i s_j tau)``. With ``N = round(T / dt)`` samples per period
+    ``T = 2 pi / w0``, the samples of a stretch of ``N`` from ``tau_c`` on lie at
+    ``tau_c + m T / N + m e`` (``e = dt - T / N``, a scope clock not locked to the
+    generator's): the commensurate part is ``irfft(N conj(x_k exp(-i k w0 tau_c)))[m]``, the
+    drift ``m e`` a Taylor series in it (one more inverse FFT per order, the derivatives
+    multiplying ``x_k`` by ``-i k w0``) until the next term is below ``TAYLOR_TOL``.
+    Sampling too far from a whole number per period is synthesised line by line."""
     w0 = 2.0 * math.pi * seg.generator.frequency_hz
     k = seg.s.real / w0
     steady = (seg.s.imag == 0) & (np.abs(k - np.round(k)) < 1e-9) & (k > 0.5)
-    periods = 1.0 / (seg.generator.frequency_hz * dt)
-    n = int(round(periods))
-    if abs(periods - n) > 1e-9 * periods or int(np.round(k[steady]).max(initial=0)) >= n / 2:
+    period = 1.0 / seg.generator.frequency_hz
+    n = int(round(period / dt))
+    kk = np.round(k[steady]).astype(int)
+    drift = dt - period / n if n else math.inf
+    # The largest phase the drift reaches within a stretch of n samples, rad.
+    reach = float(kk.max(initial=0)) * w0 * n * abs(drift)
+    orders = 0
+    while reach ** (orders + 1) / math.factorial(orders + 1) > TAYLOR_TOL:
+        orders += 1
+    if n < 2 or int(kk.max(initial=0)) >= n / 2 or orders > MAX_TAYLOR_ORDER:
         synthesize(seg.x, seg.s, tau0, dt, seg.tol, out=out)
         return
     rest = ~steady
     if np.any(rest):
         synthesize(seg.x[:, rest], seg.s[rest], tau0, dt, seg.tol, out=out)
-    kk = np.round(k[steady]).astype(int)
-    spectrum = np.zeros((out.shape[0], n // 2 + 1), complex)
-    np.add.at(spectrum, (slice(None), kk),
-              n * np.conj(seg.x[:, steady] * np.exp(-1j * seg.s[steady].real * tau0)))
-    one = np.fft.irfft(spectrum, n, axis=1)
+    rates = seg.s[steady].real
     count = out.shape[1]
-    out += np.tile(one, (1, -(-count // n)))[:, :count]
+    shift = drift * np.arange(n)
+    for start in range(0, count, n):
+        stop = min(start + n, count)
+        tau_c = tau0 + start * dt
+        phasors = seg.x[:, steady] * np.exp(-1j * rates * tau_c)
+        term = np.ones(n)
+        for order in range(orders + 1):
+            spectrum = np.zeros((out.shape[0], n // 2 + 1), complex)
+            np.add.at(spectrum, (slice(None), kk), n * np.conj(phasors))
+            out[:, start:stop] += (term * np.fft.irfft(spectrum, n, axis=1))[:, :stop - start]
+            phasors = phasors * (-1j * rates)
+            term = term * shift / (order + 1)

@@ -66,3 +66,43 @@ def test_partial_periods_are_refused():
         estimate_lines(f[:-5], a[:-5], N, MS)
     with pytest.raises(AnalysisError, match="no odd harmonic"):
         odd_multisine(101.0, 104.0)
+
+
+def _at(one_period, times, period_s):
+    """A band-limited periodic signal (one period of ``N`` samples) at any ``times`` (s)."""
+    spectrum = np.fft.rfft(one_period)
+    k = np.nonzero(np.abs(spectrum) > 1e-12 * np.abs(spectrum).max())[0]
+    weights = spectrum[k] * np.where(k == 0, 1.0, 2.0) / one_period.size
+    return (np.exp(2j * np.pi * np.outer(times / period_s, k)) @ weights).real
+
+
+def _offset_record(clock_error, periods=8, noise=1e-4, seed=4):
+    """`_record`'s waveforms sampled by a scope clock fast by ``clock_error``: its samples are
+    ``dt / (1 + e)`` apart in the generator's time; the same noise draw for every offset."""
+    f1, a1 = _record(MS, 1, 0.0, 0)
+    t = np.arange(periods * N) * (MS.period_s / N) / (1 + clock_error)
+    rng = np.random.default_rng(seed)
+    return (_at(f1, t, MS.period_s) + noise * rng.standard_normal(t.size),
+            _at(a1, t, MS.period_s) + noise * 0.01 * rng.standard_normal(t.size))
+
+
+@pytest.mark.parametrize("clock_error", [2e-6, -1.5e-6])
+def test_a_scope_clock_off_the_generators_is_estimated_and_raises_no_distortion(clock_error):
+    """Uncorrected, the lines of a scope clock off by ppm leak onto the detection lines far
+    above a low noise; with the drift estimated, the distortion per band is that of locked
+    clocks with the same noise, and the masses keep their truth within their std."""
+    force, accel = _offset_record(clock_error)
+    assert np.sum(estimate_lines(force, accel, N, MS, clock_error=0.0).distortion_flagged) >= 6
+    est = estimate_lines(force, accel, N, MS)
+    assert abs(est.clock_error - clock_error) < 3 * est.clock_error_std < 1e-10
+    locked = estimate_lines(*_offset_record(0.0), N, MS, clock_error=0.0)
+    np.testing.assert_allclose(est.distortion_ratio, locked.distortion_ratio, rtol=1e-3)
+    np.testing.assert_array_equal(est.distortion_flagged, locked.distortion_flagged)
+    truth = pole_expansion(2 * np.pi * MS.frequencies_hz, [POLE], [RES])
+    z = np.abs(est.mass - truth) / est.mass_std
+    assert np.median(z) < 1.2 and np.quantile(z, 0.99) < 4
+
+
+def test_locked_clocks_give_a_clock_error_of_zero_within_its_std():
+    est = estimate_lines(*_record(MS, 4, 1e-4, 5), N, MS)
+    assert abs(est.clock_error) < 4 * est.clock_error_std < 1e-11

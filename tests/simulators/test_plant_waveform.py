@@ -37,6 +37,21 @@ def test_the_drive_monitor_shows_the_waveform():
     assert np.max(np.abs(drive - 0.5 * MS.samples(N))) < 6 * noise
 
 
+@pytest.mark.parametrize("clock_error", [3e-6, -2e-6, 4e-4])
+def test_the_drive_monitor_shows_the_waveform_at_a_scope_clocks_instants(clock_error):
+    """Samples ``dt / (1 + e)`` apart (a scope clock off the generator's; 4e-4 is past the
+    drift's Taylor series and goes line by line): the waveform at those very instants."""
+    clock, plant = _plant()
+    clock.advance(0.5)
+    t0 = round(clock.now() / MS.period_s) * MS.period_s
+    dt = MS.period_s / N / (1 + clock_error)
+    drive = plant.acquire(t0, 3 * N, dt)["drive"]
+    tau = np.arange(3 * N) * dt
+    expected = sum((x * np.exp(-2j * np.pi * k * MS.f0_hz * tau)).real for k, x in _lines(MS, N))
+    noise = plant.sensors.drive_noise_v
+    assert np.max(np.abs(drive - 0.5 * expected)) < 6 * noise
+
+
 def test_each_line_answers_with_the_samples_effective_mass():
     clock, plant = _plant()
     settle = 6 * MS.period_s                 # whole periods: the transients are gone
