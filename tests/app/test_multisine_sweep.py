@@ -17,10 +17,10 @@ from effmass.app.storage.sample import Sample
 BAND = FrequencyPlan(start_hz=1000.0, stop_hz=6000.0)
 
 
-def _measure(simulated, rig, out, options=MultisineOptions()):
+def _measure(simulated, rig, out, options=None):
     sample = Sample(material="tungsten", static_mass_kg=simulated.plant.sample.static_mass_kg)
-    return measure_multisine(rig, out, BAND, SweepSettings(), options, sample=sample,
-                             cup_mass=simulated.plant.cup_mass_kg)
+    return measure_multisine(rig, out, BAND, SweepSettings(), options or MultisineOptions(),
+                             sample=sample, cup_mass=simulated.plant.cup_mass_kg)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
