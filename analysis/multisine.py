@@ -196,6 +196,12 @@ class PeriodSpectra:
     def periods(self) -> int:
         return self.force.shape[0]
 
+    def drop(self, leading: int) -> PeriodSpectra:
+        """Without the first ``leading`` periods (a transient's)."""
+        return PeriodSpectra(self.force[leading:], self.accel[leading:], self.force_det[leading:],
+                             self.accel_det[leading:], self.detection, self.clock_error,
+                             self.clock_error_std)
+
 
 TAYLOR_TOL = 1e-9
 """Bound on the relative error of the truncated Taylor step of `_phasors`."""
@@ -328,6 +334,45 @@ def period_spectra(force, accel, n_per_period: int, ms: Multisine, *,
         fp, ap = _on_generator_grid(fp, lines, e), _on_generator_grid(ap, lines, e)
     return PeriodSpectra(_phasors(fp, lines, 0.0), _phasors(ap, lines, 0.0),
                          _phasors(fp, det, 0.0), _phasors(ap, det, 0.0), det, e, e_std)
+
+
+def join(parts) -> PeriodSpectra:
+    """The periods of several records of the same steady state, one after the other (each
+    referred to its own start: a record starts at a period's start)."""
+    parts = list(parts)
+    w = np.array([1.0 / max(p.clock_error_std, 1e-300) ** 2 for p in parts])
+    e = float(np.sum(w * [p.clock_error for p in parts]) / np.sum(w))
+    return PeriodSpectra(*(np.concatenate([getattr(p, name) for p in parts])
+                           for name in ("force", "accel", "force_det", "accel_det")),
+                         parts[0].detection, e, float(1.0 / np.sqrt(np.sum(w))))
+
+
+TRANSIENT_Z = 4.0
+"""Standard errors above 1 at which a period's departure from the later ones counts as a
+transient (`transient_periods`)."""
+
+
+def transient_periods(spectra: PeriodSpectra, z: float = TRANSIENT_Z) -> int:
+    """How many leading periods still carry the start's transient.
+
+    Period ``p`` against the mean of the periods after it, at the excited lines of force and
+    acceleration: ``T = sum_k |X_p - mean|^2 / sum_k v_k (1 + 1/m)`` (``v_k`` the per-period
+    variance of the ``m`` later periods) is ``1`` within ``sqrt(m / ((m - 1) K))`` when only
+    noise differs (``K = (sum v)^2 / sum v^2`` the lines that count); a period above
+    ``1 + z`` of those is a transient's, and so is every period before it. Two periods must
+    stay to compare against; ``P - 2`` means the record may not have settled at all.
+    """
+    leading = 0
+    for p in range(spectra.periods - 2):
+        for x in (spectra.force, spectra.accel):
+            rest = x[p + 1:]
+            m = rest.shape[0]
+            v = np.sum(np.abs(rest - rest.mean(axis=0)) ** 2, axis=0) / (m - 1) * (1 + 1 / m)
+            t = np.sum(np.abs(x[p] - rest.mean(axis=0)) ** 2) / np.sum(v)
+            lines = np.sum(v) ** 2 / np.sum(v**2)
+            if t > 1 + z * np.sqrt(m / ((m - 1) * lines)):
+                leading = p + 1
+    return leading
 
 
 @dataclass(frozen=True)

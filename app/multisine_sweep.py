@@ -2,34 +2,51 @@
 
 The generator plays one period of the multisine from its arbitrary-waveform memory
 (:meth:`drivers.shaker.Shaker.play_waveform`); the scope, triggered by the generator's sync at
-the start of a period, waits ``settle_periods`` whole periods (the transients of the start)
-and records ``periods`` whole periods of every channel; ``analysis.multisine.estimate_lines``
-gives M per excited line with its noise std from the scatter of the periods, and per band
-the nonlinear distortion at the detection lines against the noise. The level is chosen
-against the shaker's limits: a first record at a low drive measures the response per volt,
-then the drive is set so that the peak cup acceleration is ``peak_fraction`` of the shaker's
-limit (and the drive, the stroke and the force within theirs). The run file is the standard
-layout (one point per excited line, on the multisine's own grid) with ``mode`` =
-``multisine`` and the distortion per band in the run metadata; the shaker is made safe
+the start of a period, records whole periods of every channel ``settle_periods`` after the
+drive last changed; leading periods that still carry a transient are dropped and recorded
+again. ``analysis.multisine`` gives M per excited line with its noise std from the scatter of
+the periods (the scope's clock offset against the generator's taken out), and per band the
+nonlinear distortion at the detection lines against the noise. The level is chosen against
+the shaker's limits: a one-period record at a low drive measures the response per volt, the
+drive is set so that the peak cup acceleration is ``peak_fraction`` of the shaker's limit
+(and the drive, the stroke and the force within theirs), and the measurement's own record
+checks it (a response that is not linear is measured again at a corrected drive). A
+digitizer reply that comes late (the reply guard switched the drive off) costs that record:
+the drive goes back on and the record is measured again after its settle. The run file is
+the standard layout (one point per excited line, on the multisine's own grid) with ``mode``
+= ``multisine`` and the distortion per band in the run metadata; the shaker is made safe
 whatever ends the measurement.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
+import math
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from effmass.analysis.multisine import estimate_lines, minimise_crest_factor, odd_multisine
+from effmass.analysis.multisine import (
+    join,
+    lines_from_spectra,
+    minimise_crest_factor,
+    odd_multisine,
+    period_spectra,
+    transient_periods,
+)
 from effmass.app.errors import PlanError
 from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.runner import LATE_REPLIES
 from effmass.app.stop_signals import shielded
 from effmass.app.storage import layout
 from effmass.app.storage.builder import RunHeader, as_record, write_complete_run
 from effmass.app.storage.sample import LoadState, Sample
+from effmass.drivers.reply_guard import ReplyOverdue
+
+log = logging.getLogger(__name__)
 
 MODE = "multisine"
 ARB_NAME = "EFFMS"
@@ -51,7 +68,9 @@ class MultisineOptions:
     periods : int
         Periods averaged (at least 2: the noise is their scatter).
     settle_periods : int
-        Whole periods waited after the waveform starts.
+        Whole periods between the last change of the drive and the record (what has passed
+        since counts); leading periods that still differ from the later ones beyond their
+        noise (``analysis.multisine.transient_periods``) are dropped and recorded again.
     samples_per_period : int
         Scope samples per period (the record's dt is ``1 / (f0 n)``).
     arb_rate_sa_s : float
@@ -66,7 +85,7 @@ class MultisineOptions:
 
     f0_hz: float = 5.0
     periods: int = 4
-    settle_periods: int = 5
+    settle_periods: int = 1
     samples_per_period: int = 8000
     arb_rate_sa_s: float = 100e3
     peak_fraction: float = 0.5
@@ -119,11 +138,67 @@ def _record(rig, roles, periods: int, n: int, period_s: float, settle_s: float):
     return si, {r: capture.overload.get(rig.channels[r], False) for r in roles}
 
 
+class _Drive:
+    """The playing multisine's records, each taken after the settle since the drive last
+    changed and measured again when a digitizer reply came late (the reply guard switched
+    the drive off meanwhile: that record is not used, the drive goes back on and settles
+    afresh)."""
+
+    def __init__(self, rig, roles, n: int, period_s: float, vpp: float):
+        self.rig, self.roles, self.n, self.period_s = rig, roles, n, period_s
+        self.vpp = vpp
+        self.changed_at = rig.clock.now()
+        self.late_replies = 0
+
+    def set(self, vpp: float) -> None:
+        self.rig.shaker.set_waveform_amplitude(vpp)
+        self.vpp, self.changed_at = vpp, self.rig.clock.now()
+
+    def record(self, periods: int, settle_periods: int):
+        """``periods`` whole periods, ``settle_periods`` after the last change (what has
+        passed since counts, in whole periods); SI per role and overload per role."""
+        for late in range(LATE_REPLIES):
+            passed = (self.rig.clock.now() - self.changed_at) / self.period_s
+            settle = max(0, math.ceil(settle_periods - passed - 1e-9))
+            try:
+                return _record(self.rig, self.roles, periods, self.n, self.period_s,
+                               settle * self.period_s)
+            except ReplyOverdue as exc:
+                if late == LATE_REPLIES - 1:
+                    raise
+                self.late_replies += 1
+                log.warning("%s; the multisine record is measured again", exc)
+                self.set(self.vpp)
+        raise AssertionError("unreachable: the last late reply is raised")
+
+
+def _spectra(si, n: int, ms):
+    return period_spectra(si["force"], 0.5 * (si["accel1"] + si["accel2"]), n, ms)
+
+
+def _settled(drive: _Drive, si, ms, options: MultisineOptions):
+    """The record's period spectra without the leading periods that still carry a
+    transient (`transient_periods`), those recorded again (at least 2, for the clock's
+    drift) and joined; None if that record clipped."""
+    spectra = _spectra(si, drive.n, ms)
+    leading = transient_periods(spectra)
+    if not leading:
+        return spectra
+    log.info("the multisine's first %d period(s) still settled: measured again", leading)
+    more, overload = drive.record(max(leading, 2), 0)
+    if any(overload.values()):
+        return None
+    return join([spectra.drop(leading), _spectra(more, drive.n, ms)])
+
+
 LEVEL_ROUNDS = 8
-LEVEL_SETTLE_PERIODS = 2
+LEVEL_SETTLE_PERIODS = 1
 """Settle of a level record (its peaks, not its lines, are used), periods."""
 LEVEL_STEP = 40.0
 """Largest rise of the drive from one level record to the next (the first is a probe)."""
+LEVEL_TOLERANCE = 0.1
+"""A record is taken at the right level when the drive the limits allow is within this
+(relative) of its own."""
 
 
 def _allowed_vpp(si, period_s: float, n: int, vpp: float, limits, fraction: float) -> float:
@@ -195,45 +270,45 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         shaker.play_waveform(ARB_NAME, wave, options.arb_rate_sa_s, options.probe_vpp, band)
         for r in roles:
             rig.digitizer.setup_channel(rig.channels[r], settings.initial_range_v)
-        vpp = options.probe_vpp
-        # The level: the response per volt of a short record scales the drive to the limits;
-        # a response that is not linear (a softening sample) is measured again at the new
-        # drive and the drive lowered until it keeps within them.
+        drive = _Drive(rig, roles, n, period, options.probe_vpp)
+        # The level: the response per volt of a short probe record scales the drive to the
+        # limits, and the record of the measurement itself checks it; a response that is not
+        # linear (a softening sample) moves the drive again until it keeps within them.
+        full, spectra = False, None
         for _ in range(LEVEL_ROUNDS):
-            si, overload = _record(rig, roles, 1, n, period, LEVEL_SETTLE_PERIODS * period)
+            if full:
+                si, overload = drive.record(options.periods, options.settle_periods)
+            else:
+                si, overload = drive.record(1, LEVEL_SETTLE_PERIODS)
             if any(overload.values()):
                 for r in [r for r, o in overload.items() if o]:
                     rig.digitizer.range_up(rig.channels[r])
                 continue
+            vpp = drive.vpp
             allowed = _allowed_vpp(si, period, n, vpp, limits, options.peak_fraction)
             target = min(allowed, settings.max_drive_vpp, limits.max_drive_vpp)
             _ranges_for(rig, roles, {r: si[r] * target / vpp for r in roles})
-            if 0.9 * vpp <= target <= 1.1 * vpp:
-                break
-            vpp = target if target < vpp else min(target, LEVEL_STEP * vpp)
-            shaker.set_waveform_amplitude(vpp)
-        si, overload = _record(rig, roles, options.periods, n, period,
-                               options.settle_periods * period)
-        for _ in range(2):       # a channel that clipped: range up and record again
-            clipped = [r for r, o in overload.items() if o]
-            if not clipped:
-                break
-            for r in clipped:
-                rig.digitizer.range_up(rig.channels[r])
-            si, overload = _record(rig, roles, options.periods, n, period,
-                                   options.settle_periods * period)
+            if abs(target - vpp) <= LEVEL_TOLERANCE * vpp:
+                if full:
+                    spectra = _settled(drive, si, ms, options)
+                    if spectra is not None:
+                        break
+                full = True
+                continue
+            drive.set(target if target < vpp else min(target, LEVEL_STEP * vpp))
+            full = drive.vpp == target
         shaker.stop_waveform()
     finally:
         with shielded():
             rig.safe()
     sweep_s = rig.clock.now() - t0
-    clipped = [r for r, o in overload.items() if o]
-    if clipped:
-        raise PlanError(f"the multisine record clipped on {', '.join(clipped)} at {vpp:.3g} Vpp; "
-                        "lower peak_fraction")
-    accel = 0.5 * (si["accel1"] + si["accel2"])
+    vpp = drive.vpp
+    if spectra is None:
+        raise PlanError(f"the multisine found no level within the shaker's limits in "
+                        f"{LEVEL_ROUNDS} records (last {vpp:.3g} Vpp; a channel clipping or a "
+                        "response far from linear); lower peak_fraction")
     cup = cup_mass(ms.frequencies_hz) if callable(cup_mass) else float(cup_mass)
-    est = estimate_lines(si["force"], accel, n, ms, cup_mass_kg=cup)
+    est = lines_from_spectra(spectra, ms, cup_mass_kg=cup)
     lines = est.f_hz
     points = {layout.FREQUENCY.path: lines, layout.M1.path: est.mass.real,
               layout.M2.path: est.mass.imag, layout.M_STD.path: est.mass_std,
@@ -244,7 +319,8 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
     design = {
         "mode": MODE, "f0_hz": ms.f0_hz, "periods": est.periods,
         "settle_periods": options.settle_periods, "crest_factor": ms.crest_factor(arb_points),
-        "drive_vpp": vpp, "clock_error": est.clock_error, "clock_error_std": est.clock_error_std,
+        "drive_vpp": vpp, "late_replies": drive.late_replies,
+        "clock_error": est.clock_error, "clock_error_std": est.clock_error_std,
         "arb_rate_sa_s": options.arb_rate_sa_s, "arb_points": arb_points,
         "detection_lines": int(ms.detection_odd.size), "sweep_time_s": sweep_s,
         "distortion_band_edges_hz": [float(x) for x in est.band_edges_hz],

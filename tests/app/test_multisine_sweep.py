@@ -38,3 +38,32 @@ def test_a_linear_plant_seen_by_a_scope_on_its_own_clock_shows_no_distortion(
     z = np.abs(run.mass - simulated.plant.true_mass(run.f_hz)) / run.mass_std
     assert np.median(z) < 1.2 and np.quantile(z, 0.99) < 4.5
     assert not simulated.generator.output_on
+
+
+def test_a_late_digitizer_reply_costs_its_record_which_is_measured_again(
+        start_simulated_rig, open_rig_on, tmp_path, caplog):
+    """A waveform transfer of the measurement's record answered past its due time: the
+    reply guard switched the drive off meanwhile, so that record is not used; the drive goes
+    back on, settles and the record is taken again (one more record's time)."""
+    from effmass.simulators.faults import Fault
+
+    times = {}
+    for late in (False, True):
+        simulated = start_simulated_rig(preset="tungsten", fast=True, seed=0)
+        if late:
+            # DATA? 1-3 fetch the one-period probe record, 4 the measurement's first channel.
+            fault = simulated.faults["digitizer"].add(Fault("delay", match=r"DATA\?", at=4,
+                                                            duration_s=1.5))
+        out = tmp_path / f"ms-{late}.h5"
+        result = _measure(simulated, open_rig_on(simulated), out)
+        with h5py.File(out, "r") as f:
+            meta = json.loads(f[layout.RUN].attrs["metadata_json"])
+        times[late] = result.sweep_s
+        assert meta["late_replies"] == int(late)
+        assert not any(result.distortion_flagged) and not simulated.generator.output_on
+        run = read_run(out)
+        z = np.abs(run.mass - simulated.plant.true_mass(run.f_hz)) / run.mass_std
+        assert np.median(z) < 1.2
+    assert len(fault.fired) == 1 and "measured again" in caplog.text
+    record_s = MultisineOptions().periods * 0.2
+    assert times[True] > times[False] + record_s
