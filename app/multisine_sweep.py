@@ -191,11 +191,12 @@ def _settled(drive: _Drive, si, ms, options: MultisineOptions):
     return join([spectra.drop(leading), _spectra(more, drive.n, ms)])
 
 
-LEVEL_ROUNDS = 8
+LEVEL_ROUNDS = 12
 LEVEL_SETTLE_PERIODS = 1
 """Settle of a level record (its peaks, not its lines, are used), periods."""
 LEVEL_STEP = 40.0
-"""Largest rise of the drive from one level record to the next (the first is a probe)."""
+"""Largest rise of the drive from one record to the next (the first is a probe); a rise so
+capped is checked by a level record, not by the measurement's."""
 LEVEL_TOLERANCE = 0.1
 """A record is taken at the right level when the drive the limits allow is within this
 (relative) of its own."""
@@ -274,7 +275,7 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         # The level: the response per volt of a short probe record scales the drive to the
         # limits, and the record of the measurement itself checks it; a response that is not
         # linear (a softening sample) moves the drive again until it keeps within them.
-        full, spectra = False, None
+        full, spectra, ceiling = False, None, math.inf
         for _ in range(LEVEL_ROUNDS):
             if full:
                 si, overload = drive.record(options.periods, options.settle_periods)
@@ -286,17 +287,24 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
                 continue
             vpp = drive.vpp
             allowed = _allowed_vpp(si, period, n, vpp, limits, options.peak_fraction)
-            target = min(allowed, settings.max_drive_vpp, limits.max_drive_vpp)
-            _ranges_for(rig, roles, {r: si[r] * target / vpp for r in roles})
-            if abs(target - vpp) <= LEVEL_TOLERANCE * vpp:
-                if full:
-                    spectra = _settled(drive, si, ms, options)
-                    if spectra is not None:
-                        break
-                full = True
-                continue
-            drive.set(target if target < vpp else min(target, LEVEL_STEP * vpp))
-            full = drive.vpp == target
+            wanted = min(allowed, settings.max_drive_vpp, limits.max_drive_vpp)
+            _ranges_for(rig, roles, {r: si[r] * wanted / vpp for r in roles})
+            target = wanted
+            if target < (1 - LEVEL_TOLERANCE) * vpp:
+                ceiling = vpp          # beyond the limits here: never this high again
+            else:
+                # Within the limits; a rise stays below a drive that was beyond them (a
+                # response far from linear would otherwise swing between the two).
+                target = min(target, LEVEL_STEP * vpp, math.sqrt(vpp * ceiling))
+                if target <= (1 + LEVEL_TOLERANCE) * vpp:
+                    if full:
+                        spectra = _settled(drive, si, ms, options)
+                        if spectra is not None:
+                            break
+                    full = True
+                    continue
+            drive.set(target)
+            full = target == wanted
         shaker.stop_waveform()
     finally:
         with shielded():
