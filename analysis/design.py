@@ -242,7 +242,7 @@ def objective(model: PoleModel, covariance) -> float:
 
 def design_stage(model: PoleModel, measured_f_hz, measured_sigma, measured_record_s,
                  candidates_hz, cost_of, *, cycle_options, budget_s, target_rel_std,
-                 static_mass_sigma=None, achieved_rel_std=None) -> Design:
+                 static_mass_sigma=None, achieved_rel_std=None, noise=None) -> Design:
     """The next stage of an adaptive stepped sine: frequencies and one dwell.
 
     For each measure-cycle option ``m`` the candidates' rows are those of records of ``m``
@@ -271,6 +271,10 @@ def design_stage(model: PoleModel, measured_f_hz, measured_sigma, measured_recor
     achieved_rel_std : float, optional
         The fit's own ``std|omega*| / |omega*|``: the prediction is scaled to it (module
         docstring); None: the Fisher prediction as it is.
+    noise : (f_hz, sigma, record_s), optional
+        Points whose noise density (:func:`noise_density`) predicts the candidates' when the
+        measured points were taken otherwise (a multisine's lines, their noise converted to
+        a stepped sine's); None: the measured points'.
 
     Returns
     -------
@@ -292,7 +296,7 @@ def design_stage(model: PoleModel, measured_f_hz, measured_sigma, measured_recor
     cov0 = kappa**2 * cov0
     phi0 = objective(model, cov0)
     rel0 = relative_std(model, cov0, model.star_index)
-    nu_f, nu = noise_density(measured_f_hz, measured_sigma, measured_record_s)
+    nu_f, nu = noise_density(*(noise or (measured_f_hz, measured_sigma, measured_record_s)))
     density = noise_at(cand, nu_f, nu)
     # Rows of one-cycle records, with the calibrated noise kappa^2 sigma^2.
     unit = information_rows(model, 2 * np.pi * cand, kappa * np.sqrt(density * cand))
