@@ -1,16 +1,20 @@
 """Sweep modes side by side on the simulated rig (fast mode, realistic instrument timing):
 sweep time against the achieved uncertainty and the true error of omega*.
 
-    python -m bench.modes_bench [--presets tungsten glass steel] [--repeats 2]
+    python -m bench.modes_bench [--plants tungsten glass steel packing:tungsten:100] [--repeats 5]
     python -m bench.modes_bench --render     # rewrite modes.md from modes_results.json
 
-For each preset and repeat (plant seed), the standard plan runs first; the adaptive plan is
-then asked for the standard run's achieved std(|omega*|)/|omega*| (no budget); then one
-multisine (defaults of app/multisine_sweep.py) and one combined measurement
-(app/combined_sweep.py) on the linear plant, and each on the plant with the amplitude
-dependence (``softening`` 0.02); the multisines' distortion per band is listed. Time is
-the instrument clock (virtual seconds); the error is against the plant's exact omega*. Writes
-docs/bench/modes.md and docs/bench/modes_results.json. Not part of the test suite.
+For each plant and repeat (plant seed: the noise, and the sample's remainder modes or the
+packing itself), the standard plan runs first; the adaptive plan is then asked for the
+standard run's achieved std(|omega*|)/|omega*| (no budget); then one multisine (defaults of
+app/multisine_sweep.py) and one combined measurement (app/combined_sweep.py) on the linear
+plant, and each on the plant with the amplitude dependence (``softening`` 0.02); the
+multisines' distortion per band is listed. A plant is a preset or a simulated packing
+(``packing:<material>:<grains>``, as ``effmass demo --sample``). Time is the instrument clock
+(virtual seconds); the error is against the plant's exact omega*; coverage is the fraction of
+the repeats whose error is within 1, 2 and 3 of the reported std. ``--modes`` runs a subset
+(the standard always runs: the others are measured against it); ``--out`` writes elsewhere
+than docs/bench (trials). Not part of the test suite.
 """
 
 from __future__ import annotations
@@ -42,12 +46,12 @@ OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
 SOFTENING = 0.02
 
 
-def _measure(preset: str, seed: int, mode: str, folder: Path, target=None,
+def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
              softening: float = 0.0) -> dict:
-    with simulated_session(folder / f"rig-{mode}-{softening:g}", preset=preset, fast=True,
+    with simulated_session(folder / f"rig-{mode}-{softening:g}", preset=plant, fast=True,
                            seed=seed, timing="realistic", softening=softening) as (sim, _, rig):
         truth = abs(sim.plant.sample.omega_star(sim.plant.sample_stress_pa))
-        sample = Sample(material=preset, static_mass_kg=sim.plant.sample.static_mass_kg)
+        sample = Sample(material=plant, static_mass_kg=sim.plant.sample.static_mass_kg)
         cup = sim.plant.cup_mass_kg
         out = folder / f"{mode}-{softening:g}.h5"
         t0, wall = sim.clock.now(), time.perf_counter()
@@ -60,7 +64,8 @@ def _measure(preset: str, seed: int, mode: str, folder: Path, target=None,
                                       cup_mass=cup)
             extra = {"softening": softening, "stepped_points": result.stepped_points,
                      "multisine_lines": result.multisine_lines,
-                     "confirmed": [f"{lo:.0f}-{hi:.0f}" for lo, hi in result.confirmed_bands_hz]}
+                     "confirmed": [f"{lo:.0f}-{hi:.0f}" for lo, hi in result.confirmed_bands_hz],
+                     "decision": result.decision.get("rule", "")}
         elif mode == "multisine":
             result = measure_multisine(rig, out, FrequencyPlan(), SweepSettings(),
                                        MultisineOptions(), sample=sample, cup_mass=cup)
@@ -87,76 +92,98 @@ def _measure(preset: str, seed: int, mode: str, folder: Path, target=None,
         wall = time.perf_counter() - wall
     fit = fit_poles(spectrum_of(read_run(out)))
     mode = f"{mode} (softening {softening:g})" if softening else mode
-    return {"preset": preset, "seed": seed, "mode": mode, "points": int(fit.f_hz.size),
+    return {"plant": plant, "seed": seed, "mode": mode, "points": int(fit.f_hz.size),
             "sweep_s": sweep_s, "wall_s": wall, "rel_std": fit.abs_omega_star_std / fit.abs_omega_star,
             "f_star_hz": fit.f_star_hz, "error_hz": (fit.abs_omega_star - truth) / (2 * np.pi),
             "z": (fit.abs_omega_star - truth) / fit.abs_omega_star_std, **extra}
 
 
-def run(presets, repeats) -> list[dict]:
+MODES = ("adaptive", "multisine", "combined")
+
+
+def run(plants, repeats, modes=MODES, softening=True, progress=print) -> list[dict]:
     rows = []
-    for preset in presets:
+    for plant in plants:
         for seed in range(repeats):
             with tempfile.TemporaryDirectory() as d:
-                std = _measure(preset, seed, "standard", Path(d))
-                ada = _measure(preset, seed, "adaptive", Path(d), target=std["rel_std"])
-                ms = _measure(preset, seed, "multisine", Path(d))
-                soft = _measure(preset, seed, "multisine", Path(d), softening=SOFTENING)
-                comb = _measure(preset, seed, "combined", Path(d))
-                comb_soft = _measure(preset, seed, "combined", Path(d), softening=SOFTENING)
-            rows += [std, ada, ms, soft, comb, comb_soft]
+                std = _measure(plant, seed, "standard", Path(d))
+                done = [std]
+                for mode in modes:
+                    target = std["rel_std"] if mode == "adaptive" else None
+                    done.append(_measure(plant, seed, mode, Path(d), target=target))
+                    if softening and mode != "adaptive":
+                        done.append(_measure(plant, seed, mode, Path(d), softening=SOFTENING))
+            for r in done:
+                progress(f"{plant} seed {seed} {r['mode']}: {r['sweep_s']:.1f} s "
+                         f"({r['sweep_s'] / std['sweep_s']:.2f} of standard), rel std "
+                         f"{r['rel_std']:.2e}, error/std {r['z']:+.2f}, wall {r['wall_s']:.0f} s",
+                         flush=True)
+            rows += done
     return rows
 
 
-def report(rows, command: str) -> str:
+def _within(group, k: float) -> str:
+    return f"{np.mean(np.abs([r['z'] for r in group]) <= k):.0%}"
+
+
+def report(rows, command: str, date: str) -> str:
     lines = ["# Sweep modes", "",
-             f"Written by `{command}` (bench/modes_bench.py); machine: {platform.machine()}, "
-             f"CPython {platform.python_version()}, 2 cores shared. Simulated rig in fast mode with "
-             "the realistic timing profile; time = instrument clock (virtual s); error against "
-             "the plant's exact omega*; the adaptive plan is asked for the standard run's "
-             "std(|omega*|)/|omega*| of the same plant and seed.", "",
-             "| preset | seed | mode | points | sweep time (s) | time / standard | std(|w*|)/|w*| | "
-             "error f* (Hz) | error / std | wall (s) | stages (role, cycles, points, s) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    base = {}
+             f"Reading of {date}. Written by `{command}` (bench/modes_bench.py); machine: "
+             f"{platform.machine()}, CPython {platform.python_version()}, 2 cores shared. "
+             "Simulated rig in fast mode with the realistic timing profile; time = instrument "
+             "clock (virtual s); error against the plant's exact omega*; the adaptive plan is "
+             "asked for the standard run's std(|omega*|)/|omega*| of the same plant and seed.", ""]
+    base = {(r["plant"], r["seed"]): r for r in rows if r["mode"] == "standard"}
+    modes = list(dict.fromkeys(r["mode"] for r in rows))
+    lines += ["## Coverage and time per plant and mode", "",
+              "Fraction of the repeats whose |error of |omega*|| is within 1/2/3 reported std "
+              "(a Gaussian error: 68/95/99.7 %); time and std relative to the standard run of the "
+              "same plant and seed (median, max).", "",
+              "| plant | mode | runs | within 1 std | within 2 std | within 3 std | time / standard "
+              "(median, max) | std / standard's (median, max) | standard's std reached |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for plant in dict.fromkeys(r["plant"] for r in rows):
+        for mode in modes:
+            group = [r for r in rows if r["plant"] == plant and r["mode"] == mode]
+            if not group:
+                continue
+            t = [r["sweep_s"] / base[(plant, r["seed"])]["sweep_s"] for r in group]
+            u = [r["rel_std"] / base[(plant, r["seed"])]["rel_std"] for r in group]
+            lines.append(f"| {plant} | {mode} | {len(group)} | {_within(group, 1)} | "
+                         f"{_within(group, 2)} | {_within(group, 3)} | {np.median(t):.3f}, "
+                         f"{np.max(t):.3f} | {np.median(u):.2f}, {np.max(u):.2f} | "
+                         f"{sum(x <= 1.0001 for x in u)} of {len(u)} |")
+    for mode, target in (("adaptive", 1 / 3), ("multisine", 0.1)):
+        t = [r["sweep_s"] / base[(r["plant"], r["seed"])]["sweep_s"] for r in rows
+             if r["mode"] == mode]
+        if t:
+            lines += ["", f"- {mode} time / standard time over all plants: median "
+                          f"{np.median(t):.3f}, max {np.max(t):.3f} (target <= {target:.3g})"]
+    lines += ["", "## Every run", "",
+              "| plant | seed | mode | points | sweep time (s) | time / standard | std(|w*|)/|w*| | "
+              "error f* (Hz) | error / std | wall (s) | stages (role, cycles, points, s) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        key = (r["preset"], r["seed"])
-        if r["mode"] == "standard":
-            base[key] = r["sweep_s"]
         stages = "; ".join(f"{a} {b:g} {c} {d}" for a, b, c, d in r.get("stages", []))
         if "confirmed" in r:
             stages = (f"{r['multisine_lines']} lines + {r['stepped_points']} stepped in "
                       f"{', '.join(r['confirmed']) or 'no band'}")
-        lines.append(f"| {r['preset']} | {r['seed']} | {r['mode']} | {r['points']} | "
-                     f"{r['sweep_s']:.1f} | {r['sweep_s'] / base[key]:.2f} | {r['rel_std']:.2e} | "
+            if r.get("decision"):
+                stages += f"; {r['decision']}"
+        ref = base[(r["plant"], r["seed"])]["sweep_s"]
+        lines.append(f"| {r['plant']} | {r['seed']} | {r['mode']} | {r['points']} | "
+                     f"{r['sweep_s']:.1f} | {r['sweep_s'] / ref:.2f} | {r['rel_std']:.2e} | "
                      f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} |")
-    ada = [r for r in rows if r["mode"] == "adaptive"]
-    std = [r for r in rows if r["mode"] == "standard"]
-    msl = [r for r in rows if r["mode"] == "multisine"]
-    cbl = [r for r in rows if r["mode"] == "combined"]
-    mss = [r for r in rows if r["mode"].startswith("multisine (")]
-    ratio = [r["sweep_s"] / base[(r["preset"], r["seed"])] for r in ada]
-    reached = [a["rel_std"] <= s["rel_std"] * 1.0001 for a, s in zip(ada, std)]
-    for name, group in (("standard", std), ("adaptive", ada), ("multisine", msl),
-                        ("combined", cbl)):
-        z = np.abs([r["z"] for r in group])
-        lines += ["", f"- {name}: |error| within 1 std in {np.mean(z <= 1):.0%}, within 2 std "
-                      f"in {np.mean(z <= 2):.0%} of {len(group)} runs"]
-    lines += [f"- adaptive time / standard time: median {np.median(ratio):.2f}, max "
-              f"{np.max(ratio):.2f} (target <= 0.33); standard's uncertainty reached in "
-              f"{sum(reached)} of {len(reached)} runs"]
-    ms_ratio = [r["sweep_s"] / base[(r["preset"], r["seed"])] for r in msl]
-    ms_reached = [m["rel_std"] <= s["rel_std"] * 1.0001 for m, s in zip(msl, std)]
-    lines += [f"- multisine time / standard time: median {np.median(ms_ratio):.3f}, max "
-              f"{np.max(ms_ratio):.3f} (target <= 0.1); standard's uncertainty reached in "
-              f"{sum(ms_reached)} of {len(ms_reached)} runs; median |M - M_true| / std per line "
-              + ", ".join(f"{r['median_line_z']:.2f}" for r in msl) + " (0.83 for noise alone)"]
-    lines += ["", "Distortion per band (D/N at the detection lines, flagged above 1 + 3/sqrt(n)); "
-              "omega*'s band:", ""]
-    for r in msl + mss:
-        lines.append(f"- {r['preset']} seed {r['seed']}, {r['mode']}, {r['drive_vpp']:.2g} Vpp, "
-                     f"crest {r['crest_factor']:.2f}: omega* in {r['star_band']} Hz; flagged "
-                     f"{', '.join(r['flagged_bands']) or 'none'}; D/N {r['distortion_to_noise']}")
+    ms = [r for r in rows if r["mode"].startswith("multisine")]
+    if ms:
+        lines += ["", "## Multisine distortion per band", "",
+                  "D/N at the detection lines, flagged above 1 + 3/sqrt(n); median |M - M_true| / "
+                  "std per line (0.83 for noise alone); omega*'s band.", ""]
+        for r in ms:
+            lines.append(f"- {r['plant']} seed {r['seed']}, {r['mode']}, {r['drive_vpp']:.2g} Vpp, "
+                         f"crest {r['crest_factor']:.2f}, line z {r['median_line_z']:.2f}: omega* "
+                         f"in {r['star_band']} Hz; flagged {', '.join(r['flagged_bands']) or 'none'}; "
+                         f"D/N {r['distortion_to_noise']}")
     return "\n".join(lines) + "\n"
 
 
@@ -192,21 +219,30 @@ Notes (what the figures say, and what they do not):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--presets", nargs="+", default=["tungsten", "glass", "steel"])
-    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--plants", nargs="+",
+                        default=["tungsten", "glass", "steel", "packing:tungsten:100"])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    parser.add_argument("--no-softening", action="store_true",
+                        help="skip the amplitude-dependent plant")
+    parser.add_argument("--out", type=Path, default=OUT, help="folder of the .md and .json")
     parser.add_argument("--render", action="store_true",
                         help="rewrite modes.md from modes_results.json")
     args = parser.parse_args()
-    command = ("python -m bench.modes_bench --presets " + " ".join(args.presets)
-               + f" --repeats {args.repeats}")
+    command = ("python -m bench.modes_bench --plants " + " ".join(args.plants)
+               + f" --repeats {args.repeats}"
+               + ("" if list(args.modes) == list(MODES) else " --modes " + " ".join(args.modes))
+               + (" --no-softening" if args.no_softening else ""))
+    args.out.mkdir(parents=True, exist_ok=True)
     if args.render:
-        data = json.loads((OUT / "modes_results.json").read_text())
-        rows, command = data["rows"], data["command"]
+        data = json.loads((args.out / "modes_results.json").read_text())
+        rows, command, date = data["rows"], data["command"], data["date"]
     else:
-        rows = run(args.presets, args.repeats)
-        (OUT / "modes_results.json").write_text(json.dumps({"command": command, "rows": rows},
-                                                           indent=1))
-    (OUT / "modes.md").write_text(report(rows, command) + NOTES)
+        date = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+        rows = run(args.plants, args.repeats, args.modes, not args.no_softening)
+        (args.out / "modes_results.json").write_text(
+            json.dumps({"command": command, "date": date, "rows": rows}, indent=1))
+    (args.out / "modes.md").write_text(report(rows, command, date) + NOTES)
 
 
 if __name__ == "__main__":
