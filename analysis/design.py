@@ -106,9 +106,16 @@ def _targets(model: PoleModel) -> np.ndarray:
     return u
 
 
-def predicted_covariance(model: PoleModel, omega, sigma, static_mass_sigma=None) -> np.ndarray:
+def predicted_covariance(model: PoleModel, omega, sigma, static_mass_sigma=None,
+                         prior_rel=None) -> np.ndarray:
     """``C = F^-1`` for points at ``omega`` (rad/s) with noise ``sigma`` (kg), plus the real
     point ``M(0) = M0`` with noise ``static_mass_sigma`` when given (as ``analysis.prepare``).
+
+    ``prior_rel`` adds a vague prior: each pole's and residue's real and imaginary part known
+    to within ``prior_rel`` times the pole's (residue's) magnitude, independently (the
+    information ``1 / (prior_rel |p|)^2`` on the diagonal). It keeps ``C`` finite where the
+    points alone leave a pole undetermined (a band whose lines cannot be used), so a design
+    can start from there; the points dominate wherever they determine the model.
 
     Raises
     ------
@@ -120,6 +127,10 @@ def predicted_covariance(model: PoleModel, omega, sigma, static_mass_sigma=None)
     if static_mass_sigma is not None:
         zero = information_rows(model, [0.0], [static_mass_sigma])[0, 0]
         fisher += np.outer(zero, zero)
+    if prior_rel is not None:
+        size = np.repeat(np.column_stack([np.abs(model.poles), np.abs(model.residues)]), 2,
+                         axis=1).ravel()
+        fisher += np.diag(1.0 / (float(prior_rel) * size) ** 2)
     try:
         return covariance_from_fisher(fisher)
     except FitError:
@@ -242,7 +253,8 @@ def objective(model: PoleModel, covariance) -> float:
 
 def design_stage(model: PoleModel, measured_f_hz, measured_sigma, measured_record_s,
                  candidates_hz, cost_of, *, cycle_options, budget_s, target_rel_std,
-                 static_mass_sigma=None, achieved_rel_std=None, noise=None) -> Design:
+                 static_mass_sigma=None, achieved_rel_std=None, noise=None,
+                 prior_rel=None) -> Design:
     """The next stage of an adaptive stepped sine: frequencies and one dwell.
 
     For each measure-cycle option ``m`` the candidates' rows are those of records of ``m``
@@ -275,6 +287,8 @@ def design_stage(model: PoleModel, measured_f_hz, measured_sigma, measured_recor
         Points whose noise density (:func:`noise_density`) predicts the candidates' when the
         measured points were taken otherwise (a multisine's lines, their noise converted to
         a stepped sine's); None: the measured points'.
+    prior_rel : float, optional
+        The vague prior of :func:`predicted_covariance` (None: none).
 
     Returns
     -------
@@ -289,7 +303,7 @@ def design_stage(model: PoleModel, measured_f_hz, measured_sigma, measured_recor
     if cand.size == 0 or not len(cycle_options):
         raise AnalysisError("no candidate frequencies or measure-cycle options to design with")
     w = 2 * np.pi * np.asarray(measured_f_hz, float)
-    cov0 = predicted_covariance(model, w, measured_sigma, static_mass_sigma)
+    cov0 = predicted_covariance(model, w, measured_sigma, static_mass_sigma, prior_rel)
     kappa = 1.0
     if achieved_rel_std is not None and np.isfinite(achieved_rel_std):
         kappa = max(1.0, float(achieved_rel_std) / relative_std(model, cov0, model.star_index))

@@ -64,6 +64,10 @@ the stepped sine."""
 INFORMATION_LOSS = 0.25
 """Relative rise of the predicted std of ``|omega*|`` that the distorted bands' lines may cost
 before the stepped sine measures there."""
+PRIOR_REL = 1.0
+"""Vague prior of the information criterion (``analysis.design.predicted_covariance``): every
+pole and residue known to within its own size, so a band whose lines cannot be used leaves the
+prediction finite (and large) instead of singular."""
 DESIGN_CYCLES = (10.0, 20.0, 40.0)
 """Measure cycles the stepped-sine design may choose from."""
 
@@ -137,14 +141,14 @@ def choose_stepped(lines, bands, grid_hz, settings: SweepSettings,
     trusted = line_sigma(lines, bands, lines.run["metadata"]["distortion_to_noise"])
     sigma0 = float(np.median(sigma)) if lines.sample.get("static_mass_kg") else None
     star = model.star_index
-    linear = relative_std(model, predicted_covariance(model, w, sigma, sigma0), star)
-    kept = relative_std(model, predicted_covariance(model, w, trusted, sigma0), star)
+    linear = relative_std(model, predicted_covariance(model, w, sigma, sigma0, PRIOR_REL), star)
+    kept = relative_std(model, predicted_covariance(model, w, trusted, sigma0, PRIOR_REL), star)
     record = np.full(lines.f_hz.size, record_s)
     noise = (lines.f_hz, stepped_noise(lines, settings), record)
     nu_f, nu = noise_density(*noise)
     grid_sigma = np.sqrt(noise_at(grid_hz, nu_f, nu) * grid_hz / settings.measure_cycles)
     standard = relative_std(model, predicted_covariance(model, 2 * np.pi * grid_hz, grid_sigma,
-                                                        sigma0), star)
+                                                        sigma0, PRIOR_REL), star)
     # The multisine's own uncertainty, or the standard plan's where the stepped sine could
     # not reach the multisine's in the standard plan's time.
     target = (1 + INFORMATION_LOSS) * max(linear, standard)
@@ -159,7 +163,8 @@ def choose_stepped(lines, bands, grid_hz, settings: SweepSettings,
     design = design_stage(
         model, lines.f_hz, trusted, record, inside,
         lambda f, m: point_cost_s(f, m, settings, step), cycle_options=DESIGN_CYCLES,
-        budget_s=budget, target_rel_std=target, static_mass_sigma=sigma0, noise=noise)
+        budget_s=budget, target_rel_std=target, static_mass_sigma=sigma0, noise=noise,
+        prior_rel=PRIOR_REL)
     return design.f_hz, design.measure_cycles, {
         **figures, "predicted_rel_std_after": design.rel_std_after,
         "predicted_stepped_s": design.cost_s,
