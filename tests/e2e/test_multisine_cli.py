@@ -40,8 +40,8 @@ def test_a_multisine_run_holds_every_line_with_its_std(capsys, simulated_rig,
     assert code in (0, 1) and "ms.h5" in out_text, err
 
 
-def test_combined_confirms_the_distorted_bands_by_the_stepped_sine(capsys, start_simulated_rig,
-                                                                   tmp_path):
+def test_combined_measures_by_the_stepped_sine_where_the_distortion_costs_information(
+        capsys, start_simulated_rig, tmp_path):
     from effmass.app.calibration.cup_mass import calibrate_cup_mass
 
     sim = start_simulated_rig(preset="tungsten", fast=True, seed=0, softening=0.02)
@@ -57,16 +57,29 @@ def test_combined_confirms_the_distorted_bands_by_the_stepped_sine(capsys, start
     assert code == 0, err
     run = read_run(out)
     meta = run.run["metadata"]
+    decision = meta["decision"]
+    # (At the shaker's limits the softening sample distorts every band of so narrow a band,
+    # omega*'s too: the stepped sine measures there, by the information criterion or, where
+    # the lines show no resonance to weigh, on the standard grid of the distorted bands.)
     assert meta["mode"] == "combined" and meta["confirmed_bands_hz"]
     stepped = np.isclose(run.f_hz % 10.0, 0.0)                   # the standard grid's points
     inside = np.zeros(run.f_hz.size, bool)
     for lo, hi in meta["confirmed_bands_hz"]:
         inside |= (run.f_hz >= lo) & (run.f_hz < hi)
-    assert np.array_equal(stepped, inside) and meta["stepped_points"] == np.count_nonzero(stepped)
-    # (At the shaker's limits the softening sample distorts every band of so narrow a band.)
+    assert np.all(inside[stepped]) and not np.any(inside[~stepped])
+    assert meta["stepped_points"] == np.count_nonzero(stepped) > 0
     assert meta["multisine_lines"] == np.count_nonzero(~stepped)
     f_star = abs(sim.plant.sample.omega_star(sim.plant.sample_stress_pa)) / (2 * np.pi)
     assert any(lo <= f_star < hi for lo, hi in meta["confirmed_bands_hz"])
+    grid = np.arange(2000.0, 6000.0 + 1e-6, 10.0)
+    in_bands = sum(np.count_nonzero((grid >= lo) & (grid < hi))
+                   for lo, hi in meta["confirmed_bands_hz"])
+    if decision["rule"].startswith("no resonance"):
+        assert meta["stepped_points"] == in_bands
+    else:
+        assert decision["rule"].startswith("stepped sine where the information")
+        assert decision["predicted_rel_std_trusted"] > decision["target_rel_std"]
+        assert meta["stepped_points"] < in_bands
     assert not sim.generator.output_on
     code, out_text, err = _effmass(capsys, "analyze", out)
     assert code in (0, 1) and "c.h5" in out_text, err
