@@ -12,12 +12,15 @@ such, same layout, ``mode`` and the achieved uncertainty in the run metadata), w
 
 Stages (``metadata["stage"]`` of each stage file):
 
-1. ``coarse``: the minimum point density everywhere (every ``coarse_every``-th point of the
-   standard grid), so no mode the standard plan would resolve is missed entirely;
+1. ``coarse``: the minimum point density everywhere (:func:`coarse_frequencies`: every
+   ``coarse_every``-th point of the standard grid where that finds the modes, a log spacing
+   below), with a settle floor (``coarse_settle_min_s``), so no mode the standard plan would
+   resolve is missed entirely;
 2. ``peak``: the standard grid across the main peak of the coarse fit's ``omega*``
-   (``|f - Re f*| <= PEAK_WIDTHS |Im f*|``): the model-order check of the analysis
-   (``analysis.poles._order_spread``) sees the structure under the peak only at that density,
-   and without it the fit's std of ``omega*`` can be too small (docs/bench/modes.md);
+   (``|f - Re f*| <= PEAK_WIDTHS |Im f*|``, at most ``PEAK_POINTS`` of it): the model-order
+   check of the analysis (``analysis.poles._order_spread``) sees the structure under the
+   peak only at that density, and without it the fit's std of ``omega*`` can be too small
+   (docs/bench/modes.md);
 3. ``design``: :func:`analysis.design.design_stage` on the fit of everything measured
    (the same ``fit_poles`` as ``effmass analyze``), with the per-point cost of
    :func:`point_cost_s` (the instrument timing of ``app.blocks``), until the fit's own
@@ -58,8 +61,16 @@ MODE = "adaptive"
 STAGE_GLOB = "stage_*.h5"
 PEAK_WIDTHS = 2.0
 """Half-widths ``|Im f*|`` on each side of ``Re f*`` that the peak stage measures densely."""
+PEAK_POINTS = 30
+"""Grid points across the peak stage's window at most (every k-th grid point of a broad
+peak's window: 15 across its half-power width are as many as the model-order check needs)."""
 FALSE_ALARM = 0.01
 """Probability that noise alone fails the final check somewhere in a sweep."""
+BROADEST_XI_S = 2.2e-5
+"""Damping parameter of the most damped of the paper's materials (tungsten powder), s: a mode
+at ``f`` has the half-power width ``xi f^2`` (paper Eq. quadratic) or less."""
+COARSE_RATIO = 1.3
+"""Frequency ratio of neighbouring coarse points where the coarse stride resolves no mode."""
 
 
 @dataclass(frozen=True)
@@ -73,14 +84,22 @@ class AdaptiveOptions:
         alone ends the sweep).
     time_budget_s : float or None
         Most sweep time (instrument clock) the designed stages may take, s; None: the
-        predicted time of the standard plan on the grid (:func:`point_cost_s`; then a
-        target is needed). The final check's fill-in may go beyond it.
+        predicted time of the standard plan on the grid (:func:`point_cost_s`, scaled by
+        the coarse pass's clock time over its prediction; then a target is needed). The
+        final check's fill-in may go beyond it.
     coarse_every : int
-        The coarse pass takes every ``coarse_every``-th standard grid point (the minimum
-        density: 80 Hz on the 10 Hz grid by default, still two points across the half-power
-        width of a mode of the paper's damping law from 1.9 kHz up).
+        The coarse pass takes every ``coarse_every``-th standard grid point from 1.9 kHz up
+        (80 Hz on the 10 Hz grid by default: a point within the half-power width of every
+        mode of the paper's damping laws there), a log spacing below; see
+        :func:`coarse_frequencies`.
     coarse_cycles : float or None
         Measure cycles of the coarse pass (None: those of the settings).
+    coarse_settle_min_s : float
+        Least settle of a coarse point, s. A coarse step jumps ``coarse_every`` grid steps,
+        and the transient it starts near the main peak decays as ``exp(-pi xi f^2 t)``
+        (1-4 ms at 2-4 kHz for the paper's materials): waited out before the record, it no
+        longer fails the settle check and costs a record again (docs/bench/modes.md:
+        retries of the coarse pass across 2-4 kHz 15 -> 6 on tungsten).
     cycle_options : tuple of float
         Measure cycles a designed stage may use.
     max_stages : int
@@ -98,9 +117,10 @@ class AdaptiveOptions:
     time_budget_s: float | None = None
     coarse_every: int = 8
     coarse_cycles: float | None = None
+    coarse_settle_min_s: float = 0.006
     cycle_options: tuple = (10.0, 20.0, 40.0, 80.0)
     max_stages: int = 6
-    stage_share: float = 0.3
+    stage_share: float = 0.1
     max_fill_rounds: int = 1
     fill_neighbours: int = 1
 
@@ -115,6 +135,10 @@ class AdaptiveOptions:
         if self.target_rel_std == 0 and budget is None:
             raise PlanError("an adaptive sweep needs a target uncertainty "
                             "(--target-uncertainty) or a time budget (--time-budget-s)")
+        if not (isinstance(self.coarse_settle_min_s, int | float)
+                and 0 <= self.coarse_settle_min_s < 1):
+            raise PlanError(f"coarse_settle_min_s = {self.coarse_settle_min_s!r} must be a "
+                            "settle time of 0 s to 1 s")
         if not (isinstance(self.coarse_every, int) and self.coarse_every >= 1):
             raise PlanError(f"coarse_every = {self.coarse_every!r} must be a whole number >= 1")
         if not self.cycle_options or min(self.cycle_options) <= 0:
@@ -191,11 +215,32 @@ def stage_folder(out: Path) -> Path:
     return out.with_name(out.name + ".stages")
 
 
-def coarse_frequencies(grid_hz, every: int) -> np.ndarray:
-    """The minimum-density subset of a grid: every ``every``-th point from the lowest, and
-    the highest, ascending."""
+def coarse_frequencies(grid_hz, every: int, ratio: float = COARSE_RATIO,
+                       xi_s: float = BROADEST_XI_S) -> np.ndarray:
+    """The minimum-density subset of a grid, ascending.
+
+    From ``f_r = sqrt(every step / xi_s)`` up, every ``every``-th grid point counted down
+    from the highest: a point within the half-power width ``xi f^2`` of every mode as
+    broad as the most damped material's, or within two of the sharpest's. (A wider stride
+    where the modes are broad saves no time: neighbours further apart in gain share fewer
+    frequency lists and need the level found again; measured in docs/bench/modes.md.)
+    Below ``f_r`` that stride resolves no mode at any damping, and each point there costs a
+    record on its own (its neighbours are too far apart in ratio for a frequency list) with
+    the level found again: a mode of modal mass ``m`` between two points ``df`` apart shows
+    only in how ``M`` moves between them (about ``m f / df``), so the points are spaced by a
+    constant ``ratio`` (the first grid point at or beyond it), which leaves the same least
+    visible ``m`` at every frequency, down to the lowest grid point.
+    """
     f = np.unique(np.asarray(grid_hz, float))
-    return np.unique(np.append(f[::every], f[-1]))
+    step = float(np.median(np.diff(f))) if f.size > 1 else 1.0
+    split = math.sqrt(every * step / xi_s)
+    chosen = [float(x) for x in f[::-1][::every] if x >= split]
+    below = f[f < (chosen[-1] if chosen else np.inf)]
+    while below.size:
+        nxt = below[below <= (chosen[-1] if chosen else np.inf) / ratio]
+        chosen.append(float(nxt[-1] if nxt.size else below[0]))
+        below = below[below < chosen[-1]]
+    return np.array(chosen[::-1], float)
 
 
 def point_cost_s(f_hz, measure_cycles: float, settings: SweepSettings, grid_step_hz: float):
@@ -327,6 +372,7 @@ class AdaptiveSweep:
         self.execute = execute
         self.grid_step_hz = (float(np.median(np.diff(self.grid_hz)))
                              if self.grid_hz.size > 1 else 1.0)
+        self.cost_scale = 1.0       # clock time over predicted time (set by the coarse pass)
 
     # -- stage files ----------------------------------------------------------------------
     def _stage_path(self, k: int) -> Path:
@@ -367,8 +413,11 @@ class AdaptiveSweep:
                 near = int(np.argmin(np.abs(measured.f_hz - plan.frequencies_hz[0])))
                 if np.isfinite(measured.drive_vpp[near]):
                     drive = float(min(measured.drive_vpp[near], self.settings.max_drive_vpp))
+            settle_min_s = self.settings.settle_min_s
+            if role == "coarse":
+                settle_min_s = max(settle_min_s, self.options.coarse_settle_min_s)
             settings = replace(self.settings, measure_cycles=float(cycles),
-                               initial_drive_vpp=drive)
+                               initial_drive_vpp=drive, settle_min_s=settle_min_s)
             self.folder.mkdir(parents=True, exist_ok=True)
             writer = RunFileWriter(path, self.sample, self.load, calibrations=self.calibrations)
             meta = {**self.metadata, "mode": MODE, "stage": role, "stage_index": k, **note}
@@ -410,11 +459,6 @@ class AdaptiveSweep:
         if self.out.exists():
             raise StorageError(f"{self.out} exists already; give a new file name")
         opts = self.options
-        if opts.time_budget_s is None:
-            budget = float(np.sum(point_cost_s(self.grid_hz, self.settings.measure_cycles,
-                                               self.settings, self.grid_step_hz)))
-        else:
-            budget = float(opts.time_budget_s)
         existing = self._existing()
         if not existing:
             save_request(self.folder, self.grid, self.settings, self.options)
@@ -435,12 +479,24 @@ class AdaptiveSweep:
         cycles0 = opts.coarse_cycles or self.settings.measure_cycles
         if stage(coarse, "coarse", cycles0, None, {}) != "completed":
             return self._aborted(stages)
+        # The timing model leaves out the level control's and the settle check's records
+        # again (a few times the model on the simulated rig's realistic timing): the coarse
+        # pass's own clock time scales every later prediction.
+        self.cost_scale = max(1.0, stages[0].sweep_s / float(np.sum(
+            point_cost_s(coarse, cycles0, self.settings, self.grid_step_hz))))
+        if opts.time_budget_s is None:
+            budget = self.cost_scale * float(np.sum(point_cost_s(
+                self.grid_hz, self.settings.measure_cycles, self.settings, self.grid_step_hz)))
+        else:
+            budget = float(opts.time_budget_s)
         measured = self._measured(stages)
         fit = fit_measured(measured, m0, source)
         if fit is not None:
             f_star = fit.omega_star / (2 * np.pi)
-            peak = self.grid_hz[(np.abs(self.grid_hz - f_star.real) <= PEAK_WIDTHS * abs(f_star.imag))
-                                & ~np.isin(self.grid_hz, measured.f_hz)]
+            window = self.grid_hz[np.abs(self.grid_hz - f_star.real)
+                                  <= PEAK_WIDTHS * abs(f_star.imag)]
+            window = window[::max(1, math.ceil(window.size / PEAK_POINTS))]
+            peak = window[~np.isin(window, measured.f_hz)]
             if stage(peak, "peak", self.settings.measure_cycles, measured, {}) not in (
                     "completed", "empty"):
                 return self._aborted(stages)
@@ -507,7 +563,8 @@ class AdaptiveSweep:
         try:
             return design_stage(
                 model, measured.f_hz, measured.mass_std, measured.record_s, candidates,
-                lambda f, m: point_cost_s(f, m, self.settings, self.grid_step_hz),
+                lambda f, m: self.cost_scale * point_cost_s(f, m, self.settings,
+                                                            self.grid_step_hz),
                 cycle_options=opts.cycle_options, budget_s=share,
                 target_rel_std=opts.target_rel_std, static_mass_sigma=sigma0,
                 achieved_rel_std=rel_std_of(fit))

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from effmass.app.adaptive_sweep import (
+    BROADEST_XI_S,
+    COARSE_RATIO,
     AdaptiveOptions,
     coarse_frequencies,
     fill_frequencies,
@@ -34,12 +36,22 @@ def test_a_bad_point_plan_is_refused(frequencies, words):
         PointPlan(frequencies)
 
 
-def test_the_coarse_pass_covers_the_band_at_the_minimum_density():
-    coarse = coarse_frequencies(GRID, 6)
+@pytest.mark.parametrize("every", [6, 8])
+def test_the_coarse_pass_covers_the_band_at_the_minimum_density(every):
+    coarse = coarse_frequencies(GRID, every)
     assert coarse[0] == GRID[0] and coarse[-1] == GRID[-1]
-    assert np.all(np.isin(coarse, GRID)) and np.max(np.diff(coarse)) <= 60.0 + 1e-9
-    assert coarse.size == len(GRID[::6]) + 1
-    assert np.max(np.diff(coarse_frequencies(GRID, 8))) <= 80.0 + 1e-9
+    assert np.all(np.isin(coarse, GRID)) and np.all(np.diff(coarse) > 0)
+    # Above f_r the stride is within the narrowest half-power width of the broadest law
+    # there; below, neighbours are COARSE_RATIO apart (the first grid point beyond).
+    split = np.sqrt(every * 10.0 / BROADEST_XI_S)
+    high = coarse[coarse >= split]
+    assert np.max(np.diff(high)) <= every * 10.0 + 1e-9
+    assert np.all(np.diff(high) <= BROADEST_XI_S * high[:-1] ** 2 + 1e-9)
+    low = coarse[coarse <= high[0]]
+    # (the lowest pair may be closer: the lowest grid point ends the pass)
+    assert np.all(low[2:] / low[1:-1] >= COARSE_RATIO - 1e-12)
+    assert np.all(low[1:] / (low[:-1] + 10.0) < COARSE_RATIO)
+    assert coarse.size < GRID.size / every + 1
 
 
 def test_points_cost_their_settle_and_record_and_a_share_of_the_overhead():
@@ -70,6 +82,7 @@ def test_the_fill_in_measures_the_grid_around_an_unexplained_point():
     ({}, "needs a target"), ({"target_rel_std": 2.0}, "between 0 and 1"),
     ({"time_budget_s": -1.0}, "positive"), ({"time_budget_s": 5.0, "coarse_every": 0}, ">= 1"),
     ({"time_budget_s": 5.0, "cycle_options": ()}, "positive measure cycles"),
+    ({"time_budget_s": 5.0, "coarse_settle_min_s": -0.1}, "settle time of 0 s to 1 s"),
 ])
 def test_bad_adaptive_options_are_refused(options, words):
     with pytest.raises(PlanError, match=words):

@@ -15,7 +15,7 @@ from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
 
 BAND = ["--start-hz", "2800", "--stop-hz", "4600", "--step-hz", "20"]
-WIDE = ["--start-hz", "2000", "--stop-hz", "6000", "--step-hz", "20"]   # 26 coarse points
+WIDE = ["--start-hz", "2000", "--stop-hz", "6000", "--step-hz", "20"]   # 22 coarse points
 
 
 def _effmass(capsys, *argv):
