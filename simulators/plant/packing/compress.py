@@ -36,7 +36,8 @@ LOOSE_FRACTION = 0.6           # random placement (overlapping) before the first
 PRECOMPACT_STAGES = (1.0, 0.1, 1e-2, 1e-3)
 FIRE_TOLERANCE = 1e-6          # where FIRE hands over to Newton
 NEWTON_TOLERANCE = 1e-8        # an equilibrium (the force is exact to rounding)
-# sigma / k_n of the precompaction (45 MPa in tungsten-effective, 7x the paper's top stress):
+# sigma / k_n of the precompaction (23 MPa in tungsten-effective, 3.6x the series' top stress;
+# glass 0.85 MPa and steel 6.2 MPa, docs/packing.md):
 # a packing first jammed at the target stress of 40 kPa (sigma / k_n ~ 1e-7) stays as loose
 # as it fell (phi 0.576 at N = 1000) and collapses by a third of a radius at the next step.
 FIRE_PRESSURE = 1e-4

@@ -67,15 +67,16 @@ class Material:
 
 # Real moduli: tungsten 161 GPa / 0.28, soda-lime glass 29 GPa / 0.22, steel 79 GPa / 0.29.
 # xi as in the pole-model presets (docs/plant.md). modulus_scale (docs/packing.md, "Effective
-# modulus"): with the real tungsten modulus the main mode of 200 grains filling the sample
-# volume is at 7.23 kHz at 44.8 kPa and 16.3 kHz at 6.39 MPa (out of the band); |f*| goes as
-# k_n^(1/3) at a given stress, so 0.51 G puts it at the paper's 5.78 kHz. Glass and steel: the
-# same Hertz scaling (k_n^(1/3) rho^(-1/2)) from that tungsten figure to the pole model's
-# 4.56 and 4.83 kHz at 44.8 kPa (estimates, not measured on glass or steel packings).
+# modulus"): the compliance of real contacts (the paper's tungsten is a coated, irregular
+# powder) that smooth Hertz spheres of the bulk modulus lack; with the real modulus the
+# series' top mode is above the 15 kHz band. A packing depends on sigma / k_n only, so |f*|
+# goes as scale^(1/2 - Omega'); each scale puts the main mode at 6.39 MPa (the series' top)
+# at its pole-model preset's |f*|: tungsten the paper's 12.2 kHz, glass 12.9, steel 12.7 kHz
+# (N = 1000 measured 12.07, 12.90, 12.90 kHz: docs/bench/packing.md, "presets").
 MATERIALS = {
-    "tungsten": Material("tungsten", 19300.0, 161e9, 0.28, 2.2e-5, modulus_scale=0.51),
-    "glass": Material("glass", 2500.0, 29e9, 0.22, 1.4e-5, modulus_scale=0.070),
-    "steel": Material("steel", 7850.0, 79e9, 0.29, 1.2e-5, modulus_scale=0.157),
+    "tungsten": Material("tungsten", 19300.0, 161e9, 0.28, 2.2e-5, modulus_scale=0.26),
+    "glass": Material("glass", 2500.0, 29e9, 0.22, 1.4e-5, modulus_scale=0.057),
+    "steel": Material("steel", 7850.0, 79e9, 0.29, 1.2e-5, modulus_scale=0.14),
 }
 
 
