@@ -22,6 +22,7 @@ from PySide6.QtWidgets import QHBoxLayout, QLabel, QMainWindow, QPushButton, QVB
 from effmass.app.events import LogMessage, PointMeasured, RunPaused, RunResumed, RunStart, RunStop
 from effmass.app.gui.app import qt_application
 from effmass.app.gui.bridge import EventBridge
+from effmass.app.gui.closing import stopped_in_time
 from effmass.app.gui.live_panel import EVENT_UNITS
 from effmass.app.gui.live_trace import LiveTrace
 from effmass.app.gui.options import checked_positive
@@ -206,16 +207,15 @@ class LiveSweepWindow(QMainWindow):
             self.log_label.setText(refusal)
         self.pause_button.setText("Resume" if self._pause_requested else "Pause")
 
+    def _wait(self, timeout_s: float) -> bool:
+        self._worker.join(timeout_s)
+        return not self._worker.is_alive()
+
     def closeEvent(self, event) -> None:
         if self.running:
             # Safety first: the shaker must be off before the window may go away.
             self.abort("the live view was closed during the sweep")
-            self._worker.join(self.stop_timeout_s)
-            if self._worker.is_alive():
-                self.run_status = (f"still stopping after {self.stop_timeout_s:g} s (an "
-                                   "instrument not answering?); close again to keep waiting")
-                self._update_status()
-                event.ignore()
+            if not stopped_in_time(self, event, self._wait):
                 return
         self._pacer.stop()
         super().closeEvent(event)

@@ -32,6 +32,7 @@ from effmass.app.gui.analysis_panel import AnalysisPanel
 from effmass.app.gui.bridge import EventBridge
 from effmass.app.gui.calibrations_panel import CalibrationsPanel
 from effmass.app.gui.campaign_panel import CampaignPanel
+from effmass.app.gui.closing import stopped_in_time
 from effmass.app.gui.instruments_panel import InstrumentsPanel
 from effmass.app.gui.live_panel import LivePanel
 from effmass.app.gui.pacing import RedrawPacer
@@ -342,11 +343,7 @@ class OperatorWindow(QMainWindow):
                 event.ignore()
                 return
             self.worker.abort("the window was closed during the sweep")
-            if not self.worker.wait(self.stop_timeout_s):
-                self.run_status = (f"still stopping after {self.stop_timeout_s:g} s (an "
-                                   "instrument not answering?); close again to keep waiting")
-                self._update_status()
-                event.ignore()
+            if not stopped_in_time(self, event, self.worker.wait):
                 return
         self._pacer.stop()
         super().closeEvent(event)

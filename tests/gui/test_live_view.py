@@ -17,6 +17,7 @@ from effmass.app.runner import SweepRunner
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample
+from effmass.simulators.faults import Fault
 
 SHORT = FrequencyPlan(200.0, 14000.0, spacing="log", points_per_decade=14)
 # Long enough that the GUI acts on it while it runs; the tests abort it after a few points.
@@ -165,6 +166,24 @@ def test_closing_mid_sweep_aborts_safely_and_storage_keeps_every_point(qtbot, si
     assert rig.generator.query("OUTP?") == "0"
     stored = read_run(path)
     assert stored.status == "aborted" and stored.completed_points == summary.n_points
+
+
+def test_closing_while_an_instrument_hangs_keeps_the_window_until_the_sweep_stopped(qtbot, sim):
+    simulated, rig = sim
+    window = _window(qtbot, _runner(sim, LONG))
+    window.start()
+    qtbot.waitUntil(lambda: window.trace.measured >= 3, timeout=3000)
+    window.stop_timeout_s = 0.2
+    stall = Fault("stall", match=".", at=1, duration_s=2.0)
+    simulated.faults["digitizer"].add(stall)
+    qtbot.waitUntil(lambda: bool(stall.fired), timeout=3000)
+    window.close()          # the runner is waiting for the digitizer's answer
+    assert window.isVisible() and window.running
+    assert window.status_label.text().startswith(
+        "still stopping after 0.2 s (an instrument not answering?); close again to keep waiting")
+    qtbot.waitUntil(lambda: not window.running, timeout=30_000)
+    window.close()
+    assert not window.isVisible() and not simulated.generator.output_on
 
 
 def test_run_with_live_view_returns_the_summary_and_closes(qtbot, sim):

@@ -7,7 +7,8 @@ import signal
 import numpy as np
 import pytest
 from PySide6.QtCore import Qt, QTimer
-from PySide6.QtWidgets import QApplication, QMessageBox
+from PySide6.QtTest import QTest
+from PySide6.QtWidgets import QApplication
 
 from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.campaign import Campaign
@@ -65,6 +66,14 @@ def _finish(qtbot, window, action):
     with qtbot.waitSignal(window.worker.finished, timeout=FINISH_MS):
         action()
     return window.last_result
+
+
+def _answer_soon(key):
+    """Answer the question the window is about to ask (a modal box) with the key of a
+    button's mnemonic, as an operator may (not ``box.button(...).click()``: the static
+    QMessageBox.question makes its buttons in C++, and a Python wrapper of an earlier box's
+    deleted button at the same address can come back for them)."""
+    QTimer.singleShot(50, lambda: QTest.keyClick(QApplication.activeModalWidget(), key))
 
 
 def _cell(table, row, col):
@@ -193,20 +202,36 @@ def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, o
     _type(qtbot, window.campaign_panel.turns, "1")
     _click(qtbot, window.start_button)
     qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=WAIT_MS)
-
-    def answer(button):
-        box = QApplication.activeModalWidget()
-        box.button(button).click()
-
-    QTimer.singleShot(50, lambda: answer(QMessageBox.StandardButton.No))
+    _answer_soon(Qt.Key.Key_N)
     window.close()
     assert window.isVisible() and window.worker.running       # "No": the sweep goes on
-    QTimer.singleShot(50, lambda: answer(QMessageBox.StandardButton.Yes))
+    _answer_soon(Qt.Key.Key_Y)
     window.close()
     assert not window.isVisible() and not window.worker.running
     assert not simulated.generator.output_on
     stored = read_run(folder / Campaign.open(folder).runs[0].file)
     assert stored.status == "aborted" and stored.completed_points >= 3
+
+
+def test_closing_while_an_instrument_hangs_keeps_the_window_until_the_sweep_stopped(qtbot, operator):
+    window, simulated, folder = operator
+    window.campaign_panel.open_campaign(folder)
+    _type(qtbot, window.campaign_panel.turns, "1")
+    _click(qtbot, window.start_button)
+    qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=WAIT_MS)
+    window.stop_timeout_s = 0.2
+    stall = Fault("stall", match=".", at=1, duration_s=2.0)
+    simulated.faults["digitizer"].add(stall)
+    qtbot.waitUntil(lambda: bool(stall.fired), timeout=WAIT_MS)
+    _answer_soon(Qt.Key.Key_Y)
+    window.close()          # the runner is waiting for the digitizer's answer
+    assert window.isVisible() and window.worker.running
+    assert window.status_label.text().startswith(
+        "still stopping after 0.2 s (an instrument not answering?); close again to keep waiting")
+    qtbot.waitUntil(lambda: not window.worker.running, timeout=FINISH_MS)
+    window.close()
+    assert not window.isVisible() and not simulated.generator.output_on
+    assert Campaign.open(folder).runs[0].completed_points >= 3
 
 
 def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, tmp_path):
