@@ -198,6 +198,14 @@ class _AppendItem(pg.GraphicsObject):
                             (1 + 2 * _RESERVE) * span_x, (1 + 2 * _RESERVE) * span_y)
         self.update()
 
+    def reserve(self, rect: QRectF) -> None:
+        """Take ``rect`` (plot coordinates) into the bounding rectangle, so that points
+        appended inside it repaint only their segments (a run whose range is known)."""
+        grown = self._rect.united(rect) if self._rect.isValid() else QRectF(rect)
+        if grown != self._rect:
+            self.prepareGeometryChange()
+            self._rect = grown
+
     def setLogMode(self, x: bool, y: bool) -> None:
         """Show x and/or the values as log10 (called by the PlotItem on a log axis)."""
         if (x, y) == self._log:
@@ -326,6 +334,11 @@ class AppendCurve(_AppendItem):
 
     def getData(self) -> tuple[np.ndarray, np.ndarray]:
         return self.xData, self.yData
+
+    def set_pen(self, pen) -> None:
+        """Draw the line (and its legend sample) with ``pen``."""
+        self.opts["pen"] = pg.mkPen(pen)
+        self.update()
 
     def set_data(self, x: np.ndarray, y: np.ndarray) -> None:
         """Replace every point (a curve drawn once, such as an earlier run)."""

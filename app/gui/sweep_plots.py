@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtGui import QColor
-from PySide6.QtWidgets import QGraphicsItem
+from PySide6.QtWidgets import QGraphicsItem, QSizePolicy
 
 from effmass.app.channels import SIGNAL_ROLES
 from effmass.app.gui.append_items import AppendBand, AppendCurve, AppendMarks
@@ -63,6 +63,12 @@ def fast_curve(plot: pg.PlotItem, pen, name: str | None = None, **options) -> pg
     curve.setClipToView(True)
     curve.setDownsampling(auto=True, method="peak")
     return curve
+
+
+def _draws(m1: AppendCurve, m2: AppendCurve, f_hz: np.ndarray, mass: np.ndarray) -> bool:
+    """True if ``m1`` and ``m2`` hold exactly these points (real and imaginary parts)."""
+    return (np.array_equal(m1.xData, f_hz) and np.array_equal(m1.yData, mass.real)
+            and np.array_equal(m2.yData, mass.imag))
 
 
 def stress_colour(k: int, n: int) -> QColor:
@@ -123,10 +129,19 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         self.ci.layout.setRowStretchFactor(1, 3)
         self.ci.layout.setRowStretchFactor(2, 2)
         # The legends sit in a row of their own: inside a plot they cover its curves.
-        self.runs_legend = pg.LegendItem(colCount=5)
-        self.channel_legend = pg.LegendItem(colCount=4)
+        # Sized by the layout: given a size, a legend does not set its own geometry at each
+        # change (which put it at the scene's corner until the layout moved it back).
+        self.runs_legend = pg.LegendItem(size=(0, 0), colCount=5)
+        self.channel_legend = pg.LegendItem(size=(0, 0), colCount=4)
         self.addItem(self.runs_legend, row=3, col=0)
         self.addItem(self.channel_legend, row=3, col=1)
+        for legend in (self.runs_legend, self.channel_legend):
+            # Their width does not size the columns: a legend that changes (a run added, a
+            # longer label) would otherwise resize every plot, a full repaint with new axes.
+            # Their height does, once per row of entries added.
+            legend.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+            legend.setMinimumWidth(0)
+            legend.setPreferredWidth(0)
         self.overlays: list[tuple[str, AppendCurve, AppendCurve]] = []
         self.bands: dict[str, AppendBand] = {}
         for name in ("M1", "M2"):
@@ -149,6 +164,7 @@ class SweepPlots(pg.GraphicsLayoutWidget):
             self.plots["M1"].addItem(mark)
             self.runs_legend.addItem(mark, text)
             self.marks[name] = mark
+        self._fixed_entries = len(self.runs_legend.items)   # the overlays' entries follow
         self._live = False
         self.ranges = {name: HeldRange(plot, log=name == "mass_std")
                        for name, plot in self.plots.items()}
@@ -183,6 +199,10 @@ class SweepPlots(pg.GraphicsLayoutWidget):
         for _label, m1, m2 in self.overlays:
             for name, curve in (("M1", m1), ("M2", m2)):
                 self.ranges[name].include(curve.yData)
+        # The current run's items cover their plots' ranges from the start: its first points
+        # then repaint only their segments, not each whole item (all plots) once more.
+        for plot, item in self._live_items():
+            item.reserve(self.plots[plot].viewRect())
 
     def end_live(self) -> None:
         """The sweep ended: every plot's y range follows all its data (x keeps the plan's span)."""
@@ -198,23 +218,55 @@ class SweepPlots(pg.GraphicsLayoutWidget):
     # -- data ------------------------------------------------------------------------------------
     def set_overlays(self, runs: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> None:
         """Draw earlier runs under the current one: ``(label, f_hz, complex mass kg)`` each,
-        in stress order; they are drawn once and not touched by :meth:`set_data`."""
-        for _label, m1, m2 in self.overlays:
-            self.plots["M1"].removeItem(m1)
-            self.plots["M2"].removeItem(m2)
-            self.runs_legend.removeItem(m1)
+        in stress order; they are not touched by :meth:`set_data`. A run drawn already (same
+        label and points) keeps its curves, recoloured for its rank; only new runs are drawn,
+        and the legend's entries are relabelled in place rather than rebuilt."""
+        old = list(self.overlays)
         self.overlays = []
         for k, (label, f_hz, mass) in enumerate(runs):
             shown = np.isfinite(f_hz) & np.isfinite(mass)
+            f, m = f_hz[shown], mass[shown]
             # One pixel wide: a wider pen is stroked as polygons, several times the cost.
             pen = pg.mkPen(stress_colour(k, len(runs)), width=1)
+            same = next((o for o in old if o[0] == label and _draws(o[1], o[2], f, m)), None)
+            if same is not None:
+                old.remove(same)
+                for curve in same[1:]:
+                    curve.set_pen(pen)
+                self.overlays.append(same)
+                continue
             m1, m2 = AppendCurve(pen), AppendCurve(pen)
-            for curve, plot, part in ((m1, "M1", mass.real), (m2, "M2", mass.imag)):
+            for curve, plot, part in ((m1, "M1", m.real), (m2, "M2", m.imag)):
                 curve.setZValue(-5)
                 self.plots[plot].addItem(curve)
-                curve.append(f_hz[shown], part[shown])
-            self.runs_legend.addItem(m1, label)
+                curve.append(f, part)
             self.overlays.append((label, m1, m2))
+        for _label, m1, m2 in old:
+            self.plots["M1"].removeItem(m1)
+            self.plots["M2"].removeItem(m2)
+        self._label_overlays()
+
+    def _label_overlays(self) -> None:
+        """The legend's entries after the fixed ones name the overlays, in their order."""
+        entries = self.runs_legend.items[self._fixed_entries:]
+        # Before any entry is pointed at another curve: removeItem finds an entry by its curve.
+        for sample, _text in entries[len(self.overlays):]:
+            self.runs_legend.removeItem(sample.item)
+        for (label, m1, _m2), (sample, text) in zip(self.overlays, entries):
+            sample.item = m1
+            sample.update()     # its colour follows the run's rank
+            if text.text != label:
+                text.setText(label)
+        for label, m1, _m2 in self.overlays[len(entries):]:
+            self.runs_legend.addItem(m1, label)
+
+    def _live_items(self):
+        """(plot name, item) of each item the current run draws into."""
+        for name, curve in self.curves.items():
+            yield ("snr_db" if name.startswith("snr_db") else name), curve
+        yield from self.bands.items()
+        for mark in self.marks.values():
+            yield "M1", mark
 
     def clear_points(self) -> None:
         """Remove the current run's points (the earlier runs stay). Not ``clear``: the
