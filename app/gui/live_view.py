@@ -89,7 +89,7 @@ class LiveSweepWindow(QMainWindow):
         self.resize(1100, 700)
 
         self.bridge = EventBridge(self)
-        self.bridge.event.connect(self._on_event, Qt.ConnectionType.QueuedConnection)
+        self.bridge.event.connect(self._on_event)   # emitted on this thread (EventBridge)
         self._worker_done.connect(self._on_worker_done, Qt.ConnectionType.QueuedConnection)
         self._pacer = RedrawPacer(self, self._min_interval_s, self.redraw)
         self.trace = LiveTrace()

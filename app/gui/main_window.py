@@ -67,7 +67,7 @@ class OperatorWindow(QMainWindow):
         self._min_interval_s = 1.0 / redraw_hz
         self.setWindowTitle("effmass")
         self.bridge = EventBridge(self)
-        self.bridge.event.connect(self._on_event, Qt.ConnectionType.QueuedConnection)
+        self.bridge.event.connect(self._on_event)   # emitted on this thread (EventBridge)
         self.worker = SweepWorker(self)
         self.worker.finished.connect(self._on_finished)
         self.instruments = InstrumentsPanel(rig)
