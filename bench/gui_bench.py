@@ -1,11 +1,13 @@
 """What drawing costs: one update against points and curves, and a sweep with the window open.
 
-    QT_QPA_PLATFORM=offscreen python -m bench.gui_bench [--pairs 5] [--profile]
+    QT_QPA_PLATFORM=offscreen python -m bench.gui_bench [--pairs 5] [--realtime-pairs 3]
+        [--rig-process] [--profile]
 
-Writes docs/bench/gui.md. Costs are the GUI thread's CPU time (``time.thread_time``, what
-the shared cores and the interpreter lock give away) and its wall time, each update counted
-with the paint it causes: the update, then Qt's events until the view has painted (and a
-few more, to count a second paint if one follows).
+Writes docs/bench/gui.md (its readings, after :data:`READINGS`, are kept). Costs are the
+GUI thread's CPU time (``time.thread_time``, what the shared cores and the interpreter lock
+give away) and its wall time, each update counted with the paint it causes: the update,
+then Qt's events until the view has painted (and a few more, to count a second paint if one
+follows).
 
 1. One update against points (150, 1490, 14900 on one curve) and curves (the live plots'
    13 curves of 1490 points: M1, M2, |a2/a1|, M std, drive, SNR of 4 channels and the two
@@ -15,10 +17,18 @@ few more, to count a second paint if one follows).
    all the points at once (the run-file viewer, a resize or range change repaints all).
    Against pyqtgraph's defaults as the window drew before: a ``PlotDataItem`` given every
    point so far at each tick, autorange on.
-2. A 1490-point campaign sweep in fast mode on the simulated rig, through the campaign's
-   ``run_turn`` as ``effmass campaign turn`` runs it (progress bar to /dev/null), against
-   the same sweep started from the operator's window in a Qt event loop, alternating in one
-   run; the window's redraw rate, paints per redraw and GUI-thread CPU share.
+2. A 1490-point campaign sweep in fast mode on the simulated rig (virtual time: the sweep
+   runs as fast as the interpreter allows), through the campaign's ``run_turn`` as
+   ``effmass campaign turn`` runs it (progress bar to /dev/null), against the same sweep
+   started from the operator's window in a Qt event loop, alternating in one run; the
+   window's redraw rate, paints per redraw, GUI-thread CPU share, and the process's CPU
+   time per sweep (all its threads; less disturbed by other work on the machine than the
+   wall time).
+3. ``--realtime-pairs N``: the same in real time with the realistic instrument timing
+   (simulators/timing.py: the planning figures of shared/reference/instrument-timing.md),
+   the operator's world, on a :data:`REALTIME_PLAN` sweep, in the same run as 2.
+   ``--rig-process``: the emulators in a process of their own (simulators/rig_process.py),
+   so their CPU does not share the interpreter with the window.
    ``--profile``: where the GUI thread's time goes during one more window sweep (cProfile).
 """
 
@@ -57,6 +67,11 @@ OUT = Path(__file__).resolve().parent.parent / "docs" / "bench" / "gui.md"
 REPEATS = 20                  # full updates per case
 TICK_POINTS = 17              # points per live redraw: ~250 points/s at 15 Hz
 FULL_PLAN = FrequencyPlan()   # 100 .. 14990 Hz in 10 Hz steps: 1490 points
+#: Real time: 100 .. 14900 Hz in 100 Hz steps, 149 points (~10 s with realistic timing;
+#: the 1490-point sweep takes minutes).
+REALTIME_PLAN = FrequencyPlan(start_hz=100.0, stop_hz=14900.0, step_hz=100.0)
+#: The line after which docs/bench/gui.md holds readings written by hand (kept).
+READINGS = "<!-- Readings below are written by hand; bench/gui_bench.py keeps them. -->"
 WINDOW_SIZE = (1400, 950)
 
 
@@ -179,13 +194,13 @@ def _update_costs(n_points: int, make) -> dict:
     return {"tick": summary(ticks), "full": summary(fulls), "ticks": len(ticks)}
 
 
-def _sweep_cli(campaign, rig, hands, turns) -> float:
+def _sweep_cli(campaign, rig, hands, turns) -> dict:
     hands.cap_turns = turns
-    start = time.perf_counter()
+    cpu, start = time.process_time(), time.perf_counter()
     with open(os.devnull, "w") as sink:
         entry = campaign.run_turn(rig, turns, progress=ProgressBar(stream=sink))
     assert entry.status == "completed", entry
-    return time.perf_counter() - start
+    return {"wall": time.perf_counter() - start, "process_cpu": time.process_time() - cpu}
 
 
 def _sweep_window(window, counter, turns, profile=None) -> dict:
@@ -200,7 +215,7 @@ def _sweep_window(window, counter, turns, profile=None) -> dict:
         loop.quit()
     window.worker.finished.connect(finished)
     redraws, paints = window.redraws, counter.paints
-    cpu, start = time.thread_time(), time.perf_counter()
+    cpu, start, process = time.thread_time(), time.perf_counter(), time.process_time()
     if profile is not None:
         profile.enable()
     window.start_sweep()
@@ -208,20 +223,22 @@ def _sweep_window(window, counter, turns, profile=None) -> dict:
     if profile is not None:
         profile.disable()
     wall, cpu = time.perf_counter() - start, time.thread_time() - cpu
+    process = time.process_time() - process
     window.worker.finished.disconnect(finished)
     assert done[0].status == "completed", done[0]
     redraws = window.redraws - redraws
-    return {"wall": wall, "rate": redraws / wall, "cpu_share": cpu / wall,
+    return {"wall": wall, "rate": redraws / wall, "cpu_share": cpu / wall, "process_cpu": process,
             "paints_per_redraw": (counter.paints - paints) / max(redraws, 1)}
 
 
-def _sweeps(pairs: int, profile: bool):
+def _sweeps(pairs: int, profile: bool, *, fast: bool = True, plan: FrequencyPlan = FULL_PLAN,
+            process: bool = False):
     cli, gui = [], []
     stats = None
     with tempfile.TemporaryDirectory() as tmp, \
-            simulated_session(Path(tmp) / "rig", preset="tungsten", fast=True, seed=0) as (
-                sim, hands, rig):
-        campaign = prepared_campaign(Path(tmp) / "campaign", sim, rig, FULL_PLAN)
+            simulated_session(Path(tmp) / "rig", process=process, preset="tungsten", fast=fast,
+                              seed=0, timing="realistic") as (sim, hands, rig):
+        campaign = prepared_campaign(Path(tmp) / "campaign", sim, rig, plan)
         with ControlClient.from_address(sim.resources["control"]) as hand:
             window = OperatorWindow(rig, hands=hand)
             window.resize(*WINDOW_SIZE)
@@ -260,9 +277,52 @@ def _join(rows, key, form) -> str:
     return ", ".join(form.format(r[key]) for r in rows)
 
 
+def _sweep_section(title: str, cli, gui, redraw_hz: float) -> list[str]:
+    """The table and figures of CLI/window sweep pairs."""
+    walls, cli_walls = [g["wall"] for g in gui], [c["wall"] for c in cli]
+    ratio = statistics.median(walls) / statistics.median(cli_walls)
+    pair_ratios = [g / c for g, c in zip(walls, cli_walls)]
+    cpu_ratio = (statistics.median(g["process_cpu"] for g in gui)
+                 / statistics.median(c["process_cpu"] for c in cli))
+    return [
+        f"## {title} ({len(gui)} pairs)",
+        "",
+        "| | wall times (s) | median (s) | process CPU per sweep (s) | median (s) |",
+        "| --- | --- | --- | --- | --- |",
+        f"| CLI (`campaign.run_turn`, progress bar) | {_join(cli, 'wall', '{:.2f}')} | "
+        f"{statistics.median(cli_walls):.2f} | {_join(cli, 'process_cpu', '{:.2f}')} | "
+        f"{statistics.median(c['process_cpu'] for c in cli):.2f} |",
+        f"| operator window (same run_turn on its worker) | {_join(gui, 'wall', '{:.2f}')} | "
+        f"{statistics.median(walls):.2f} | {_join(gui, 'process_cpu', '{:.2f}')} | "
+        f"{statistics.median(g['process_cpu'] for g in gui):.2f} |",
+        "",
+        f"Window / CLI (medians of the wall times): {ratio:.3f} ({100 * (ratio - 1):+.1f} %); "
+        f"per pair {', '.join(f'{r:.3f}' for r in pair_ratios)} (spread "
+        f"{min(pair_ratios):.3f} .. {max(pair_ratios):.3f}); target at most +5 %. "
+        f"Process CPU, window / CLI (medians): {cpu_ratio:.3f}.",
+        "",
+        f"Redraw rate reached during the window's sweeps (configured at most {redraw_hz:g} Hz, "
+        f"less when frames would take more than {GUI_CPU_SHARE:.0%} of the wall time): "
+        f"{_join(gui, 'rate', '{:.1f}')} Hz; paints of the live plots per redraw: "
+        f"{_join(gui, 'paints_per_redraw', '{:.2f}')}; the GUI thread's CPU share of the "
+        f"sweep's wall time: {_join(gui, 'cpu_share', '{:.1%}')}.",
+        "",
+    ]
+
+
+def _kept_readings() -> list[str]:
+    """The hand-written readings of docs/bench/gui.md (from :data:`READINGS` on)."""
+    text = OUT.read_text() if OUT.exists() else ""
+    return text[text.index(READINGS):].splitlines() if READINGS in text else [READINGS]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--pairs", type=int, default=5, help="CLI/window sweep pairs")
+    parser.add_argument("--pairs", type=int, default=5, help="CLI/window sweep pairs, fast mode")
+    parser.add_argument("--realtime-pairs", type=int, default=0,
+                        help="CLI/window sweep pairs in real time with realistic timing")
+    parser.add_argument("--rig-process", action="store_true",
+                        help="the simulated rig in a process of its own")
     parser.add_argument("--profile", action="store_true",
                         help="profile the GUI thread during one more window sweep")
     args = parser.parse_args()
@@ -273,18 +333,20 @@ def main() -> None:
         rows.append((f"{n} x 1", "pyqtgraph defaults", _update_costs(n, lambda: _OneCurve(False))))
     rows.append(("1490 x 13", "live plots (SweepPlots)",
                  _update_costs(1490, lambda: _SweepPlots(1490))))
-    cli, gui, redraw_hz, stats = _sweeps(args.pairs, args.profile)
+    cli, gui, redraw_hz, stats = _sweeps(args.pairs, args.profile, process=args.rig_process)
     app.processEvents()
-    walls = [g["wall"] for g in gui]
-    ratio = statistics.median(walls) / statistics.median(cli)
-    pair_ratios = [g / c for g, c in zip(walls, cli)]
+    where = "its own process" if args.rig_process else "the bench's process"
+    command = " ".join(["python -m bench.gui_bench", f"--pairs {args.pairs}"]
+                       + [f"--realtime-pairs {args.realtime_pairs}"] * bool(args.realtime_pairs)
+                       + ["--rig-process"] * args.rig_process)
     lines = [
         "# GUI drawing cost and the sweep with the window open",
         "",
-        f"Command: `QT_QPA_PLATFORM=offscreen python -m bench.gui_bench --pairs {args.pairs}` "
-        f"(one run, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; 2 cores shared with "
-        f"other work, load average {os.getloadavg()[0]:.1f} at the end). Window "
-        f"{WINDOW_SIZE[0]} x {WINDOW_SIZE[1]} px, offscreen (software) rendering.",
+        f"Command: `QT_QPA_PLATFORM=offscreen OPENBLAS_NUM_THREADS=1 {command}` (one run, "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; 2 cores shared with "
+        f"other work, load average {os.getloadavg()[0]:.1f} at the end of the fast-mode "
+        f"sweeps). Window {WINDOW_SIZE[0]} x {WINDOW_SIZE[1]} px, offscreen (software) "
+        f"rendering; simulated rig in {where}.",
         "",
         "## One update, with the paint it causes",
         "",
@@ -294,34 +356,20 @@ def main() -> None:
         "",
     ]
     lines += _cost_table(rows)
-    lines += [
-        "",
-        f"## A {FULL_PLAN.n_points}-point campaign sweep, fast mode, alternating CLI / window "
-        f"({args.pairs} pairs)",
-        "",
-        "| | wall times (s) | median (s) |",
-        "| --- | --- | --- |",
-        f"| CLI (`campaign.run_turn`, progress bar) | {', '.join(f'{t:.2f}' for t in cli)} | "
-        f"{statistics.median(cli):.2f} |",
-        f"| operator window (same run_turn on its worker) | {', '.join(f'{t:.2f}' for t in walls)}"
-        f" | {statistics.median(walls):.2f} |",
-        "",
-        f"Window / CLI (medians): {ratio:.3f} ({100 * (ratio - 1):+.1f} %); per pair "
-        f"{', '.join(f'{r:.3f}' for r in pair_ratios)} (spread {min(pair_ratios):.3f} .. "
-        f"{max(pair_ratios):.3f}); target at most +5 %.",
-        "",
-        f"Redraw rate reached during the window's sweeps (configured at most {redraw_hz:g} Hz, "
-        f"less when frames would take more than {GUI_CPU_SHARE:.0%} of the wall time): "
-        f"{_join(gui, 'rate', '{:.1f}')} Hz; paints of the live plots per redraw: "
-        f"{_join(gui, 'paints_per_redraw', '{:.2f}')}; the GUI thread's CPU share of the "
-        f"sweep's wall time: {_join(gui, 'cpu_share', '{:.1%}')}.",
-        "",
-    ]
+    lines += [""]
+    lines += _sweep_section(f"A {FULL_PLAN.n_points}-point campaign sweep, fast mode (virtual "
+                            "time), alternating CLI / window", cli, gui, redraw_hz)
+    if args.realtime_pairs:
+        cli, gui, redraw_hz, _ = _sweeps(args.realtime_pairs, False, fast=False,
+                                         plan=REALTIME_PLAN, process=args.rig_process)
+        lines += _sweep_section(
+            f"A {REALTIME_PLAN.n_points}-point campaign sweep in real time, realistic "
+            "instrument timing, alternating CLI / window", cli, gui, redraw_hz)
     if stats is not None:
         text = io.StringIO()
         pstats.Stats(stats, stream=text).sort_stats("tottime").print_stats(15)
         print(text.getvalue())
-    OUT.write_text("\n".join(lines))
+    OUT.write_text("\n".join(lines + _kept_readings()) + "\n")
     print("\n".join(lines))
 
 

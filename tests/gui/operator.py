@@ -37,8 +37,8 @@ def prepared_campaign(folder: Path, simulated, rig, plan: FrequencyPlan = PLAN) 
         hands.load_preset_sample()
         press = calibrate_press(record_press_cycle(rig.press, rig.clock,
                                                    PressProcedure(force_limit_n=2500.0)))
-    model = simulated.plant.sample
-    sample = Sample(material="tungsten powder", static_mass_kg=model.static_mass_kg)
+    # The rig's facts, not its plant: the same for a rig in its own process.
+    sample = Sample(material="tungsten powder", static_mass_kg=simulated.facts.static_mass_kg)
     for record in (cup.record, press.record):
         record.save(folder.parent / f"{record.kind}.json")
     return Campaign.create(folder, sample, (cup, press), plan, SETTINGS)
