@@ -285,6 +285,13 @@ class VisaTransport(_Link):
     def write(self, command: str) -> None:
         self._exchange(command, lambda: self._resource.write(command))
 
+    def write_binary(self, command: str, values: np.ndarray, datatype: str,
+                     big_endian: bool) -> None:
+        """Send ``command`` followed by ``values`` as an IEEE 488.2 definite-length block
+        (``#<N><length><bytes>``, pyvisa's ``write_binary_values``) and the termination."""
+        self._exchange(command, lambda: self._resource.write_binary_values(
+            command, values, datatype=datatype, is_big_endian=big_endian))
+
     def _ask(self, command: str, query, read):
         """``query()`` on a resource without a socket (a recorded exchange); on a socket the
         write, a wait for the reply's first byte that sees a closed connection at once

@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
+
 from effmass.drivers.errors import LimitError
 from effmass.drivers.instrument import ScpiInstrument, checked_number, control, in_range
 from effmass.drivers.transport import VisaTransport
@@ -203,11 +205,13 @@ class WaveformGenerator(ScpiInstrument):
         self.write(command)
         self.check_errors("frequency list")
 
-    def load_arbitrary(self, name: str, samples) -> None:
+    def load_arbitrary(self, name: str, samples, *, binary: bool = True) -> None:
         """Load one period of an arbitrary waveform (values in -1..+1, +-1 being
         +-amplitude/2) into volatile memory, replacing what was there: ``FUNC SIN``,
         ``DATA:VOL:CLE`` and ``DATA:ARB:DAC <name>,<codes>`` in one message, then the error
-        queue.
+        queue. ``binary``: the DAC codes as an IEEE 488.2 definite-length block of
+        big-endian 16-bit integers (``FORM:BORD NORM`` in the same message; 2 bytes a point),
+        else as ASCII numbers (up to 7 bytes a point, each parsed by the instrument).
 
         Raises
         ------
@@ -219,16 +223,24 @@ class WaveformGenerator(ScpiInstrument):
         if not isinstance(name, str) or not ARB_NAME.match(name):
             raise LimitError(self.NAME, f"arb name {name!r}: 1 to 12 letters, digits or '_', "
                              "beginning with a letter.")
-        values = [float(v) for v in samples]
-        if not ARB_POINTS[0] <= len(values) <= ARB_POINTS[1]:
+        try:
+            values = np.asarray(samples, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise LimitError(self.NAME, "arbitrary waveform values must be numbers.") from None
+        if not ARB_POINTS[0] <= values.size <= ARB_POINTS[1]:
             raise LimitError(self.NAME, f"an arbitrary waveform holds {ARB_POINTS[0]} to "
-                             f"{ARB_POINTS[1]} points, got {len(values)}.")
-        if not all(math.isfinite(v) and abs(v) <= 1.0 for v in values):
+                             f"{ARB_POINTS[1]} points, got {values.size}.")
+        if not np.all(np.isfinite(values) & (np.abs(values) <= 1.0)):
             raise LimitError(self.NAME, "arbitrary waveform values must lie in -1..+1 "
                              "(scale the waveform to its peak).")
-        codes = ",".join(str(round(v * ARB_FULL_SCALE)) for v in values)
+        codes = np.round(values * ARB_FULL_SCALE).astype(np.int16)
         self._settings.pop("function", None)
-        self.write(f"FUNC SIN;:DATA:VOL:CLE;:DATA:ARB:DAC {name},{codes}")
+        if binary:
+            self.transport.write_binary(f"FUNC SIN;:DATA:VOL:CLE;:FORM:BORD NORM;:DATA:ARB:DAC "
+                                        f"{name},", codes, "h", True)
+        else:
+            self.write(f"FUNC SIN;:DATA:VOL:CLE;:DATA:ARB:DAC {name},"
+                       + ",".join(map(str, codes.tolist())))
         self.check_errors("arbitrary waveform load")
 
     def play_arbitrary(self, name: str, sample_rate: float, amplitude: float) -> None:

@@ -24,7 +24,9 @@ at once (the output stays at the point it was on), so ``OUTPut OFF`` always stop
 
 Arbitrary waveforms (a multisine): ``[SOURce1:]DATA:ARBitrary <name>,<v1>,<v2>,...`` (values
 -1..+1) and ``DATA:ARBitrary:DAC <name>,<c1>,...`` (codes -32767..+32767) load a waveform into
-volatile memory (ASCII lists; the binary-block forms are not emulated), at least 8 and at
+volatile memory, as ASCII lists or as one IEEE 488.2 definite-length block
+(``#<N><length><bytes>``: 16-bit codes for ``:DAC``, 32-bit floats otherwise, in the byte
+order ``FORMat:BORDer NORMal`` (big-endian, the default) or ``SWAPped``), at least 8 and at
 most 1,000,000 points in all (the 33500B's standard arb memory); a longer one, or one that does
 not fit beside those loaded, is -223 "Too much data", fewer points -222; names of at most 12
 letters, digits or underscores, beginning with a letter (-224 otherwise, also for an unknown
@@ -156,6 +158,7 @@ class GeneratorEmulator(ScpiDevice):
         self._phase_jump = True
         self._published = None
         self.frequency_mode = "CW"
+        self.byte_order = "NORM"
         self.list_hz: tuple[float, ...] = (1e3,)
         self.dwell_s = 1e-3
         self.trigger_source = "IMM"
@@ -356,7 +359,15 @@ class GeneratorEmulator(ScpiDevice):
         if len(call.args) < 2:
             raise ScpiError(-109, "DATA:ARBitrary needs a name and the waveform's points")
         name = self._arb_name_arg(call.arg(0))
-        count = len(call.args) - 1
+        block = call.block(1) if len(call.args) == 2 else None
+        if block is not None:
+            values = self._block_points(block, dac)
+        else:
+            try:
+                values = np.array([float(v) for v in call.args[1:]])
+            except ValueError:
+                raise ScpiError(-104, "DATA:ARBitrary: the points must be numbers") from None
+        count = values.size
         if count < ARB_MIN_POINTS:
             raise ScpiError(-222, f"an arbitrary waveform needs at least {ARB_MIN_POINTS} points, "
                                   f"got {count}")
@@ -365,16 +376,22 @@ class GeneratorEmulator(ScpiDevice):
             raise ScpiError(-223, f"{count} points do not fit in the arb memory "
                                   f"({ARB_MEMORY_POINTS - used} of {ARB_MEMORY_POINTS} free); "
                                   "DATA:VOLatile:CLEar first")
-        try:
-            values = np.array([float(v) for v in call.args[1:]])
-        except ValueError:
-            raise ScpiError(-104, "DATA:ARBitrary: the points must be numbers") from None
         limit = ARB_DAC_FULL_SCALE if dac else 1.0
         if not np.all(np.isfinite(values)) or np.any(np.abs(values) > limit):
             raise ScpiError(-222, f"arbitrary waveform points must lie in -{limit:g}..{limit:g}")
         if self.function == "ARB" and name == self.arb_name:
             raise ScpiError(-221, f"waveform {name} is playing; select another or FUNCtion SIN first")
         self.arbs[name] = values / limit
+
+    def _block_points(self, block: bytes, dac: bool) -> np.ndarray:
+        """A binary block's points: 16-bit codes (``:DAC``) or 32-bit floats, in the
+        ``FORMat:BORDer`` byte order."""
+        size = 2 if dac else 4
+        if len(block) % size:
+            raise ScpiError(-104, f"a block of {len(block)} bytes is not whole {8 * size}-bit "
+                                  "points")
+        order = ">" if self.byte_order == "NORM" else "<"
+        return np.frombuffer(block, f"{order}{'i' if dac else 'f'}{size}").astype(float)
 
     def _arb_name_arg(self, text: str) -> str:
         name = text.strip().strip('"').upper()
@@ -401,6 +418,9 @@ class GeneratorEmulator(ScpiDevice):
             raise ScpiError(-221, "DATA:VOLatile:CLEar while an arb plays; FUNCtion SIN first")
         self.arbs.clear()
         self.arb_name = ""
+
+    def _byte_order(self, call: Call) -> None:
+        self.byte_order = parse_choice(call.arg(), ["NORMal", "SWAPped"])
 
     def _frequency(self, call: Call) -> None:
         self.set_frequency(parse_number(call.arg(), minimum=FREQUENCY_RANGE_HZ[0],
@@ -552,6 +572,8 @@ class GeneratorEmulator(ScpiDevice):
             Command(src + "DATA:ARBitrary:DAC", lambda c: self._arb_data(c, True),
                     ARB_MEMORY_POINTS + 1),
             Command(src + "DATA:VOLatile:CLEar", self._arb_clear),
+            Command("FORMat:BORDer", self._byte_order, 1),
+            Command("FORMat:BORDer?", lambda c: self.byte_order),
             Command(src + "DATA:VOLatile:CATalog?",
                     lambda c: ",".join(f'"{n}"' for n in self.arbs) or '""'),
             Command(src + "DATA:VOLatile:FREE?",

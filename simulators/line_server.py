@@ -25,6 +25,47 @@ Session = Callable[[bytes], bytes | None]
 _QUICKACK = getattr(socket, "TCP_QUICKACK", None)   # Linux only
 
 
+def block_length(data: bytes, mark: int) -> int | None:
+    """Bytes from ``data[mark]`` (a ``#``) to the end of the IEEE 488.2 definite-length block
+    it begins (``#<N><length><payload>``); 1 when it begins none (``#H1F``, the indefinite
+    ``#0``: text); None when the block is not all there yet."""
+    if mark + 1 >= len(data):
+        return None
+    digits = data[mark + 1] - 0x30
+    if not 1 <= digits <= 9:
+        return 1
+    head = mark + 2 + digits
+    if head > len(data):
+        return None
+    length = data[mark + 2:head]
+    if not length.isdigit():
+        return 1
+    total = head - mark + int(length)
+    return total if mark + total <= len(data) else None
+
+
+def split_requests(buffer: bytes, terminator: bytes) -> tuple[list[bytes], bytes]:
+    """The complete request lines in ``buffer`` and what is left (a line still arriving).
+
+    A terminator inside a definite-length block (binary data: an arbitrary waveform's
+    points) does not end its line: the payload is skipped by its length (`block_length`)."""
+    lines: list[bytes] = []
+    start = pos = 0
+    while True:
+        end = buffer.find(terminator, pos)
+        mark = buffer.find(b"#", pos, end if end >= 0 else len(buffer))
+        if mark >= 0:
+            skip = block_length(buffer, mark)
+            if skip is None:
+                return lines, buffer[start:]
+            pos = mark + skip
+        elif end >= 0:
+            lines.append(buffer[start:end])
+            start = pos = end + len(terminator)
+        else:
+            return lines, buffer[start:]
+
+
 def _more_coming(conn: socket.socket, later_lines: list[bytes], partial: bytes) -> bool:
     """Has the client sent anything after the request just answered (before reading it)?"""
     if any(line.strip() for line in later_lines) or partial.strip():
@@ -172,7 +213,7 @@ class LineServer:
                     # delayed ACK would cost ~40 ms per exchange. QUICKACK does not stick.
                     conn.setsockopt(socket.IPPROTO_TCP, _QUICKACK, 1)
                 buffer += chunk
-                *lines, buffer = buffer.split(self.terminator)
+                lines, buffer = split_requests(buffer, self.terminator)
                 if len(buffer) > self.max_line:
                     log.warning("%s: dropping a %d-byte unterminated request",
                                 self.name, len(buffer))

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 from effmass.simulators.clock import SimClock
 from effmass.simulators.errors import SimulatorError
+from effmass.simulators.line_server import block_length
 from effmass.simulators.timing import DeviceTiming
 
 log = logging.getLogger(__name__)
@@ -140,6 +141,29 @@ def split_arguments(text: str) -> tuple[str, ...]:
     return tuple(p.strip() for p in re.split(r',(?=(?:[^"]*"[^"]*")*[^"]*$)', text))
 
 
+BLOCK_MARK = "\x1a"
+"""Stands, with its index, for a definite-length block's place in a parsed line (a control
+character no program text holds)."""
+
+
+def lift_blocks(line: bytes) -> tuple[bytes, tuple[bytes, ...]]:
+    """``line`` with each IEEE 488.2 definite-length block (``#<N><length><payload>``)
+    replaced by `BLOCK_MARK` and its index, and the payloads: a binary payload may hold any
+    byte, also ``;``, ``,`` and ``"``, which must not split the line."""
+    parts, blocks, pos = [], [], 0
+    while (mark := line.find(b"#", pos)) >= 0:
+        total = block_length(line, mark)
+        if total is None or total == 1:     # text, or cut short (then refused as text)
+            parts.append(line[pos:mark + 1])
+            pos = mark + 1
+            continue
+        parts += [line[pos:mark], f"{BLOCK_MARK}{len(blocks)}".encode()]
+        blocks.append(line[mark + 2 + line[mark + 1] - 0x30:mark + total])
+        pos = mark + total
+    parts.append(line[pos:])
+    return b"".join(parts), tuple(blocks)
+
+
 # ---------------------------------------------------------------- parameter parsing
 
 _DECIMAL = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:E[+-]?\d+)?$", re.IGNORECASE)
@@ -223,6 +247,15 @@ class Call:
     header: str
     args: tuple[str, ...]
     suffixes: tuple[int, ...]
+    blocks: tuple[bytes, ...] = ()
+
+    def block(self, index: int = 0) -> bytes | None:
+        """The payload of the definite-length block that is the ``index``-th argument, or
+        None if that argument is text."""
+        text = self.arg(index)
+        if not text.startswith(BLOCK_MARK):
+            return None
+        return self.blocks[int(text[len(BLOCK_MARK):])]
 
     def arg(self, index: int = 0) -> str:
         """The ``index``-th argument; a missing one is error -109."""
@@ -315,6 +348,8 @@ class ScpiDevice:
         Each command costs the profile's processing time; a reply leaves after the round
         trip and its bytes at the transfer rate (`DeviceTiming.reply`).
         """
+        self.timing.receive(len(line))
+        line, blocks = lift_blocks(line)
         text = line.decode("ascii", errors="replace")
         replies: list[bytes] = []
         path = ""
@@ -322,7 +357,7 @@ class ScpiDevice:
             for unit in split_commands(text):
                 header, _, rest = unit.replace("\t", " ").partition(" ")
                 self.timing.begin_command()
-                call_reply, path = self._dispatch(header, split_arguments(rest), path)
+                call_reply, path = self._dispatch(header, split_arguments(rest), path, blocks)
                 if call_reply is not None:
                     replies.append(call_reply.encode() if isinstance(call_reply, str)
                                    else call_reply)
@@ -341,8 +376,8 @@ class ScpiDevice:
             self.errors.push(-410, ERROR_TEXT[-410])
         return True
 
-    def _dispatch(self, header: str, args: tuple[str, ...], path: str
-                  ) -> tuple[str | bytes | None, str]:
+    def _dispatch(self, header: str, args: tuple[str, ...], path: str,
+                  blocks: tuple[bytes, ...] = ()) -> tuple[str | bytes | None, str]:
         candidates = [header]
         if path and not header.startswith((":", "*")):
             candidates.insert(0, f"{path}:{header}")
@@ -354,7 +389,7 @@ class ScpiDevice:
                 new_path = path if candidate.startswith("*") else \
                     candidate.lstrip(":").rpartition(":")[0]
                 suffixes = tuple(int(g) if g else 1 for g in match.groups())
-                return self._run(command, Call(candidate, args, suffixes)), new_path
+                return self._run(command, Call(candidate, args, suffixes, blocks)), new_path
         self.errors.push(-113, f"Undefined header; {header}")
         return None, path
 

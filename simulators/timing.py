@@ -176,6 +176,10 @@ class DeviceTiming:
         """Charge the processing of one command header; return :attr:`now`."""
         return self.spend(self.draw(self.profile.command))
 
+    def receive(self, nbytes: int) -> None:
+        """A request of ``nbytes`` comes in at the transfer rate before it is executed."""
+        self.spend(nbytes / self.profile.transfer_bytes_per_s)
+
     def reply(self, nbytes: int) -> None:
         """Let the reply of ``nbytes`` leave: the client waits for it (round trip, bytes at
         the transfer rate, now and then a slow reply)."""

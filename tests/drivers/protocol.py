@@ -6,7 +6,9 @@ fails the test on any command that is not the next expected one, on a write wher
 query was expected (and vice versa), and -- when the block exits normally -- on any
 exchange left over. Replies:
 
-- ``None``: the command is a write (no reply);
+- ``None``: the command is a write (no reply); a command recorded as ``bytes`` is a write
+  followed by a binary block (``write_binary_values``: the message and the IEEE 488.2 block
+  pyvisa's own ``to_ieee_block`` makes of the values, less the termination);
 - a ``str``: the reply line (without termination);
 - ``bytes``: a raw binary block, for ``query_binary_values`` (parsed by pyvisa's own
   ``from_ieee_block``, as the real resource would);
@@ -76,6 +78,11 @@ class FakeVisaResource(_Script):
 
     def write(self, command: str) -> None:
         self.next(command, wants_reply=False)
+
+    def write_binary_values(self, message: str, values, datatype: str,
+                            is_big_endian: bool) -> None:
+        self.next(message.encode("ascii")
+                  + pyvisa.util.to_ieee_block(values, datatype, is_big_endian), wants_reply=False)
 
     def _reply(self, command: str):
         self.query_timeouts_ms.append(self.timeout)

@@ -125,3 +125,15 @@ def test_stopped_server_gives_a_clear_error(simulated_rig):
     simulated_rig.servers["generator"].stop()
     with pytest.raises(ConnectionFailed, match="could not open .* for the waveform generator"):
         WaveformGenerator.open(resource, timeout_s=0.5)
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_an_arbitrary_waveform_reaches_the_generator_as_a_block_or_as_ascii(generator,
+                                                                            simulated_rig, binary):
+    """20000 points (the multisine's): their 16-bit codes hold every byte value, the
+    terminator's too; the emulator holds exactly the codes the driver rounded."""
+    wave = np.sin(2 * np.pi * 37 * np.arange(20000) / 20000) * np.cos(np.arange(20000))
+    generator.load_arbitrary("MS1", wave, binary=binary)
+    np.testing.assert_array_equal(simulated_rig.generator.arbs["MS1"],
+                                  np.round(wave * 32767) / 32767)
+    assert b"\n" in (np.round(wave * 32767).astype(">i2").tobytes())

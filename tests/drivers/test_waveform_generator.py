@@ -207,3 +207,30 @@ def test_frequency_list_beyond_128_points_is_refused_before_sending():
     with expected_protocol(WaveformGenerator, []) as gen:
         with pytest.raises(LimitError, match="1 to 128 points, got 129"):
             gen.run_list([1000.0 + i for i in range(129)], dwell_s=0.01, delay_s=0.05)
+
+
+ARB = [0.0, 1.0, -1.0, 0.5, -0.5, 0.25, 1e-5, -3e-5]
+# The codes round(v * 32767), big-endian 16-bit: 0, 32767, -32767, 16384 (0.5 rounds up
+# to even: 16383.5 -> 16384), -16384, 8192, 0, -1.
+ARB_BYTES = bytes.fromhex("0000 7fff 8001 4000 c000 2000 0000 ffff")
+
+
+def test_an_arbitrary_waveform_goes_as_one_binary_block_of_big_endian_codes():
+    head = b"FUNC SIN;:DATA:VOL:CLE;:FORM:BORD NORM;:DATA:ARB:DAC MS1,"
+    with expected_protocol(WaveformGenerator, [(head + b"#216" + ARB_BYTES, None), OK]) as gen:
+        gen.load_arbitrary("MS1", ARB)
+
+
+def test_an_arbitrary_waveform_can_go_as_ascii_codes():
+    command = "FUNC SIN;:DATA:VOL:CLE;:DATA:ARB:DAC MS1,0,32767,-32767,16384,-16384,8192,0,-1"
+    with expected_protocol(WaveformGenerator, [(command, None), OK]) as gen:
+        gen.load_arbitrary("MS1", ARB, binary=False)
+
+
+@pytest.mark.parametrize("name, values, words", [
+    ("1BAD", ARB, "arb name"), ("MS1", ARB[:7], "8 to 1000000 points"),
+    ("MS1", [*ARB[:7], 1.5], "-1..\\+1"), ("MS1", [*ARB[:7], math.nan], "-1..\\+1"),
+    ("MS1", ["a"] * 8, "numbers")])
+def test_a_bad_arbitrary_waveform_is_refused_before_anything_is_sent(name, values, words):
+    with expected_protocol(WaveformGenerator, []) as gen, pytest.raises(LimitError, match=words):
+        gen.load_arbitrary(name, values)

@@ -477,3 +477,16 @@ def test_control_port_changes_what_is_in_the_cup(simulated_rig):
             control.load_solid_mass(-1.0)
         control.load_preset_sample()
         assert np.allclose(simulated_rig.plant.true_mass(f), powder)
+
+
+@pytest.mark.parametrize("buffer, lines, rest", [
+    (b"A 1\nB 2\nC", [b"A 1", b"B 2"], b"C"),
+    (b"D X,#14\n;,\"\nE\n", [b"D X,#14\n;,\"", b"E"], b""),       # a terminator in a block
+    (b"D X,#15\n;,\n", [], b"D X,#15\n;,\n"),                   # the block not all there
+    (b"D X,#2", [], b"D X,#2"), (b"D #", [], b"D #"),            # its header not all there
+    (b"F #H1F;#0\n", [b"F #H1F;#0"], b""),                       # '#' that begins no block
+])
+def test_request_lines_end_at_the_terminator_outside_definite_length_blocks(buffer, lines, rest):
+    from effmass.simulators.line_server import split_requests
+
+    assert split_requests(buffer, b"\n") == (lines, rest)

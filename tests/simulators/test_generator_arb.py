@@ -73,3 +73,40 @@ def test_an_arb_beyond_the_memory_is_too_much_data(start_simulated_rig):
     gen.write("DATA:VOLatile:CLEar")
     assert gen.ask("DATA:VOL:FREE?;CAT?") == b'+1000000;""'
     gen.close()
+
+
+def _launched_generator(start_simulated_rig):
+    from tests.simulators.test_instrument_commands import Client
+
+    sim = start_simulated_rig(preset="tungsten", fast=True)
+    return sim, Client(int(sim.resources["generator"].split("::")[2]))
+
+
+def test_an_arb_as_a_binary_block_whose_bytes_hold_terminators_and_separators(
+        start_simulated_rig):
+    """``DATA:ARB:DAC <name>,#<N><length><bytes>``: big-endian 16-bit codes (FORM:BORD NORM)
+    whose bytes include the terminator, ``;``, ``,``, ``"`` and a ``#1`` that looks like a
+    block header, sent in pieces cut inside the block: the line ends after the block."""
+    sim, gen = _launched_generator(start_simulated_rig)
+    codes = np.array([0x0A3B, 0x2C22, 0x230A, -32767, 32767, 0, 0x0A0A, -2, 0x2331])
+    payload = codes.astype(">i2").tobytes()
+    message = (b"FORM:BORD NORM;:DATA:ARB:DAC BIN1,#218" + payload + b";:FUNC:ARB BIN1\n")
+    for piece in (message[:20], message[20:41], message[41:]):
+        gen.sock.sendall(piece)
+    assert gen.ask("FUNC:ARB?;:FUNC:ARB:POIN?;:SYST:ERR?") == b'"BIN1";+9;+0,"No error"'
+    np.testing.assert_array_equal(sim.generator.arbs["BIN1"], codes / 32767)
+    gen.close()
+
+
+def test_a_float_block_in_swapped_byte_order_and_a_block_of_half_points(start_simulated_rig):
+    sim, gen = _launched_generator(start_simulated_rig)
+    values = np.linspace(-1, 1, 16).astype("<f4")
+    gen.sock.sendall(b"FORM:BORD SWAP;:DATA:ARB FL1,#264" + values.tobytes() + b"\n")
+    assert gen.ask("FORM:BORD?;:SYST:ERR?") == b'SWAP;+0,"No error"'
+    np.testing.assert_array_equal(sim.generator.arbs["FL1"], values.astype(float))
+    gen.sock.sendall(b"DATA:ARB:DAC ODD,#217" + bytes(17) + b"\n")
+    assert gen.ask("SYST:ERR?") == \
+        b'-104,"Data type error; a block of 17 bytes is not whole 16-bit points"'
+    gen.write("*RST")
+    assert gen.ask("FORM:BORD?") == b"NORM"
+    gen.close()
