@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from effmass.analysis.errors import AnalysisError
 from effmass.analysis.multisine import (
     join,
     lines_from_spectra,
@@ -37,6 +38,8 @@ from effmass.analysis.multisine import (
     period_spectra,
     transient_periods,
 )
+from effmass.analysis.pole_fit import fit_poles
+from effmass.analysis.spectrum import Spectrum
 from effmass.app.errors import PlanError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.runner import LATE_REPLIES
@@ -81,6 +84,12 @@ class MultisineOptions:
         Drive of the first record that measures the response per volt, V.
     seed : int
         Phases and detection lines of the multisine.
+    target_rel_std : float
+        When > 0, the std(|omega*|)/|omega*| of the pole fit (``effmass analyze``'s) to reach:
+        more periods are recorded while the fit says it is not reached and more periods
+        still lower it (0: ``periods`` only).
+    max_periods : int
+        Most periods averaged for ``target_rel_std``.
     """
 
     f0_hz: float = 5.0
@@ -91,12 +100,18 @@ class MultisineOptions:
     peak_fraction: float = 0.5
     probe_vpp: float = 0.05
     seed: int = 0
+    target_rel_std: float = 0.0
+    max_periods: int = 32
 
     def __post_init__(self):
         if not self.periods >= 2 or int(self.periods) != self.periods:
             raise PlanError(f"periods = {self.periods!r}: average at least 2 whole periods")
         if self.settle_periods < 0 or int(self.settle_periods) != self.settle_periods:
             raise PlanError(f"settle_periods = {self.settle_periods!r}: a whole number >= 0")
+        if not 0 <= self.target_rel_std < 1:
+            raise PlanError(f"target_rel_std = {self.target_rel_std!r}: a relative std in [0, 1)")
+        if int(self.max_periods) != self.max_periods or self.max_periods < self.periods:
+            raise PlanError(f"max_periods = {self.max_periods!r}: a whole number >= periods")
         if not 0 < self.peak_fraction <= 1:
             raise PlanError(f"peak_fraction = {self.peak_fraction!r}: between 0 and 1")
         for name in ("f0_hz", "arb_rate_sa_s", "probe_vpp"):
@@ -191,6 +206,38 @@ def _settled(drive: _Drive, si, ms, options: MultisineOptions):
     return join([spectra.drop(leading), _spectra(more, drive.n, ms)])
 
 
+def _rel_std(spectra, ms, cup, static_mass_kg) -> float:
+    """std(|omega*|)/|omega*| of the pole fit of the lines so far (inf: no resonance found)."""
+    est = lines_from_spectra(spectra, ms, cup_mass_kg=cup)
+    try:
+        fit = fit_poles(Spectrum(est.f_hz, est.mass, mass_std=est.mass_std,
+                                 static_mass_kg=static_mass_kg))
+    except AnalysisError:
+        return math.inf
+    return float(fit.abs_omega_star_std / fit.abs_omega_star)
+
+
+def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, static_mass_kg):
+    """``spectra`` and as many more periods as the fit asks for ``options.target_rel_std``:
+    the noise part of the std falls as 1/sqrt(periods), so ``P (rel / target)^2`` periods
+    are planned (at most ``max_periods``); the rest of the std (the model order's) does not,
+    so the periods stop when the last ones lowered it by less than a tenth of what they
+    should have. Returns the spectra and the fit's std reached."""
+    rel = _rel_std(spectra, ms, cup, static_mass_kg)
+    while rel > options.target_rel_std and spectra.periods < options.max_periods:
+        p = spectra.periods
+        want = math.ceil(p * min((rel / options.target_rel_std) ** 2, 1e6))
+        extra = max(2, min(want, options.max_periods) - p)
+        si, overload = drive.record(extra, options.settle_periods)
+        if any(overload.values()):
+            break
+        spectra = join([spectra, _spectra(si, drive.n, ms)])
+        before, rel = rel, _rel_std(spectra, ms, cup, static_mass_kg)
+        if before - rel < 0.1 * before * (1 - math.sqrt(p / spectra.periods)):
+            break
+    return spectra, rel
+
+
 LEVEL_ROUNDS = 12
 LEVEL_SETTLE_PERIODS = 1
 """Settle of a level record (its peaks, not its lines, are used), periods."""
@@ -266,6 +313,8 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
     shaker = rig.shaker
     limits = shaker.limits
     band = (float(ms.frequencies_hz[0]), float(ms.frequencies_hz[-1]))
+    cup = cup_mass(ms.frequencies_hz) if callable(cup_mass) else float(cup_mass)
+    achieved = None
     t0 = rig.clock.now()
     try:
         shaker.play_waveform(ARB_NAME, wave, options.arb_rate_sa_s, options.probe_vpp, band)
@@ -300,6 +349,9 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
                     if full:
                         spectra = _settled(drive, si, ms, options)
                         if spectra is not None:
+                            if options.target_rel_std > 0:
+                                spectra, achieved = _more_periods(
+                                    drive, spectra, ms, options, cup, sample.static_mass_kg)
                             break
                     full = True
                     continue
@@ -315,7 +367,6 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         raise PlanError(f"the multisine found no level within the shaker's limits in "
                         f"{LEVEL_ROUNDS} records (last {vpp:.3g} Vpp; a channel clipping or a "
                         "response far from linear); lower peak_fraction")
-    cup = cup_mass(ms.frequencies_hz) if callable(cup_mass) else float(cup_mass)
     est = lines_from_spectra(spectra, ms, cup_mass_kg=cup)
     lines = est.f_hz
     points = {layout.FREQUENCY.path: lines, layout.M1.path: est.mass.real,
@@ -328,6 +379,8 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         "mode": MODE, "f0_hz": ms.f0_hz, "periods": est.periods,
         "settle_periods": options.settle_periods, "crest_factor": ms.crest_factor(arb_points),
         "drive_vpp": vpp, "late_replies": drive.late_replies,
+        "target_rel_std": options.target_rel_std,
+        "achieved_rel_std": achieved if achieved is None or math.isfinite(achieved) else None,
         "clock_error": est.clock_error, "clock_error_std": est.clock_error_std,
         "arb_rate_sa_s": options.arb_rate_sa_s, "arb_points": arb_points,
         "detection_lines": int(ms.detection_odd.size), "sweep_time_s": sweep_s,

@@ -67,3 +67,22 @@ def test_a_late_digitizer_reply_costs_its_record_which_is_measured_again(
     assert len(fault.fired) == 1 and "measured again" in caplog.text
     record_s = MultisineOptions().periods * 0.2
     assert times[True] > times[False] + record_s
+
+
+def test_a_target_uncertainty_asks_for_more_periods_while_they_lower_the_fits_std(
+        start_simulated_rig, open_rig_on, tmp_path):
+    """Far below what noise alone sets: periods are added up to ``max_periods`` or until they
+    stop lowering the std; within reach of the first record: no period more."""
+    simulated = start_simulated_rig(preset="tungsten", fast=True, seed=0)
+    rig = open_rig_on(simulated)
+    for target, name in ((1e-7, "far"), (0.5, "near")):
+        options = MultisineOptions(target_rel_std=target, max_periods=10)
+        _measure(simulated, rig, tmp_path / f"{name}.h5", options)
+        with h5py.File(tmp_path / f"{name}.h5", "r") as f:
+            meta = json.loads(f[layout.RUN].attrs["metadata_json"])
+        assert meta["target_rel_std"] == target and 0 < meta["achieved_rel_std"]
+        if name == "near":
+            assert meta["periods"] == options.periods and meta["achieved_rel_std"] <= target
+        else:
+            assert options.periods < meta["periods"] <= options.max_periods
+            assert meta["achieved_rel_std"] > target
