@@ -58,6 +58,9 @@ COMPUTE_S_PER_SAMPLE = 1e-4
 emulated scope synthesises every line of the multisine in the same interpreter (seconds for a
 few 1e4 samples on a loaded machine; the reply guard would otherwise take it for a dead
 scope)."""
+RECORD_POINTS = 65536
+"""Most points of one record per channel (the InfiniiVision's ``:WAVeform:POINts`` maximum
+as emulated; more periods than fit are recorded in several records)."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,9 @@ class MultisineOptions:
     def __post_init__(self):
         if not self.periods >= 2 or int(self.periods) != self.periods:
             raise PlanError(f"periods = {self.periods!r}: average at least 2 whole periods")
+        if self.periods * self.samples_per_period > RECORD_POINTS:
+            raise PlanError(f"{self.periods} periods of {self.samples_per_period} samples do not "
+                            f"fit in one record of at most {RECORD_POINTS} points")
         if self.settle_periods < 0 or int(self.settle_periods) != self.settle_periods:
             raise PlanError(f"settle_periods = {self.settle_periods!r}: a whole number >= 0")
         if not 0 <= self.target_rel_std < 1:
@@ -227,7 +233,7 @@ def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, st
     while rel > options.target_rel_std and spectra.periods < options.max_periods:
         p = spectra.periods
         want = math.ceil(p * min((rel / options.target_rel_std) ** 2, 1e6))
-        extra = max(2, min(want, options.max_periods) - p)
+        extra = min(max(2, min(want, options.max_periods) - p), RECORD_POINTS // drive.n)
         si, overload = drive.record(extra, options.settle_periods)
         if any(overload.values()):
             break

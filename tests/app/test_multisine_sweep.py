@@ -76,7 +76,8 @@ def test_a_target_uncertainty_asks_for_more_periods_while_they_lower_the_fits_st
     simulated = start_simulated_rig(preset="tungsten", fast=True, seed=0)
     rig = open_rig_on(simulated)
     for target, name in ((1e-7, "far"), (0.5, "near")):
-        options = MultisineOptions(target_rel_std=target, max_periods=10)
+        # 14: more than one record holds (8 periods of 8000 samples): the periods come in two.
+        options = MultisineOptions(target_rel_std=target, max_periods=14)
         _measure(simulated, rig, tmp_path / f"{name}.h5", options)
         with h5py.File(tmp_path / f"{name}.h5", "r") as f:
             meta = json.loads(f[layout.RUN].attrs["metadata_json"])
