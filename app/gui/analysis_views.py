@@ -10,13 +10,22 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
+from PySide6.QtGui import QColor
 
-from effmass.app.gui.sweep_plots import plain_axes, stress_colour
+from effmass.analysis.scaling import THEORY_ROWS
+from effmass.app.gui.log_axis import LogValueAxis
+from effmass.app.gui.sweep_plots import plain_axes
 from effmass.common.stress_path import LoadBranch
 
 _TWO_PI = 2 * np.pi
 _BACKGROUND = "#101010"
 _MODEL = pg.mkPen("#ffffff", width=1.5, style=pg.QtCore.Qt.PenStyle.DashLine)
+_CIRCLE = pg.mkPen("#ffffff", width=1.5, style=pg.QtCore.Qt.PenStyle.DotLine)
+#: Width of every left axis, px: stacked x-linked plots line up, and the widest ticks
+#: ("-0.0005") keep clear of the axis label.
+_LEFT_AXIS_PX = 86
+#: Text size of the legends and notes (the figures are also written as 1600 px files).
+_TEXT = "11pt"
 
 
 def _layout() -> pg.GraphicsLayoutWidget:
@@ -24,6 +33,24 @@ def _layout() -> pg.GraphicsLayoutWidget:
     widget.setBackground(_BACKGROUND)
     widget.resize(1200, 800)
     return widget
+
+
+def _plot(widget, row: int, left: str, bottom: str, **options) -> pg.PlotItem:
+    """A plot at ``row`` with unit-carrying labels and the common left-axis width."""
+    plot = widget.addPlot(row=row, col=0, **options)
+    plain_axes(plot, left, bottom)
+    plot.getAxis("left").setWidth(_LEFT_AXIS_PX)
+    return plot
+
+
+def _note(widget, text: str, row: int = 0):
+    return widget.addLabel(text, row=row, col=0, size=_TEXT, color="#d0d0d0")
+
+
+def run_colour(k: int, n: int) -> QColor:
+    """The colour of run ``k`` of ``n`` in stress order: bright hues from blue (lowest) to
+    red (highest), readable on the dark background (the fits over them are white)."""
+    return QColor.fromHsvF(0.62 * (1 - k / max(n - 1, 1)), 0.75, 1.0)
 
 
 def by_stress(analysis):
@@ -36,7 +63,7 @@ def run_label(run) -> str:
 
 
 def _legend(widget, row: int, col: int = 0, colspan: int = 1) -> pg.LegendItem:
-    legend = pg.LegendItem(colCount=7)
+    legend = pg.LegendItem(colCount=7, labelTextSize=_TEXT)
     widget.addItem(legend, row=row, col=col, colspan=colspan)
     return legend
 
@@ -54,16 +81,14 @@ def _real_over_imaginary(widget, row, analysis, y_labels, x_label, curve) -> Non
 
     ``curve(run)`` gives the run's x values and complex y values.
     """
-    top = widget.addPlot(row=row, col=0)
-    bottom = widget.addPlot(row=row + 1, col=0)
-    plain_axes(top, y_labels[0], x_label)
-    plain_axes(bottom, y_labels[1], x_label)
+    top = _plot(widget, row, y_labels[0], x_label)
+    bottom = _plot(widget, row + 1, y_labels[1], x_label)
     bottom.setXLink(top)
     legend = _legend(widget, row + 2)
     runs = by_stress(analysis)
     for k, run in enumerate(runs):
         x, y = curve(run)
-        pen = pg.mkPen(stress_colour(k, len(runs)), width=1.5)
+        pen = pg.mkPen(run_colour(k, len(runs)), width=1.5)
         legend.addItem(top.plot(x, y.real, pen=pen), run_label(run))
         bottom.plot(x, y.imag, pen=pen)
 
@@ -74,15 +99,12 @@ def fit_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     runs = by_stress(analysis)
     run = selected if selected is not None else runs[0]
     fit, s = run.fit, run.spectrum
-    title = (f"{run_label(run)}: f* = {fit.omega_star.real / _TWO_PI:.1f} "
-             f"+- {fit.omega_star_std.real / _TWO_PI:.1f} Hz, Im f* = "
-             f"{fit.omega_star.imag / _TWO_PI:.1f} +- {fit.omega_star_std.imag / _TWO_PI:.1f} Hz, "
-             f"{fit.poles.size} poles, rms residual {fit.rms_residual:.2e} kg")
-    widget.addLabel(title, row=0, col=0)
-    m = widget.addPlot(row=1, col=0)
-    rest = widget.addPlot(row=2, col=0)
-    plain_axes(m, "M (kg)", "frequency (Hz)")
-    plain_axes(rest, "data - model (kg)", "frequency (Hz)")
+    star, star_std = fit.omega_star / _TWO_PI, fit.omega_star_std / _TWO_PI
+    _note(widget, f"{run_label(run)}: Re f* = {plus_minus(star.real, star_std.real)} Hz, "
+                  f"Im f* = {plus_minus(star.imag, star_std.imag)} Hz, {fit.poles.size} poles, "
+                  f"rms residual {fit.rms_residual:.2e} kg")
+    m = _plot(widget, 1, "M (kg)", "frequency (Hz)")
+    rest = _plot(widget, 2, "data - model (kg)", "frequency (Hz)")
     rest.setXLink(m)
     legend = _legend(widget, 3)
     for part, colour, name in ((np.real, "#f0c040", "M1"), (np.imag, "#4cc0e8", "M2")):
@@ -99,8 +121,7 @@ def poles_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     """Poles in the complex plane (Hz), symbol size proportional to |A_n|, every run coloured
     by stress, with the selected run's parabola (paper Eq. quadratic) and circle fits."""
     widget = _layout()
-    plot = widget.addPlot(row=0, col=0)
-    plain_axes(plot, "Im f_n (Hz)", "Re f_n (Hz)")
+    plot = _plot(widget, 0, "Im f_n (Hz)", "Re f_n (Hz)")
     legend = _legend(widget, 1)
     runs = by_stress(analysis)
     run = selected if selected is not None else runs[0]
@@ -108,7 +129,7 @@ def poles_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     for k, r in enumerate(runs):
         f = r.fit.poles / _TWO_PI
         size = 4 + 22 * np.abs(r.fit.residues) / largest
-        colour = stress_colour(k, len(runs))
+        colour = run_colour(k, len(runs))
         item = pg.ScatterPlotItem(f.real, f.imag, size=size, pen=pg.mkPen(colour),
                                   brush=pg.mkBrush(colour.red(), colour.green(), colour.blue(), 90))
         plot.addItem(item)
@@ -118,13 +139,13 @@ def poles_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     if run.parabola is not None:
         xi = run.parabola.xi_s
         legend.addItem(plot.plot(re, -(xi / 2) * re**2, pen=_MODEL),
-                       f"parabola {run_label(run)}: xi = {xi:.2e} +- {run.parabola.xi_std_s:.1e} s")
+                       f"parabola {run_label(run)}: xi = {xi:.3g} ± {run.parabola.xi_std_s:.2g} s")
     if run.circle is not None:
         radius = run.circle.radius_hz
         angle = np.linspace(-np.pi / 2, np.pi / 2, 300)
         circle = plot.plot(radius * np.cos(angle), -radius + radius * np.sin(angle),
-                           pen=pg.mkPen("#c0ff80", width=1.5))
-        legend.addItem(circle, f"circle {run_label(run)}: R = {radius:.3g} Hz")
+                           pen=_CIRCLE)
+        legend.addItem(circle, f"circle {run_label(run)}: R = {radius / 1e3:.3g} kHz")
     # The view frames the poles; the fitted curves run on beyond it.
     deepest = float(min(np.min(r.fit.poles.imag) for r in runs)) / _TWO_PI
     plot.setRange(xRange=(0.0, top), yRange=(1.15 * deepest, -0.05 * deepest))
@@ -151,53 +172,70 @@ def _second(run):
     return run.fit.poles[k], abs(complex(run.fit.pole_std[k]))
 
 
+def _log_plot(widget, row: int, left: str) -> pg.PlotItem:
+    """Log-log axes of ``left`` (kHz) against stress (kPa), the paper's units: values are
+    drawn as their log10, the axes labelled with the values."""
+    return _plot(widget, row, left, "stress σ (kPa)",
+                 axisItems={side: LogValueAxis(side) for side in ("left", "bottom")})
+
+
 def _log_points(plot, stress, f, std, colour, name, legend):
     """|f| against stress on log-log axes with one-sigma error bars (drawn in log space)."""
-    x, y = np.log10(stress), np.log10(f)
-    err = np.log10(f + std) - y
-    plot.addItem(pg.ErrorBarItem(x=x, y=y, top=err, bottom=np.log10(f) - np.log10(
-        np.maximum(f - std, f * 1e-3)), pen=pg.mkPen(colour)))
+    x, y = np.log10(stress / 1e3), np.log10(f / 1e3)
+    plot.addItem(pg.ErrorBarItem(x=x, y=y, top=np.log10(f + std) - np.log10(f),
+                                 bottom=np.log10(f) - np.log10(np.maximum(f - std, f * 1e-3)),
+                                 pen=pg.mkPen(colour)))
     legend.addItem(plot.plot(x, y, pen=None, symbol="o", symbolBrush=colour, symbolSize=8), name)
 
 
 def _log_fit(plot, law, stress, colour, name, legend):
     s = np.geomspace(stress.min(), stress.max(), 50)
-    legend.addItem(plot.plot(np.log10(s), np.log10(law.predict_hz(s)),
+    legend.addItem(plot.plot(np.log10(s / 1e3), np.log10(law.predict_hz(s) / 1e3),
                              pen=pg.mkPen(colour, width=1.5, style=pg.QtCore.Qt.PenStyle.DashLine)),
-                   f"{name}: Omega' = {law.omega_prime:.4f} +- {law.omega_prime_std:.4f}")
+                   f"{name}: Ω′ = {plus_minus(law.omega_prime, law.omega_prime_std)}")
 
 
-def _log_axes(plot, left: str) -> None:
-    plain_axes(plot, f"log10 {left}", "log10 stress (Pa)")
+def plus_minus(value: float, std: float) -> str:
+    """``value ± std`` with the std to two significant digits and the value to the same
+    decimals (a std of 2e-5 is not printed as 0.0000)."""
+    if not (np.isfinite(std) and std > 0):
+        return f"{value:.4g} ± {std:.2g}"
+    decimals = int(max(0, 1 - np.floor(np.log10(std))))
+    return f"{value:.{decimals}f} ± {std:.{decimals}f}"
 
 
 def exponents_text(analysis) -> str:
-    """The paper's Table row of this campaign: Omega', alpha, Omega, delta with errors."""
+    """The paper's Table with this campaign's row: Ω′, α, Ω, δ with their errors, under the
+    theory's rows (rich text: an HTML table)."""
     sc = analysis.scaling
     if sc is None:
         return "no stress scaling (fewer than two stresses)"
     ch = sc.characteristic
-    rows = [f"Omega' = {ch.omega_prime:.4f} +- {ch.omega_prime_std:.4f}  (r2 {ch.r2:.4f}, "
-            f"{ch.n_points} runs)"]
+    head = ["", "Ω′", "α", "Ω", "δ"]
     ex = sc.exponents
+    measured = [f"this campaign ({ch.n_points} runs, r² {ch.r2:.4f})",
+                plus_minus(ch.omega_prime, ch.omega_prime_std)]
     if ex is not None:
-        rows.append(f"alpha = {ex.alpha:.4f} +- {ex.alpha_std:.4f}   Omega = {ex.omega:.4f} +- "
-                    f"{ex.omega_std:.4f}   delta = {ex.delta:.4f} +- {ex.delta_std:.4f}")
+        measured += [plus_minus(ex.alpha, ex.alpha_std), plus_minus(ex.omega, ex.omega_std),
+                     plus_minus(ex.delta, ex.delta_std)]
     else:
-        rows.append("alpha, Omega, delta: no press calibration given")
+        measured += ["no press calibration"] + [""] * 2
+    rows = [head, measured]
     if sc.second_mode is not None:
-        rows.append(f"second mode Omega' = {sc.second_mode.omega_prime:.4f} +- "
-                    f"{sc.second_mode.omega_prime_std:.4f}")
-    return "   |   ".join(rows)
+        rows.append(["second mode", plus_minus(sc.second_mode.omega_prime,
+                                               sc.second_mode.omega_prime_std), "", "", ""])
+    rows += [[name, *(f"{v:g}" for v in values)] for name, *values in THEORY_ROWS]
+    html = "".join("<tr>" + "".join(f"<td style='padding: 0 12px'>{c}</td>" for c in row)
+                   + "</tr>" for row in rows)
+    return f"<table>{html}</table>"
 
 
 def scaling_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     """|f*| (and the second mode) against stress, log-log, with the power-law fits and the
     exponents table (paper Fig. scaling and the Table)."""
     widget = _layout()
-    widget.addLabel(exponents_text(analysis), row=0, col=0)
-    plot = widget.addPlot(row=1, col=0)
-    _log_axes(plot, "|f| (Hz)")
+    _note(widget, exponents_text(analysis))
+    plot = _log_plot(widget, 1, "|f| (kHz)")
     legend = _legend(widget, 2)
     runs = list(by_stress(analysis))
     stress, f, std = _series(runs, _star)
@@ -219,8 +257,8 @@ def collapse_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     sc = analysis.scaling
     note = (f"spread scaled / raw = {sc.collapse.ratio:.3f}" if sc is not None and
             sc.collapse is not None else "no collapse metric (fewer than two stresses)")
-    widget.addLabel(note, row=0, col=0)
-    _real_over_imaginary(widget, 1, analysis, ("M1/M0 (1)", "M2/M0 (1)"), "omega/|omega*| (1)",
+    _note(widget, note)
+    _real_over_imaginary(widget, 1, analysis, ("M1/M0 (1)", "M2/M0 (1)"), "ω/|ω*| (1)",
                          lambda run: (_TWO_PI * run.spectrum.f_hz / abs(run.fit.omega_star),
                                       run.spectrum.mass / run.spectrum.static_mass_kg))
     return widget
@@ -231,12 +269,11 @@ def paths_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     (paper Fig. up-down)."""
     widget = _layout()
     rev = analysis.scaling.reversibility if analysis.scaling is not None else None
-    note = (f"Omega' unload - load = {rev.difference:.4f} +- {rev.difference_std:.4f} "
-            f"({rev.difference_sigmas:.1f} sigma)" if rev is not None
+    note = (f"Ω′ unload - load = {plus_minus(rev.difference, rev.difference_std)} "
+            f"({rev.difference_sigmas:.1f} σ)" if rev is not None
             else "one branch only: no load/unload comparison")
-    widget.addLabel(note, row=0, col=0)
-    plot = widget.addPlot(row=1, col=0)
-    _log_axes(plot, "|f*| (Hz)")
+    _note(widget, note)
+    plot = _log_plot(widget, 1, "|f*| (kHz)")
     legend = _legend(widget, 2)
     for branch, colour in ((LoadBranch.LOAD, "#f0c040"), (LoadBranch.UNLOAD, "#e8574c")):
         runs = [r for r in by_stress(analysis)

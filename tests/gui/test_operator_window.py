@@ -5,6 +5,7 @@ import os
 import signal
 
 import numpy as np
+import pyqtgraph as pg
 import pytest
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtTest import QTest
@@ -12,6 +13,7 @@ from PySide6.QtWidgets import QApplication
 
 from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.campaign import Campaign
+from effmass.app.gui.analysis_views import FIGURES, plus_minus
 from effmass.app.gui.main_window import OperatorWindow
 from effmass.app.gui.stop_signals import window_stops_on_signals
 from effmass.app.records import CalibrationRecord
@@ -74,6 +76,18 @@ def _answer_soon(key):
     QMessageBox.question makes its buttons in C++, and a Python wrapper of an earlier box's
     deleted button at the same address can come back for them)."""
     QTimer.singleShot(50, lambda: QTest.keyClick(QApplication.activeModalWidget(), key))
+
+
+def _assert_left_axes_clear_of_their_labels(figure):
+    """Every left axis of ``figure`` (drawn) is as wide as its widest tick label, the tick's
+    offset and its axis label need (pyqtgraph's own sum): the label overlaps no tick text."""
+    for item in figure.ci.items:
+        if isinstance(item, pg.PlotItem):
+            axis = item.getAxis("left")
+            needed = (axis.textWidth + axis.style["tickTextOffset"][0]
+                      + max(0, axis.style["tickLength"]) + 0.8 * axis.label.boundingRect().height())
+            assert axis.textWidth > 0 and axis.width() >= needed, (axis.labelText, axis.width(),
+                                                                   needed)
 
 
 def _cell(table, row, col):
@@ -180,11 +194,23 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     assert selected.spectrum.stress_pa == pytest.approx(second.stress_pa)
     model = [c for c in fit_view.ci.getItem(1, 0).listDataItems() if c.name() == "M2 model"]
     np.testing.assert_array_equal(model[0].yData, selected.fit.reconstructed.imag)
-    assert "Omega' = " in window.analysis.views["scaling"].ci.getItem(0, 0).text
     assert analysis.scaling is not None
+    characteristic = analysis.scaling.characteristic
+    table = window.analysis.views["scaling"].ci.getItem(0, 0).text
+    assert "<td style='padding: 0 12px'>this campaign (2 runs, r² " in table
+    assert plus_minus(characteristic.omega_prime, characteristic.omega_prime_std) in table
     for name in window.analysis.views:
         window.analysis.tabs.setCurrentWidget(window.analysis.views[name])
         save_screenshot(window, f"analysis_{name}")
+        _assert_left_axes_clear_of_their_labels(window.analysis.views[name])
+    for make in FIGURES.values():      # as `effmass figures` lays them out
+        figure = make(analysis)
+        figure.show()
+        QApplication.processEvents()
+        figure.grab()
+        _assert_left_axes_clear_of_their_labels(figure)
+        figure.close()
+        figure.deleteLater()
 
     # The same views as files, headless, from the campaign folder.
     from effmass.app.cli import main
