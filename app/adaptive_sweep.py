@@ -14,8 +14,7 @@ Stages (``metadata["stage"]`` of each stage file):
 
 1. ``coarse``: the minimum point density everywhere (:func:`coarse_frequencies`: every
    ``coarse_every``-th point of the standard grid where that finds the modes, a log spacing
-   below), with a settle floor (``coarse_settle_min_s``), so no mode the standard plan would
-   resolve is missed entirely;
+   below), so no mode the standard plan would resolve is missed entirely;
 2. ``peak``: the standard grid across the main peak of the coarse fit's ``omega*``
    (``|f - Re f*| <= PEAK_WIDTHS |Im f*|``, at most ``PEAK_POINTS`` of it): the model-order
    check of the analysis (``analysis.poles._order_spread``) sees the structure under the
@@ -69,7 +68,7 @@ FALSE_ALARM = 0.01
 BROADEST_XI_S = 2.2e-5
 """Damping parameter of the most damped of the paper's materials (tungsten powder), s: a mode
 at ``f`` has the half-power width ``xi f^2`` (paper Eq. quadratic) or less."""
-COARSE_RATIO = 1.3
+COARSE_RATIO = 1.5
 """Frequency ratio of neighbouring coarse points where the coarse stride resolves no mode."""
 
 
@@ -94,12 +93,6 @@ class AdaptiveOptions:
         :func:`coarse_frequencies`.
     coarse_cycles : float or None
         Measure cycles of the coarse pass (None: those of the settings).
-    coarse_settle_min_s : float
-        Least settle of a coarse point, s. A coarse step jumps ``coarse_every`` grid steps,
-        and the transient it starts near the main peak decays as ``exp(-pi xi f^2 t)``
-        (1-4 ms at 2-4 kHz for the paper's materials): waited out before the record, it no
-        longer fails the settle check and costs a record again (docs/bench/modes.md:
-        retries of the coarse pass across 2-4 kHz 15 -> 6 on tungsten).
     cycle_options : tuple of float
         Measure cycles a designed stage may use.
     max_stages : int
@@ -117,7 +110,6 @@ class AdaptiveOptions:
     time_budget_s: float | None = None
     coarse_every: int = 8
     coarse_cycles: float | None = None
-    coarse_settle_min_s: float = 0.006
     cycle_options: tuple = (10.0, 20.0, 40.0, 80.0)
     max_stages: int = 6
     stage_share: float = 0.1
@@ -135,10 +127,6 @@ class AdaptiveOptions:
         if self.target_rel_std == 0 and budget is None:
             raise PlanError("an adaptive sweep needs a target uncertainty "
                             "(--target-uncertainty) or a time budget (--time-budget-s)")
-        if not (isinstance(self.coarse_settle_min_s, int | float)
-                and 0 <= self.coarse_settle_min_s < 1):
-            raise PlanError(f"coarse_settle_min_s = {self.coarse_settle_min_s!r} must be a "
-                            "settle time of 0 s to 1 s")
         if not (isinstance(self.coarse_every, int) and self.coarse_every >= 1):
             raise PlanError(f"coarse_every = {self.coarse_every!r} must be a whole number >= 1")
         if not self.cycle_options or min(self.cycle_options) <= 0:
@@ -413,11 +401,8 @@ class AdaptiveSweep:
                 near = int(np.argmin(np.abs(measured.f_hz - plan.frequencies_hz[0])))
                 if np.isfinite(measured.drive_vpp[near]):
                     drive = float(min(measured.drive_vpp[near], self.settings.max_drive_vpp))
-            settle_min_s = self.settings.settle_min_s
-            if role == "coarse":
-                settle_min_s = max(settle_min_s, self.options.coarse_settle_min_s)
             settings = replace(self.settings, measure_cycles=float(cycles),
-                               initial_drive_vpp=drive, settle_min_s=settle_min_s)
+                               initial_drive_vpp=drive)
             self.folder.mkdir(parents=True, exist_ok=True)
             writer = RunFileWriter(path, self.sample, self.load, calibrations=self.calibrations)
             meta = {**self.metadata, "mode": MODE, "stage": role, "stage_index": k, **note}

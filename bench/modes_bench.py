@@ -8,9 +8,10 @@ For each plant and repeat (plant seed: the noise, and the sample's remainder mod
 packing itself), the standard plan runs first; the adaptive plan is then asked for the
 standard run's achieved std(|omega*|)/|omega*| (no budget); then one multisine (defaults of
 app/multisine_sweep.py) and one combined measurement (app/combined_sweep.py) on the linear
-plant, and each on the plant with the amplitude dependence (``softening`` 0.02); the
-multisines' distortion per band is listed. A plant is a preset or a simulated packing
-(``packing:<material>:<grains>``, as ``effmass demo --sample``). Time is the instrument clock
+plant, and each on the plant with the amplitude dependence (``softening`` 0.02, the first
+``--softening-repeats`` seeds); the multisines' distortion per band is listed. A plant is a
+preset or a simulated packing (``packing:<material>:<grains>``, as ``effmass demo
+--sample``). Time is the instrument clock
 (virtual seconds); the error is against the plant's exact omega*; coverage is the fraction of
 the repeats whose error is within 1, 2 and 3 of the reported std. ``--modes`` runs a subset
 (the standard always runs: the others are measured against it); ``--out`` writes elsewhere
@@ -29,11 +30,12 @@ from pathlib import Path
 import numpy as np
 
 from effmass.analysis.pole_fit import fit_poles
-from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep
+from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep, coarse_frequencies
 from effmass.app.combined_sweep import measure_combined
 from effmass.app.commands.wiring import simulated_session
 from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.point_plan import PointPlan
 from effmass.app.recording import sweep_to_file
 from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
@@ -101,7 +103,7 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
 MODES = ("adaptive", "multisine", "combined")
 
 
-def run(plants, repeats, modes=MODES, softening=True, progress=print) -> list[dict]:
+def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print) -> list[dict]:
     rows = []
     for plant in plants:
         for seed in range(repeats):
@@ -111,7 +113,7 @@ def run(plants, repeats, modes=MODES, softening=True, progress=print) -> list[di
                 for mode in modes:
                     target = std["rel_std"] if mode == "adaptive" else None
                     done.append(_measure(plant, seed, mode, Path(d), target=target))
-                    if softening and mode != "adaptive":
+                    if seed < softening_repeats and mode != "adaptive":
                         done.append(_measure(plant, seed, mode, Path(d), softening=SOFTENING))
             for r in done:
                 progress(f"{plant} seed {seed} {r['mode']}: {r['sweep_s']:.1f} s "
@@ -120,6 +122,53 @@ def run(plants, repeats, modes=MODES, softening=True, progress=print) -> list[di
                          flush=True)
             rows += done
     return rows
+
+
+COARSE_VARIANTS = {
+    # name: (frequencies of the grid, sweep order descending?, settings)
+    "every 8th, ascending (before)": (lambda g: np.unique(np.append(g[::8], g[-1])), False, {}),
+    "log 1.5 below 1.9 kHz, ascending (now)": (lambda g: coarse_frequencies(g, 8), False, {}),
+    "log 1.5, ascending, 6 ms settle floor": (lambda g: coarse_frequencies(g, 8), False,
+                                              {"settle_min_s": 0.006}),
+    "log 1.5, descending, 6 ms settle floor": (lambda g: coarse_frequencies(g, 8), True,
+                                               {"settle_min_s": 0.006}),
+}
+
+
+def coarse_trial(plant: str, seed: int, name: str, folder: Path) -> dict:
+    """The coarse pass alone, one variant: its clock time, per band, and records again."""
+    pick, descending, extra = COARSE_VARIANTS[name]
+    f = pick(np.sort(FrequencyPlan().frequencies()))
+    f = f[::-1] if descending else f
+    with simulated_session(folder / "rig", preset=plant, fast=True, seed=seed,
+                           timing="realistic") as (sim, _, rig):
+        out = folder / "coarse.h5"
+        sample = Sample(material=plant, static_mass_kg=sim.plant.sample.static_mass_kg)
+        t0 = sim.clock.now()
+        sweep_to_file(rig, RunFileWriter(out, sample, LoadState()),
+                      PointPlan(tuple(float(x) for x in f)), SweepSettings(**extra),
+                      cup_mass=sim.plant.cup_mass_kg)
+        total = sim.clock.now() - t0
+    run = read_run(out)
+    return {"plant": plant, "seed": seed, "variant": name, "points": int(f.size),
+            "sweep_s": total, "retries": int(np.sum(run.quality["retries"]))}
+
+
+def coarse_report(rows, command: str, date: str) -> str:
+    lines = ["# Adaptive plan: the coarse pass alone", "",
+             f"Reading of {date}. Written by `{command}` (bench/modes_bench.py); simulated rig, "
+             "fast mode, realistic timing; clock time of the coarse pass alone (virtual s) and "
+             "its records taken again (settle check, level alarm).", "",
+             "| plant | seed | variant | points | sweep time (s) | records again |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {r['plant']} | {r['seed']} | {r['variant']} | {r['points']} | "
+              f"{r['sweep_s']:.2f} | {r['retries']} |" for r in rows]
+    lines += ["", "| variant | median time over the runs (s) | median records again |", "|---|---|---|"]
+    for name in COARSE_VARIANTS:
+        group = [r for r in rows if r["variant"] == name]
+        lines.append(f"| {name} | {np.median([r['sweep_s'] for r in group]):.2f} | "
+                     f"{np.median([r['retries'] for r in group]):.0f} |")
+    return "\n".join(lines) + "\n"
 
 
 def _within(group, k: float) -> str:
@@ -223,23 +272,41 @@ def main() -> None:
                         default=["tungsten", "glass", "steel", "packing:tungsten:100"])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
-    parser.add_argument("--no-softening", action="store_true",
-                        help="skip the amplitude-dependent plant")
+    parser.add_argument("--softening-repeats", type=int, default=2,
+                        help="repeats (the first seeds) also measured on the amplitude-"
+                             "dependent plant (multisine, combined)")
     parser.add_argument("--out", type=Path, default=OUT, help="folder of the .md and .json")
     parser.add_argument("--render", action="store_true",
                         help="rewrite modes.md from modes_results.json")
+    parser.add_argument("--coarse", action="store_true",
+                        help="the adaptive plan's coarse pass alone, in its variants "
+                             "(modes_coarse.md)")
     args = parser.parse_args()
+    if args.coarse:
+        command = ("python -m bench.modes_bench --coarse --plants " + " ".join(args.plants)
+                   + f" --repeats {args.repeats}")
+        rows = []
+        for plant in args.plants:
+            for seed in range(args.repeats):
+                for name in COARSE_VARIANTS:
+                    with tempfile.TemporaryDirectory() as d:
+                        rows.append(coarse_trial(plant, seed, name, Path(d)))
+                    print(rows[-1], flush=True)
+        date = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "modes_coarse.md").write_text(coarse_report(rows, command, date))
+        return
     command = ("python -m bench.modes_bench --plants " + " ".join(args.plants)
                + f" --repeats {args.repeats}"
                + ("" if list(args.modes) == list(MODES) else " --modes " + " ".join(args.modes))
-               + (" --no-softening" if args.no_softening else ""))
+               + f" --softening-repeats {args.softening_repeats}")
     args.out.mkdir(parents=True, exist_ok=True)
     if args.render:
         data = json.loads((args.out / "modes_results.json").read_text())
         rows, command, date = data["rows"], data["command"], data["date"]
     else:
         date = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-        rows = run(args.plants, args.repeats, args.modes, not args.no_softening)
+        rows = run(args.plants, args.repeats, args.modes, args.softening_repeats)
         (args.out / "modes_results.json").write_text(
             json.dumps({"command": command, "date": date, "rows": rows}, indent=1))
     (args.out / "modes.md").write_text(report(rows, command, date) + NOTES)

@@ -82,7 +82,6 @@ def test_the_fill_in_measures_the_grid_around_an_unexplained_point():
     ({}, "needs a target"), ({"target_rel_std": 2.0}, "between 0 and 1"),
     ({"time_budget_s": -1.0}, "positive"), ({"time_budget_s": 5.0, "coarse_every": 0}, ">= 1"),
     ({"time_budget_s": 5.0, "cycle_options": ()}, "positive measure cycles"),
-    ({"time_budget_s": 5.0, "coarse_settle_min_s": -0.1}, "settle time of 0 s to 1 s"),
 ])
 def test_bad_adaptive_options_are_refused(options, words):
     with pytest.raises(PlanError, match=words):
