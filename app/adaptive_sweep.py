@@ -14,7 +14,7 @@ Stages (``metadata["stage"]`` of each stage file):
 
 1. ``coarse``: the minimum point density everywhere (:func:`coarse_frequencies`: every
    ``coarse_every``-th point of the standard grid where that finds the modes, a log spacing
-   below), so no mode the standard plan would resolve is missed entirely;
+   below; from the top down), so no mode the standard plan would resolve is missed entirely;
 2. ``peak``: the standard grid across the main peak of the coarse fit's ``omega*``
    (``|f - Re f*| <= PEAK_WIDTHS |Im f*|``, at most ``PEAK_POINTS`` of it): the model-order
    check of the analysis (``analysis.poles._order_spread``) sees the structure under the
@@ -460,7 +460,10 @@ class AdaptiveSweep:
                 return "empty"
             return self._run_stage(k, frequencies, role, cycles, stages, measured, note)
 
-        coarse = coarse_frequencies(self.grid_hz, opts.coarse_every)
+        # From the top down: the level is found first where a record lasts a millisecond,
+        # not a tenth of a second per try at the lowest frequency, and the drive carried down
+        # (docs/bench/modes_coarse.md: a second less on tungsten).
+        coarse = coarse_frequencies(self.grid_hz, opts.coarse_every)[::-1]
         cycles0 = opts.coarse_cycles or self.settings.measure_cycles
         if stage(coarse, "coarse", cycles0, None, {}) != "completed":
             return self._aborted(stages)

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from effmass.analysis.errors import AnalysisError
 from effmass.analysis.pole_fit import fit_poles
 from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep, coarse_frequencies
 from effmass.app.combined_sweep import measure_combined
@@ -92,12 +93,18 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
                      "reason": result.reason, "check": result.check}
         sweep_s = sim.clock.now() - t0
         wall = time.perf_counter() - wall
-    fit = fit_poles(spectrum_of(read_run(out)))
     mode = f"{mode} (softening {softening:g})" if softening else mode
-    return {"plant": plant, "seed": seed, "mode": mode, "points": int(fit.f_hz.size),
-            "sweep_s": sweep_s, "wall_s": wall, "rel_std": fit.abs_omega_star_std / fit.abs_omega_star,
-            "f_star_hz": fit.f_star_hz, "error_hz": (fit.abs_omega_star - truth) / (2 * np.pi),
-            "z": (fit.abs_omega_star - truth) / fit.abs_omega_star_std, **extra}
+    row = {"plant": plant, "seed": seed, "mode": mode, "sweep_s": sweep_s, "wall_s": wall, **extra}
+    try:
+        fit = fit_poles(spectrum_of(read_run(out)))
+    except AnalysisError as exc:     # a run whose fit vouches for no resonance: a miss
+        nan = float("nan")
+        return {**row, "points": int(read_run(out).completed_points), "rel_std": nan,
+                "f_star_hz": nan, "error_hz": nan, "z": nan, "fit_error": str(exc)}
+    return {**row, "points": int(fit.f_hz.size),
+            "rel_std": fit.abs_omega_star_std / fit.abs_omega_star, "f_star_hz": fit.f_star_hz,
+            "error_hz": (fit.abs_omega_star - truth) / (2 * np.pi),
+            "z": (fit.abs_omega_star - truth) / fit.abs_omega_star_std}
 
 
 MODES = ("adaptive", "multisine", "combined")
@@ -127,7 +134,8 @@ def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print) -> li
 COARSE_VARIANTS = {
     # name: (frequencies of the grid, sweep order descending?, settings)
     "every 8th, ascending (before)": (lambda g: np.unique(np.append(g[::8], g[-1])), False, {}),
-    "log 1.5 below 1.9 kHz, ascending (now)": (lambda g: coarse_frequencies(g, 8), False, {}),
+    "log 1.5 below 1.9 kHz, ascending": (lambda g: coarse_frequencies(g, 8), False, {}),
+    "log 1.5, descending (now)": (lambda g: coarse_frequencies(g, 8), True, {}),
     "log 1.5, ascending, 6 ms settle floor": (lambda g: coarse_frequencies(g, 8), False,
                                               {"settle_min_s": 0.006}),
     "log 1.5, descending, 6 ms settle floor": (lambda g: coarse_frequencies(g, 8), True,
@@ -223,6 +231,8 @@ def report(rows, command: str, date: str) -> str:
         lines.append(f"| {r['plant']} | {r['seed']} | {r['mode']} | {r['points']} | "
                      f"{r['sweep_s']:.1f} | {r['sweep_s'] / ref:.2f} | {r['rel_std']:.2e} | "
                      f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} |")
+    lines += [f"- {r['plant']} seed {r['seed']} {r['mode']}: no fit ({r['fit_error']})"
+              for r in rows if "fit_error" in r]
     ms = [r for r in rows if r["mode"].startswith("multisine")]
     if ms:
         lines += ["", "## Multisine distortion per band", "",
@@ -237,32 +247,53 @@ def report(rows, command: str, date: str) -> str:
 
 
 NOTES = """
-Notes (what the figures say, and what they do not):
+## Notes (what the figures say, and what they do not)
 
-- The standard plan's std of omega* is mostly model-order error (analysis.poles._order_spread:
-  how far omega* moves across nested models), not noise; the Fisher design predicts only the
-  noise part, so app/adaptive_sweep.py scales its prediction to the fit's own std. What buys the
-  adaptive plan its time is the coarse pass (every 8th grid point) plus the standard grid across
-  omega*'s peak: the design stages are rarely needed at the standard plan's uncertainty. About
-  three quarters of the adaptive time is the coarse pass's 188 points, mostly instrument
-  overhead of widely spaced points (blocks of 1-3 points) and the low-frequency settles.
-- The multisine's time is its level records, settle (5 periods) and 4 averaged periods of 0.2 s;
-  its lines (the odd multiples of 5 Hz) are offset by 5 Hz from the standard grid.
-- On the linear plant the detection lines show a D/N of 1.2-2.4 in most bands: the emulated
-  scope samples in step with the period (dt = T/8000 exactly) and its 8-bit codes repeat in every
-  period, so their quantization error is periodic, does not average out and lands on the
-  detection lines. It is counted in the lines' std (the best linear approximation's), which keeps
-  |M - M_true|/std near 1; a real scope's clock is not locked to the generator's.
+- Adaptive: its time is mostly the coarse pass, and the coarse pass's time is set by how many
+  frequency lists and lone records it takes, not by its points: the runner ends a list where
+  the rig's gain would drift by more than 2 dB across it (app.blocks.LEVEL_DRIFT_DB), which
+  near the resonances is every one or two coarse points, a list or a lone record costs
+  0.1-0.13 s beyond its dwell, and each level alarm or failed settle check a record again.
+  Widening the stride where M(omega) is smooth (a stride growing with f^2 above 3.7 kHz: 71
+  points instead of 175) took the same 8 s on tungsten (trial, not kept). What did save time
+  (docs/bench/modes_coarse.md, `python -m bench.modes_bench --coarse`): the log spacing below
+  1.9 kHz (1.5 between points; there the 80 Hz stride resolves no mode of any of the paper's
+  damping laws, and every point was a lone record): median 9.7 -> 7.7 s; and sweeping it from
+  the top down (the level found first where a record lasts a millisecond): 6.7 s. (One glass
+  adaptive run of a trial that also had a 6 ms settle floor ended with a run file whose fit
+  vouched for no resonance; four more top-down glass and steel runs did not.) The
+  earlier try's split at sqrt(2 stride / xi) = 2.7 kHz (log spacing below) missed glass's
+  omega* at 2.37 kHz (half-width 39 Hz): error 800 std; the split is now 1.9 kHz.
+- Adaptive: the standard plan's std of omega* is mostly model-order error
+  (analysis.poles._order_spread), which moves by factors between runs of one plant (the
+  target the adaptive plan is given varies with it) and does not fall monotonically as
+  points are added: after a design stage the fit's std can rise again. The design stages
+  (Fisher information scaled to the fit's std) are needed only where the standard run's std
+  happened to be small; they then cost 4-8 s, which is where the adaptive plan exceeds a
+  third of the standard's time. Predicted costs are scaled by the coarse pass's clock time
+  over its prediction (3-5x: the timing model leaves out the level control).
+- The packing (100 tungsten grains, a physical packing from simulators/plant/packing): its
+  standard plan is shorter (about 20 s: a flatter response, long frequency lists) and its
+  std of omega* large (0.04-0.4 relative: the many modes of so few grains, the model-order
+  spread), so the same coarse pass is a larger share of it; where the coarse and peak fit
+  finds no resonance it vouches for, the adaptive plan fills in the whole grid (the standard
+  plan's view), then more than the standard's time.
+- Combined: the multisine, then an information criterion (app/combined_sweep.py,
+  analysis/design.py): the Fisher-predicted std of |omega*| of the pole model fitted to every
+  line, with each distorted band's lines (D/N > 10) counted at the noise sigma sqrt(D/N),
+  against the larger of the same with every line at its noise and the standard plan's
+  predicted one (the stepped noise predicted from the lines' at the stepped level); within
+  25 % the multisine is the result. Otherwise design_stage picks the standard-grid points and
+  measure cycles inside the distorted bands that restore it at the least predicted time, and
+  the stepped sine measures them (where the lines show no resonance to weigh: the whole
+  standard grid of those bands). On the linear plant no band is distorted, so combined is the
+  multisine.
 - The amplitude-dependent plant (softening 0.02) at the multisine's level (the drive at the
-  shaker's 50 % limits, 2 Vpp: far above the stepped sine's 10 m/s^2 per line in total) distorts
-  every band, most at omega*'s (D/N up to 1e6), and biases omega* (the best linear approximation
-  at that level); the combined mode then measures those bands again by the stepped sine (all
-  of them on tungsten: then it costs as much as the standard plan). The "error" on that plant
-  is against the small-amplitude pole: at the stepped sine's 10 m/s^2 the resonance has moved
-  down already (the amplitude dependence itself, up to 2 % on resonance), so the stepped-sine
-  points of the combined runs sit below that truth too; coverage there is not meaningful.
-- Combined on the linear plant confirms no band (D/N stays under its threshold of 10), so it is
-  the multisine.
+  shaker's 50 % limits: far above the stepped sine's 10 m/s^2 per line) distorts omega*'s band
+  most and biases the multisine's omega* (the best linear approximation at that level). Its
+  "error" is against the small-amplitude pole, while at the stepped sine's 10 m/s^2 the
+  resonance has moved down already (the amplitude dependence itself), so the stepped points
+  of the combined runs sit below that truth too; coverage there is not meaningful.
 """
 
 
