@@ -22,7 +22,7 @@ from effmass.app.calibration.press import CUP_INNER_DIAMETER_M, calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
 from effmass.app.calibration.sensor_check import check_known_mass
 from effmass.app.errors import CalibrationError, StorageError
-from effmass.app.gui.fields import CheckedField, positive_number
+from effmass.app.gui.fields import CheckedField, positive_number, reveal_on_press
 from effmass.app.gui.sweep_plots import fast_curve, plain_axes
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import calibration_sweep
@@ -84,6 +84,9 @@ class CalibrationsPanel(QWidget):
         self.cup_button.clicked.connect(self.start_cup)
         self.mass_button.clicked.connect(self.start_known_mass)
         self.press_button.clicked.connect(self.start_press)
+        self.fields = (self.folder, self.step_hz, self.known_mass, self.force_limit)
+        for button in (self.cup_button, self.mass_button, self.press_button):
+            reveal_on_press(button, lambda: self.fields)
         self.results = {name: QLabel("not measured in this session") for name in ("cup", "mass", "press")}
         plots = pg.GraphicsLayoutWidget()
         plots.setBackground("#101010")
@@ -102,7 +105,7 @@ class CalibrationsPanel(QWidget):
         self._press_timer.timeout.connect(self._draw_readings)
         self._reading.connect(self._on_reading, Qt.ConnectionType.QueuedConnection)
         grid = QGridLayout()
-        for row, field in enumerate((self.folder, self.step_hz, self.known_mass, self.force_limit)):
+        for row, field in enumerate(self.fields):
             grid.addWidget(field, row, 0, 1, 3)
             field.changed.connect(self.update_buttons)
         for col, (button, name) in enumerate(((self.cup_button, "cup"), (self.mass_button, "mass"),
@@ -127,8 +130,7 @@ class CalibrationsPanel(QWidget):
         return None
 
     def update_buttons(self) -> None:
-        fields = (self.folder, self.step_hz, self.known_mass, self.force_limit)
-        problems = [f"{f.label}: {f.problem}" for f in fields if f.problem]
+        problems = [f"{f.label}: {f.problem}" for f in self.fields if f.problem]
         if self.window.worker.running:
             problems.insert(0, "a sweep or cycle is running")
         for button in (self.cup_button, self.mass_button, self.press_button):

@@ -23,7 +23,7 @@ from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.calibration.press import PressCalibration
 from effmass.app.campaign import Campaign
 from effmass.app.errors import EffmassError
-from effmass.app.gui.fields import CheckedField, positive_number
+from effmass.app.gui.fields import CheckedField, positive_number, reveal_on_press
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.records import CalibrationRecord
 from effmass.app.storage.sample import Sample
@@ -81,6 +81,7 @@ class CampaignPanel(QWidget):
                                      "about 2 MB more per 1490-point sweep; for the scope view offline)")
         self.create_button = QPushButton("Create the campaign in this folder")
         self.create_button.clicked.connect(self.create_campaign)
+        reveal_on_press(self.create_button, lambda: self.create_fields)
         self.create_reason = QLabel("")
         form = QVBoxLayout()
         for field in self.create_fields:

@@ -106,8 +106,10 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     assert _cell(table, rows["generator"], 3) == "off"
     assert _cell(table, rows["generator"], 4) == "empty"
 
+    assert panel.turns.message.text() == "" and panel.turns.problem   # not edited yet
     _type(qtbot, panel.turns, "1")
     assert panel.turns.problem == "open or create a campaign first"
+    assert panel.turns.message.text() == panel.turns.problem
     panel.folder_edit.setText(str(folder))
     _click(qtbot, panel.open_button)
     window.tabs.setCurrentWidget(panel)
@@ -267,6 +269,10 @@ def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, 
         window.tabs.setCurrentWidget(cal)
         assert not cal.cup_button.isEnabled()
         assert "calibrations folder: enter the folder" in cal.why_label.text()
+        assert cal.folder.message.text() == ""      # nothing typed yet: no red beside it
+        _click(qtbot, cal.cup_button)               # pressed although disabled: it says why
+        assert cal.folder.message.text() == cal.folder.problem == ("enter the folder the "
+                                                                  "calibration records go to")
         _type(qtbot, cal.folder, str(tmp_path / "cal"))
         assert cal.cup_button.isEnabled() and not cal.mass_button.isEnabled()
         assert "sweep the empty cup first" in cal.why_label.text()
@@ -325,6 +331,11 @@ def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, 
         assert not panel.create_button.isEnabled()
         assert panel.create_reason.text() == ("cannot create yet: enter the campaign folder "
                                              "above")
+        empty = [f for f in panel.create_fields if f.problem]
+        assert [f.label for f in empty] == ["material", "static mass M0 (kg)"]
+        assert [f.message.text() for f in empty] == ["", ""]      # not edited yet
+        _click(qtbot, panel.create_button)
+        assert [f.message.text() for f in empty] == [f.problem for f in empty]
         panel.folder_edit.setText(str(tmp_path / "new"))
         _type(qtbot, panel.material, "tungsten powder")
         _type(qtbot, panel.static_mass, "-1")
