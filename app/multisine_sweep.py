@@ -224,23 +224,39 @@ def _rel_std(spectra, ms, cup, static_mass_kg) -> float:
 
 
 def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, static_mass_kg):
-    """``spectra`` and as many more periods as the fit asks for ``options.target_rel_std``:
-    the noise part of the std falls as 1/sqrt(periods), so ``P (rel / target)^2`` periods
-    are planned (at most ``max_periods``); the rest of the std (the model order's) does not,
-    so the periods stop when the last ones lowered it by less than a tenth of what they
-    should have. Returns the spectra and the fit's std reached."""
+    """``spectra`` and as many more periods as the fit says ``options.target_rel_std`` needs.
+
+    The fit's std has a noise part, whose variance falls as 1/P, and a model part (the model
+    order's, ``analysis.poles``) that more periods do not lower: with ``s`` the std of all
+    ``P`` periods and ``h`` that of their last half, ``n^2 = h^2 - s^2`` is the noise's share
+    and ``m^2 = s^2 - n^2`` the rest. Periods are planned to ``P n^2 / (target^2 - m^2)`` (at
+    most ``max_periods``, one scope record at a time) and none where the rest alone is above
+    the target. Returns the spectra and the fit's std reached."""
     rel = _rel_std(spectra, ms, cup, static_mass_kg)
     while rel > options.target_rel_std and spectra.periods < options.max_periods:
         p = spectra.periods
-        want = math.ceil(p * min((rel / options.target_rel_std) ** 2, 1e6))
-        extra = min(max(2, min(want, options.max_periods) - p), RECORD_POINTS // drive.n)
-        si, overload = drive.record(extra, options.settle_periods)
+        if p < 4:       # a half of fewer than 2 periods has no scatter: take the std as noise
+            noise2, model2 = rel**2, 0.0
+        else:
+            half = _rel_std(spectra.drop(p - p // 2), ms, cup, static_mass_kg)
+            noise2 = min(max(half**2 - rel**2, 0.0) * (p // 2) / (p - p // 2), rel**2)
+            model2 = rel**2 - noise2
+        room = options.target_rel_std**2 - model2
+        if room <= 0 or not math.isfinite(rel):
+            log.info("the multisine's omega* std %.3g is not noise that more periods lower "
+                     "(%.0f %% of its variance); target %.3g not reached", rel,
+                     100 * noise2 / rel**2 if math.isfinite(rel) else 0, options.target_rel_std)
+            break
+        want = math.ceil(p * noise2 / room)
+        # At least 2 periods a record (the clock's drift), within max_periods.
+        extra = min(max(want - p, 2), RECORD_POINTS // drive.n, options.max_periods - p)
+        if want <= p or extra < 2:
+            break
+        si, overload = drive.record(extra, 0)
         if any(overload.values()):
             break
         spectra = join([spectra, _spectra(si, drive.n, ms)])
-        before, rel = rel, _rel_std(spectra, ms, cup, static_mass_kg)
-        if before - rel < 0.1 * before * (1 - math.sqrt(p / spectra.periods)):
-            break
+        rel = _rel_std(spectra, ms, cup, static_mass_kg)
     return spectra, rel
 
 

@@ -3,11 +3,14 @@ the generator's) with its converter's noise: a linear plant raises no distortion
 clock's offset is found, M per line keeps the plant's truth within its std."""
 
 import json
+import logging
 
 import h5py
 import numpy as np
 import pytest
 
+from effmass.analysis.model import oscillator_pole, pole_expansion
+from effmass.analysis.spectrum import Spectrum
 from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.storage import layout
@@ -69,21 +72,40 @@ def test_a_late_digitizer_reply_costs_its_record_which_is_measured_again(
     assert times[True] > times[False] + record_s
 
 
-def test_a_target_uncertainty_asks_for_more_periods_while_they_lower_the_fits_std(
+def _metadata(path):
+    with h5py.File(path, "r") as f:
+        return json.loads(f[layout.RUN].attrs["metadata_json"])
+
+
+def test_a_target_uncertainty_adds_the_periods_the_noise_part_of_the_std_asks_for(
         start_simulated_rig, open_rig_on, tmp_path):
-    """Far below what noise alone sets: periods are added up to ``max_periods`` or until they
-    stop lowering the std; within reach of the first record: no period more."""
-    simulated = start_simulated_rig(preset="tungsten", fast=True, seed=0)
+    """One clean mode (a replayed table: the fit's std of omega* is noise) at a low level:
+    asked for 0.8 of the std of 4 periods, the std says how many more periods it needs and
+    they lower it; beyond one scope record they come in several."""
+    pole, residue = oscillator_pole(0.05, 3000.0, 8.0)
+    f = np.linspace(10.0, 20000.0, 20000)
+    simulated = start_simulated_rig(replay=Spectrum(f, pole_expansion(2 * np.pi * f, [pole],
+                                                                      [residue])), fast=True)
     rig = open_rig_on(simulated)
-    for target, name in ((1e-7, "far"), (0.5, "near")):
-        # 14: more than one record holds (8 periods of 8000 samples): the periods come in two.
-        options = MultisineOptions(target_rel_std=target, max_periods=14)
-        _measure(simulated, rig, tmp_path / f"{name}.h5", options)
-        with h5py.File(tmp_path / f"{name}.h5", "r") as f:
-            meta = json.loads(f[layout.RUN].attrs["metadata_json"])
-        assert meta["target_rel_std"] == target and 0 < meta["achieved_rel_std"]
-        if name == "near":
-            assert meta["periods"] == options.periods and meta["achieved_rel_std"] <= target
-        else:
-            assert options.periods < meta["periods"] <= options.max_periods
-            assert meta["achieved_rel_std"] > target
+    four = MultisineOptions(peak_fraction=0.01, target_rel_std=0.5)
+    _measure(simulated, rig, tmp_path / "four.h5", four)
+    first = _metadata(tmp_path / "four.h5")
+    assert first["periods"] == 4 and first["achieved_rel_std"] <= 0.5
+    more = MultisineOptions(peak_fraction=0.01, target_rel_std=0.8 * first["achieved_rel_std"],
+                            max_periods=20)
+    _measure(simulated, rig, tmp_path / "more.h5", more)
+    meta = _metadata(tmp_path / "more.h5")
+    assert 4 < meta["periods"] <= 20 and meta["achieved_rel_std"] < first["achieved_rel_std"]
+
+
+def test_no_periods_are_added_where_the_std_is_the_model_orders(start_simulated_rig,
+                                                                open_rig_on, tmp_path, caplog):
+    """On the preset (many modes, the std of omega* the model order's): a target far below
+    it adds no period, and says why."""
+    caplog.set_level(logging.INFO, logger="effmass.app.multisine_sweep")
+    simulated = start_simulated_rig(preset="tungsten", fast=True, seed=0)
+    _measure(simulated, open_rig_on(simulated), tmp_path / "far.h5",
+             MultisineOptions(target_rel_std=1e-7))
+    meta = _metadata(tmp_path / "far.h5")
+    assert meta["periods"] == MultisineOptions().periods and meta["achieved_rel_std"] > 1e-7
+    assert "not noise that more periods lower" in caplog.text
