@@ -291,9 +291,7 @@ def pareto(base: SweepSettings) -> dict:
                                    adaptive_settle=adaptive, monitor_drive=False,
                                    record_quantum=0.05)
                 points, summary, _, virtual = _sweep(sim, rig, PARETO_PLAN, settings)
-                f = np.array([p.frequency_hz for p in points])
-                err = np.abs(np.array([p.mass for p in points]) - sim.plant.true_mass(f))
-                std = np.array([p.mass_std for p in points])
+                f, err, std = _against_truth(sim, points)
                 standard = virtual
                 bands = [float(np.sqrt(np.mean(err[(f >= lo) & (f < hi)] ** 2)) * 1e3)
                          for lo, hi in BANDS_HZ]
@@ -310,27 +308,41 @@ def pareto(base: SweepSettings) -> dict:
     return {"plan": asdict(PARETO_PLAN), "runs": runs}
 
 
-def full(settings: SweepSettings) -> dict:
-    """Fast mode: one standard 1490-point sweep, timed."""
+def _against_truth(sim, points):
+    """The points' frequencies, errors ``|M - M_true|`` and mass std, kg (arrays)."""
+    f = np.array([p.frequency_hz for p in points])
+    err = np.abs(np.array([p.mass for p in points]) - sim.plant.true_mass(f))
+    return f, err, np.array([p.mass_std for p in points])
+
+
+def _standard_sweep(settings: SweepSettings, timing: str = "realistic") -> dict:
+    """One standard sweep on a fast rig of ``timing``: its points and summary, round trips
+    per record, virtual and wall time (s), and the points' errors and std (kg)."""
     with tempfile.TemporaryDirectory() as d:
-        sim, rig = _open(True, d)
+        sim, rig = _open(True, d, timing=timing)
         try:
             t = time.perf_counter()
             points, summary, trips, virtual = _sweep(sim, rig, STANDARD, settings)
             wall = time.perf_counter() - t
-            f = np.array([p.frequency_hz for p in points])
-            err = np.abs(np.array([p.mass for p in points]) - sim.plant.true_mass(f))
+            _, err, std = _against_truth(sim, points)
         finally:
             rig.close()
             sim.stop()
-    tm = summary.timing
-    return {"points": len(points), "wall_s": wall, "virtual_s": virtual,
-            "per_step_ms": wall / len(points) * 1e3, "records": tm.records,
+    return {"points": points, "summary": summary, "trips": trips, "virtual_s": virtual,
+            "wall_s": wall, "err": err, "std": std}
+
+
+def full(settings: SweepSettings) -> dict:
+    """Fast mode: one standard 1490-point sweep, timed."""
+    run = _standard_sweep(settings)
+    n, wall, err, tm = len(run["points"]), run["wall_s"], run["err"], run["summary"].timing
+    return {"points": n, "wall_s": wall, "virtual_s": run["virtual_s"],
+            "per_step_ms": wall / n * 1e3, "records": tm.records,
             "io_ms": tm.io_s / tm.records * 1e3,
             "digitize_ms": tm.record_s / tm.records * 1e3,
             "clock_ms": tm.waiting_s / tm.records * 1e3,
             "software_ms": tm.software_s / tm.records * 1e3,
-            "round_trips": trips, "rms_error_g": float(np.sqrt(np.mean(err**2)) * 1e3)}
+            "round_trips": run["trips"], "rms_error_g": float(np.sqrt(np.mean(err**2)) * 1e3)}
 
 
 def modes(settings: SweepSettings) -> dict:
@@ -352,23 +364,12 @@ def _modes_of(settings: SweepSettings) -> dict:
     exact = replace(settings, record_quantum=0.0)
     physics = float(np.sum(exact.settle_s(fs) + exact.measure_s(fs)))
     for timing in ("realistic", "ideal"):
-        with tempfile.TemporaryDirectory() as d:
-            sim, rig = _open(True, d, timing=timing)
-            try:
-                t = time.perf_counter()
-                points, summary, trips, virtual = _sweep(sim, rig, STANDARD, settings)
-                wall = time.perf_counter() - t
-                f = np.array([p.frequency_hz for p in points])
-                err = np.abs(np.array([p.mass for p in points]) - sim.plant.true_mass(f))
-                std = np.array([p.mass_std for p in points])
-            finally:
-                rig.close()
-                sim.stop()
-        tm = summary.timing
-        out[timing] = {"blocks": asdict(tm.blocks), "points": len(points), "virtual_s": virtual,
+        run = _standard_sweep(settings, timing)
+        virtual, err, std, tm = run["virtual_s"], run["err"], run["std"], run["summary"].timing
+        out[timing] = {"blocks": asdict(tm.blocks), "points": len(run["points"]), "virtual_s": virtual,
                        "physics_s": physics,
-                       "efficiency": physics / virtual, "round_trips": trips,
-                       "records": tm.records, "wall_s": wall,
+                       "efficiency": physics / virtual, "round_trips": run["trips"],
+                       "records": tm.records, "wall_s": run["wall_s"],
                        "software_ms": tm.software_s / tm.records * 1e3,
                        "rms_error_g": float(np.sqrt(np.mean(err**2)) * 1e3),
                        "rms_std_g": float(np.sqrt(np.mean(std**2)) * 1e3)}
