@@ -99,9 +99,6 @@ def adaptive_options_from_args(args):
     UsageError
         An adaptive option given with the standard mode.
     """
-    # Imported here: the parser starts without the acquisition and instrument layers.
-    from effmass.app.adaptive_sweep import AdaptiveOptions
-
     mode = getattr(args, "mode", "standard")
     given = [name for name in ("target_uncertainty", "time_budget_s")
              if getattr(args, name, None) is not None]
@@ -111,6 +108,10 @@ def adaptive_options_from_args(args):
             raise UsageError(f"{options}: only the adaptive mode uses them; add --mode adaptive "
                              "or leave them out")
         return None
+    # Imported here: the parser and the standard sweep start without the adaptive design (and
+    # the analysis it loads).
+    from effmass.app.adaptive_sweep import AdaptiveOptions
+
     return AdaptiveOptions(target_rel_std=args.target_uncertainty or 0.0,
                            time_budget_s=args.time_budget_s)
 

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from effmass.app.calibration.cup_mass import CupMassCalibration, cup_mass_from_run
-from effmass.app.calibration.press import PressCalibration
 from effmass.app.errors import StorageError
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.progress import ProgressBar
 from effmass.app.records import CalibrationRecord
+
+if TYPE_CHECKING:
+    from effmass.app.calibration.press import PressCalibration
 
 
 def cup_mass_record(path) -> CupMassCalibration:
@@ -18,6 +21,9 @@ def cup_mass_record(path) -> CupMassCalibration:
 
 
 def press_record(path) -> PressCalibration:
+    # Imported here: the commands without a press calibration (a sweep) start without scipy.
+    from effmass.app.calibration.press import PressCalibration
+
     return PressCalibration.from_record(CalibrationRecord.load(path))
 
 

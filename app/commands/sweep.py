@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from effmass.app.commands import adaptive
 from effmass.app.commands.arguments import (
     adaptive_options_from_args,
     plan_option_names,
@@ -34,9 +33,11 @@ def _changed_cup(stored, cup, allowed: bool) -> tuple:
     return (cup.record,)
 
 
-def run(args) -> int:
-    cup = cup_mass_record(args.cup_mass)
-    options = adaptive_options_from_args(args) if not args.resume else None
+def _other_mode(args, cup, options) -> int:
+    """``--mode adaptive|multisine|combined``."""
+    # Imported here: a standard sweep starts without these modes' design and analysis.
+    from effmass.app.commands import adaptive
+
     if args.mode == "combined":
         # A resume is the same call: the parts measured already are taken from its stages.
         return adaptive.run_combined(args, cup, *sweep_from_args(args))
@@ -44,13 +45,19 @@ def run(args) -> int:
         if args.resume:
             raise UsageError("--resume: a multisine is one record; measure it again instead")
         return adaptive.run_multisine(args, cup, *sweep_from_args(args))
-    if args.mode == "adaptive":
-        if args.resume:
-            refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
-                         "--resume continues with what the adaptive sweep stored beside its "
-                         "stages")
-            return adaptive.run(args, cup, None, None, None)
-        return adaptive.run(args, cup, *sweep_from_args(args), options)
+    if args.resume:
+        refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
+                     "--resume continues with what the adaptive sweep stored beside its "
+                     "stages")
+        return adaptive.run(args, cup, None, None, None)
+    return adaptive.run(args, cup, *sweep_from_args(args), options)
+
+
+def run(args) -> int:
+    cup = cup_mass_record(args.cup_mass)
+    options = adaptive_options_from_args(args) if not args.resume else None
+    if args.mode != "standard":
+        return _other_mode(args, cup, options)
     if args.resume:
         refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
                      "--resume continues with the plan, settings and sample stored in the run file")
