@@ -16,20 +16,12 @@ import time
 import pytest
 
 from effmass.app.cli import main
-from effmass.app.storage.reader import read_run
+from effmass.app.errors import StorageError
+from effmass.app.storage.reader import LiveRun, read_run
 from effmass.drivers.waveform_generator import WaveformGenerator
 
 LONG = ["--start-hz", "100", "--stop-hz", "14990", "--step-hz", "10"]
 DEADLINE_S = 60.0
-
-
-@pytest.fixture
-def cup(simulated_rig_config, tmp_path, capsys):
-    path = tmp_path / "cup.json"
-    assert main(["calibrate-cup", "--rig", str(simulated_rig_config), "--out", str(path),
-                 "--step-hz", "500"]) == 0
-    capsys.readouterr()
-    return path
 
 
 def _env(tmp_path):
@@ -37,18 +29,29 @@ def _env(tmp_path):
 
 
 def start_sweep(rig_config, cup, out, tmp_path):
-    """A sweep process, returned once it has measured points (its stderr is a pipe)."""
+    """A sweep process, returned once its run file holds a measured point: the sweep is
+    driving then (its stderr is a pipe, read by :func:`finish`)."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "effmass.app.cli", "sweep", "--rig", str(rig_config),
          "--cup-mass", str(cup), "--out", str(out), *LONG],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
-    # The progress bar writes one line per tenth of the run into a pipe.
-    line = proc.stderr.readline()
-    if "/1490" not in line:
-        proc.kill()
-        proc.wait(timeout=DEADLINE_S)
-        pytest.fail(f"the sweep did not start: {line!r} {proc.stderr.read()!r}")
+    deadline = time.monotonic() + DEADLINE_S  # fails only on a hang, times nothing
+    while stored_points(out) == 0:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            _, err = proc.communicate(timeout=DEADLINE_S)
+            pytest.fail(f"the sweep did not start (exit {proc.returncode}): {err!r}")
+        time.sleep(0.05)
     return proc
+
+
+def stored_points(path) -> int:
+    """The points the live run file at ``path`` holds; 0 until it is there and readable."""
+    try:
+        with LiveRun(path) as live:
+            return live.refresh()
+    except (StorageError, KeyError):  # not created yet, or not yet in SWMR mode
+        return 0
 
 
 def finish(proc) -> tuple[int, str]:
