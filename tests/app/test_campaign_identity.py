@@ -14,7 +14,6 @@ import json
 import numpy as np
 import pytest
 
-from effmass.app.calibration.cup_mass import calibrate_cup_mass
 from effmass.app.calibration.press import calibrate_press
 from effmass.app.campaign import Campaign, RunEntry
 from effmass.app.errors import StorageError
@@ -25,6 +24,7 @@ from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample
 from effmass.common.stress_path import LoadBranch
 from tests.calibration.synthetic_press import press_cycle
+from tests.cup_records import constant_cup
 from tests.e2e.test_bad_input import Listener, refused, write_rig
 from tests.storage.synthetic_run import plan, point, run_start
 
@@ -34,8 +34,7 @@ SAMPLE = Sample(material="tungsten", static_mass_kg=0.1)
 
 @pytest.fixture
 def campaign(tmp_path):
-    f = np.linspace(100.0, 600.0, 20)
-    cup = calibrate_cup_mass(f, np.full(20, 0.05 + 0j), np.ones(20), np.ones(20))
+    cup = constant_cup(0.05, np.linspace(100.0, 600.0, 20))
     camp = Campaign.create(tmp_path / "camp", SAMPLE, (cup, calibrate_press(press_cycle())),
                            plan(N), run_start(N).settings)
     return camp

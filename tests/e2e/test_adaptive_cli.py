@@ -9,28 +9,13 @@ import pytest
 
 from effmass.analysis.pole_fit import fit_poles
 from effmass.app.adaptive_sweep import stage_folder
-from effmass.app.calibration.cup_mass import calibrate_cup_mass
-from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.cli import EXIT_OPERATOR_ERROR
 from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
+from tests.e2e.cli import effmass
 
 BAND = ["--start-hz", "2800", "--stop-hz", "4600", "--step-hz", "20"]
 WIDE = ["--start-hz", "2000", "--stop-hz", "6000", "--step-hz", "20"]   # 22 coarse points
-
-
-def _effmass(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-@pytest.fixture
-def cup(simulated_rig, tmp_path):
-    f = np.linspace(100.0, 15000.0, 20)
-    path = tmp_path / "cup.json"
-    force = np.full(20, simulated_rig.plant.cup_mass_kg + 0j)     # F for a = 1 m/s^2
-    calibrate_cup_mass(f, force, np.ones(20), np.ones(20)).record.save(path)
-    return path
 
 
 def test_an_adaptive_sweep_stores_its_grid_mode_and_uncertainty(capsys, simulated_rig,
@@ -38,9 +23,9 @@ def test_an_adaptive_sweep_stores_its_grid_mode_and_uncertainty(capsys, simulate
                                                                 tmp_path):
     out = tmp_path / "adaptive.h5"
     m0 = simulated_rig.plant.sample.static_mass_kg
-    code, text, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
-                               "--out", out, "--static-mass-kg", m0, "--mode", "adaptive",
-                               "--time-budget-s", "3", "--target-uncertainty", "0.001", *WIDE)
+    code, text, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                              "--out", out, "--static-mass-kg", m0, "--mode", "adaptive",
+                              "--time-budget-s", "3", "--target-uncertainty", "0.001", *WIDE)
     assert code == 0, err
     assert "adaptive completed" in text
     run = read_run(out)
@@ -59,7 +44,7 @@ def test_an_adaptive_sweep_stores_its_grid_mode_and_uncertainty(capsys, simulate
     assert abs(fit.abs_omega_star - truth) < 5 * fit.abs_omega_star_std
     for s in stages:
         assert read_run(stage_folder(out) / s["file"]).status == "completed"
-    code, _, err = _effmass(capsys, "analyze", out, "--json", tmp_path / "a.json")
+    code, _, err = effmass(capsys, "analyze", out, "--json", tmp_path / "a.json")
     assert code == 0, err
     result = json.loads((tmp_path / "a.json").read_text())
     assert result["runs"][0]["f_star_hz"] == pytest.approx(fit.f_star_hz)
@@ -67,11 +52,11 @@ def test_an_adaptive_sweep_stores_its_grid_mode_and_uncertainty(capsys, simulate
 
 def test_adaptive_options_need_the_adaptive_mode_and_a_stop(capsys, simulated_rig_config, cup,
                                                            tmp_path):
-    code, _, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
-                            "--out", tmp_path / "a.h5", "--time-budget-s", "3", *BAND)
+    code, _, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                           "--out", tmp_path / "a.h5", "--time-budget-s", "3", *BAND)
     assert code == EXIT_OPERATOR_ERROR and "--mode adaptive" in err
-    code, _, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
-                            "--out", tmp_path / "a.h5", "--mode", "adaptive", *BAND)
+    code, _, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                           "--out", tmp_path / "a.h5", "--mode", "adaptive", *BAND)
     assert code == EXIT_OPERATOR_ERROR and "--target-uncertainty" in err
     assert not (tmp_path / "a.h5").exists() and not stage_folder(tmp_path / "a.h5").exists()
 
@@ -114,12 +99,12 @@ def test_an_interrupted_adaptive_sweep_resumes_at_its_stage(sim, tmp_path):
 def new_campaign(capsys, rig, cup, tmp_path, plan):
     """``tmp_path/camp``: a tungsten campaign with ``plan`` and a press calibration of ``rig``."""
     camp = tmp_path / "camp"
-    code, _, err = _effmass(capsys, "calibrate-press", "--rig", rig, "--out",
-                            tmp_path / "press.json", "--max-force-n", 3500)
+    code, _, err = effmass(capsys, "calibrate-press", "--rig", rig, "--out",
+                           tmp_path / "press.json", "--max-force-n", 3500)
     assert code == 0, err
-    code, _, err = _effmass(capsys, "campaign", "new", camp, "--material", "tungsten",
-                            "--static-mass-kg", 0.1019, "--cup-mass", cup,
-                            "--press", tmp_path / "press.json", *plan)
+    code, _, err = effmass(capsys, "campaign", "new", camp, "--material", "tungsten",
+                           "--static-mass-kg", 0.1019, "--cup-mass", cup,
+                           "--press", tmp_path / "press.json", *plan)
     assert code == 0, err
     return camp
 
@@ -128,9 +113,9 @@ def test_a_campaign_turn_in_adaptive_mode_is_a_run_of_the_campaign(capsys, simul
                                                                    cup, tmp_path):
     rig, camp = simulated_rig_config, new_campaign(capsys, simulated_rig_config, cup, tmp_path,
                                                     BAND)
-    code, out, err = _effmass(capsys, "campaign", "turn", camp, "--rig", rig, "--turns", 0.3,
-                              "--mode", "adaptive", "--time-budget-s", 2,
-                              "--target-uncertainty", 0.001)
+    code, out, err = effmass(capsys, "campaign", "turn", camp, "--rig", rig, "--turns", 0.3,
+                             "--mode", "adaptive", "--time-budget-s", 2,
+                             "--target-uncertainty", 0.001)
     assert code == 0, err
     assert "completed" in out
     entry = json.loads((camp / "campaign.json").read_text())["runs"][0]
@@ -143,6 +128,6 @@ def test_a_campaign_turn_in_adaptive_mode_is_a_run_of_the_campaign(capsys, simul
     # On this 1.8 kHz band at 0.5 MPa the fit may leave structure (exit 1: analyze's "do not
     # use these poles" warning, which the run's final check also reports); either way the
     # file is read and fitted like a standard run's.
-    code, out, err = _effmass(capsys, "analyze", camp / entry["file"])
+    code, out, err = effmass(capsys, "analyze", camp / entry["file"])
     assert code in (0, 1) and entry["file"] in out and "Hz" in out, err
     assert (code == 1) == ("WARNING" in out)

@@ -14,8 +14,8 @@ import h5py
 import numpy as np
 import pytest
 
-from effmass.app.calibration.cup_mass import calibrate_cup_mass
 from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from tests.cup_records import save_constant_cup
 
 SENSORS = """\
 [force]
@@ -93,10 +93,8 @@ def write_rig(folder, port, force_sensitivity="112.4", sensors="sensors.toml"):
 @pytest.fixture
 def files(tmp_path, listener):
     """``{rig}``, ``{cup}`` (a valid cup-mass record) and ``{tmp}`` for the argv templates."""
-    f = np.linspace(100.0, 15000.0, 20)
-    cup = calibrate_cup_mass(f, np.full(20, 0.5 + 0j), np.ones(20), np.ones(20))
-    cup.record.save(tmp_path / "cup.json")
-    return {"rig": write_rig(tmp_path / "rig", listener.port), "cup": tmp_path / "cup.json",
+    return {"rig": write_rig(tmp_path / "rig", listener.port),
+            "cup": save_constant_cup(tmp_path / "cup.json", 0.5),
             "tmp": tmp_path}
 
 

@@ -11,13 +11,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-import numpy as np
 import pytest
 
-from effmass.app.calibration.cup_mass import calibrate_cup_mass
 from effmass.app.cli import build_parser
 from effmass.app.config import ClockConfig, DigitizerConfig, GeneratorConfig, PressConfig, SensorsConfig
 from effmass.drivers.shaker_limits import ShakerLimits
+from tests.cup_records import save_constant_cup
 from tests.e2e.test_bad_input import Listener, refused, write_rig
 
 # A valid command line per command, so that the option under test is what is refused.
@@ -107,9 +106,7 @@ def no_simulator(monkeypatch):
 
 @pytest.fixture
 def files(tmp_path, listener):
-    f = np.linspace(100.0, 15000.0, 20)
-    calibrate_cup_mass(f, np.full(20, 0.5 + 0j), np.ones(20), np.ones(20)).record.save(
-        tmp_path / "cup.json")
+    save_constant_cup(tmp_path / "cup.json", 0.5)
     (tmp_path / "x.csv").write_text("# stress_pa: 1e5\n# static_mass_kg: 0.1\n"
                                     "f_hz,M1_kg,M2_kg\n100,0.1,0.001\n200,0.1,0.001\n")
     return {"rig": write_rig(tmp_path / "rig", listener.port), "cup": tmp_path / "cup.json",

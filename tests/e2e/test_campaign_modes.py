@@ -4,27 +4,21 @@ and the resume of an interrupted multisine (measured again) and combined run (it
 
 import json
 
-import numpy as np
 import pytest
 
-from effmass.app.calibration.cup_mass import calibrate_cup_mass
 from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
 from effmass.app.campaign import Campaign, RunEntry
-from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.cli import EXIT_OPERATOR_ERROR
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.sample import Sample
 from effmass.simulators.control import ControlClient
-from tests.e2e.test_adaptive_cli import cup, new_campaign  # noqa: F401  (cup: fixture)
+from tests.cup_records import constant_cup
+from tests.e2e.cli import effmass
+from tests.e2e.test_adaptive_cli import new_campaign
 
 BAND = ["--start-hz", "2000", "--stop-hz", "8000", "--step-hz", "20"]
-
-
-def _effmass(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _check_runs(folder, mode, n_runs):
@@ -42,19 +36,19 @@ def _check_runs(folder, mode, n_runs):
 
 @pytest.mark.parametrize("mode", ["multisine", "combined"])
 def test_a_campaign_turn_in_each_mode_is_a_run_of_the_campaign(capsys, simulated_rig_config,
-                                                               cup, tmp_path, mode):  # noqa: F811
+                                                               cup, tmp_path, mode):
     rig, camp = simulated_rig_config, new_campaign(capsys, simulated_rig_config, cup, tmp_path,
                                                     BAND)
     for turns in (0.3, 0.6):
-        code, out, err = _effmass(capsys, "campaign", "turn", camp, "--rig", rig,
-                                  "--turns", turns, "--mode", mode)
+        code, out, err = effmass(capsys, "campaign", "turn", camp, "--rig", rig,
+                                 "--turns", turns, "--mode", mode)
         assert code == 0, err
         assert "completed" in out
     entries = _check_runs(camp, mode, 2)
-    code, out, err = _effmass(capsys, "campaign", "status", camp)
+    code, out, err = effmass(capsys, "campaign", "status", camp)
     assert code == 0 and all(e["file"] in out for e in entries), err
     # (The fit on so narrow a band may leave structure: exit 1 is analyze's warning.)
-    code, out, err = _effmass(capsys, "analyze", camp, "--json", tmp_path / "a.json")
+    code, out, err = effmass(capsys, "analyze", camp, "--json", tmp_path / "a.json")
     assert code in (0, 1) and all(e["file"] in out for e in entries), err
     doc = json.loads((tmp_path / "a.json").read_text())
     assert [r["stress_pa"] for r in doc["runs"]] == pytest.approx([e["stress_pa"] for e in entries])
@@ -63,17 +57,17 @@ def test_a_campaign_turn_in_each_mode_is_a_run_of_the_campaign(capsys, simulated
 
 def test_adaptive_options_stay_refused_in_the_other_modes(capsys, simulated_rig_config,
                                                           tmp_path):
-    code, _, err = _effmass(capsys, "campaign", "turn", tmp_path / "c", "--rig",
-                            simulated_rig_config, "--turns", 1, "--mode", "multisine",
-                            "--time-budget-s", 3)
+    code, _, err = effmass(capsys, "campaign", "turn", tmp_path / "c", "--rig",
+                           simulated_rig_config, "--turns", 1, "--mode", "multisine",
+                           "--time-budget-s", 3)
     assert code == EXIT_OPERATOR_ERROR and "--mode adaptive" in err
 
 
 @pytest.mark.parametrize("mode", ["multisine", "combined"])
 def test_the_demo_in_each_mode_measures_and_analyses_its_campaign(tmp_path, capsys, mode):
     out = tmp_path / "demo"
-    code, stdout, err = _effmass(capsys, "demo", "--out", out, "--stresses", 2,
-                                 "--step-hz", 100, "--mode", mode)
+    code, stdout, err = effmass(capsys, "demo", "--out", out, "--stresses", 2,
+                                "--step-hz", 100, "--mode", mode)
     assert code == 0 and "Omega'" in stdout, err
     entries = _check_runs(out / "campaign", mode, 2)
     doc = json.loads((out / "analysis.json").read_text())
@@ -88,9 +82,7 @@ def soft_campaign(start_simulated_rig, open_rig_on, tmp_path):
     distortion, the combined mode confirms bands by the stepped sine), cap at 0.3 turns."""
     sim = start_simulated_rig(preset="tungsten", fast=True, seed=0, softening=0.02)
     rig = open_rig_on(sim)
-    f = np.linspace(100.0, 15000.0, 20)
-    cup_mass = calibrate_cup_mass(f, np.full(20, sim.plant.cup_mass_kg + 0j), np.ones(20),
-                                  np.ones(20))
+    cup_mass = constant_cup(sim.plant.cup_mass_kg)
     press = calibrate_press(record_press_cycle(rig.press, rig.clock,
                                                PressProcedure(force_limit_n=2500.0)))
     campaign = Campaign.create(tmp_path / "c", Sample("tungsten", sim.plant.sample.static_mass_kg),

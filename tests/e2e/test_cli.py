@@ -8,43 +8,38 @@ import h5py
 import numpy as np
 import pytest
 
-from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.cli import EXIT_OPERATOR_ERROR
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.truth import read_truth
 from effmass.simulators.plant.packing.sample import PackingSample
+from tests.e2e.cli import effmass
 
 COARSE = ["--step-hz", "200"]
-
-
-def _effmass(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_operator_workflow_calibrations_campaign_and_analysis(simulated_rig, simulated_rig_config,
                                                               tmp_path, capsys):
     rig, cal, camp = simulated_rig_config, tmp_path / "cal", tmp_path / "camp"
-    assert _effmass(capsys, "calibrate-cup", "--rig", rig, "--out", cal / "cup.json", *COARSE)[0] == 0
-    code, out, _ = _effmass(capsys, "calibrate-press", "--rig", rig, "--out", cal / "press.json",
-                            "--max-force-n", 3500)
+    assert effmass(capsys, "calibrate-cup", "--rig", rig, "--out", cal / "cup.json", *COARSE)[0] == 0
+    code, out, _ = effmass(capsys, "calibrate-press", "--rig", rig, "--out", cal / "press.json",
+                           "--max-force-n", 3500)
     assert code == 0 and "alpha = 1.15" in out
-    code, out, _ = _effmass(capsys, "check-mass", "--rig", rig, "--cup-mass", cal / "cup.json",
-                            "--mass-kg", 0.1, "--out", cal / "known.h5", *COARSE)
+    code, out, _ = effmass(capsys, "check-mass", "--rig", rig, "--cup-mass", cal / "cup.json",
+                           "--mass-kg", 0.1, "--out", cal / "known.h5", *COARSE)
     assert code == 0 and "passed" in out
-    assert _effmass(capsys, "campaign", "new", camp, "--material", "tungsten",
-                    "--static-mass-kg", 0.1019, "--cup-mass", cal / "cup.json",
-                    "--press", cal / "press.json", *COARSE)[0] == 0
+    assert effmass(capsys, "campaign", "new", camp, "--material", "tungsten",
+                   "--static-mass-kg", 0.1019, "--cup-mass", cal / "cup.json",
+                   "--press", cal / "press.json", *COARSE)[0] == 0
     for turns in (0.3, 1.2):
-        code, out, _ = _effmass(capsys, "campaign", "turn", camp, "--rig", rig, "--turns", turns)
+        code, out, _ = effmass(capsys, "campaign", "turn", camp, "--rig", rig, "--turns", turns)
         assert code == 0 and "completed" in out
         # The simulated operator turned the simulated cap to what was entered.
         assert simulated_rig.plant.cap_turns == pytest.approx(turns)
-    code, out, _ = _effmass(capsys, "campaign", "status", camp)
+    code, out, _ = effmass(capsys, "campaign", "status", camp)
     assert out.count("completed") == 2 and "load" in out
 
-    code, out, _ = _effmass(capsys, "analyze", camp, "--json", tmp_path / "a.json",
-                            "--press", cal / "press.json")
+    code, out, _ = effmass(capsys, "analyze", camp, "--json", tmp_path / "a.json",
+                           "--press", cal / "press.json")
     assert code == 0 and "Omega'" in out
     doc = json.loads((tmp_path / "a.json").read_text())
     assert set(doc) >= {"runs", "scaling"}
@@ -63,17 +58,17 @@ def test_operator_workflow_calibrations_campaign_and_analysis(simulated_rig, sim
 def test_sweep_runfile_has_units_and_resume_refuses_a_completed_run(simulated_rig_config,
                                                                      tmp_path, capsys):
     rig, cup = simulated_rig_config, tmp_path / "cup.json"
-    assert _effmass(capsys, "calibrate-cup", "--rig", rig, "--out", cup, *COARSE)[0] == 0
+    assert effmass(capsys, "calibrate-cup", "--rig", rig, "--out", cup, *COARSE)[0] == 0
     run = tmp_path / "run.h5"
-    code, out, _ = _effmass(capsys, "sweep", "--rig", rig, "--cup-mass", cup, "--out", run,
-                            "--stress-pa", 1e5, "--static-mass-kg", 0.1, *COARSE)
+    code, out, _ = effmass(capsys, "sweep", "--rig", rig, "--cup-mass", cup, "--out", run,
+                           "--stress-pa", 1e5, "--static-mass-kg", 0.1, *COARSE)
     assert code == 0
     with h5py.File(run, "r") as f:
         data = f["entry/mass"]
         assert data["f"].shape == (75,) and data["f"].attrs["units"] == "Hz"
         assert data["M1"].attrs["units"] == "kg" and np.all(np.isfinite(data["M2"][:]))
-    code, _, err = _effmass(capsys, "sweep", "--rig", rig, "--cup-mass", cup, "--out", run,
-                            "--resume")
+    code, _, err = effmass(capsys, "sweep", "--rig", rig, "--cup-mass", cup, "--out", run,
+                           "--resume")
     assert code == EXIT_OPERATOR_ERROR and "complete already" in err
 
 
@@ -93,10 +88,10 @@ def test_sweep_runfile_has_units_and_resume_refuses_a_completed_run(simulated_ri
 def test_operator_mistakes_give_a_clear_message_and_exit_2(simulated_rig_config, tmp_path, capsys,
                                                     argv, words):
     cup = tmp_path / "cup.json"
-    assert _effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
-                    "--step-hz", "1000")[0] == 0
+    assert effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
+                   "--step-hz", "1000")[0] == 0
     argv = [a.format(rig=simulated_rig_config, cup=cup, tmp=tmp_path) for a in argv]
-    code, _, err = _effmass(capsys, *argv)
+    code, _, err = effmass(capsys, *argv)
     assert code == EXIT_OPERATOR_ERROR
     assert err.startswith(f"effmass {argv[0]}: error: ") and words in err
     assert "Traceback" not in err
@@ -106,11 +101,11 @@ def test_operator_mistakes_give_a_clear_message_and_exit_2(simulated_rig_config,
 def test_unreachable_instrument_is_named_and_nothing_is_written(simulated_rig, simulated_rig_config,
                                                                tmp_path, capsys):
     cup = tmp_path / "cup.json"
-    assert _effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
-                    "--step-hz", "1000")[0] == 0
+    assert effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
+                   "--step-hz", "1000")[0] == 0
     simulated_rig.servers["digitizer"].stop()
-    code, _, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
-                            "--out", tmp_path / "r.h5")
+    code, _, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                           "--out", tmp_path / "r.h5")
     assert code == EXIT_OPERATOR_ERROR and "digitizer" in err and "Traceback" not in err
     assert not (tmp_path / "r.h5").exists()
     assert not simulated_rig.generator.output_on
@@ -127,7 +122,7 @@ def test_text_spectrum_analysis_writes_the_json_contract(tmp_path, capsys):
     lines = ["# stress_pa: 44800", "# static_mass_kg: 0.1", "f_hz,M1_kg,M2_kg"]
     lines += [f"{a},{float(m.real)!r},{float(m.imag)!r}" for a, m in zip(f, mass)]
     (tmp_path / "s.csv").write_text("\n".join(lines) + "\n")
-    code, _, _ = _effmass(capsys, "analyze", tmp_path / "s.csv", "--json", tmp_path / "o.json")
+    code, _, _ = effmass(capsys, "analyze", tmp_path / "s.csv", "--json", tmp_path / "o.json")
     assert code == 0
     run = json.loads((tmp_path / "o.json").read_text())["runs"][0]
     assert run["stress_pa"] == 44800 and run["static_mass_kg"] == 0.1
@@ -137,7 +132,7 @@ def test_text_spectrum_analysis_writes_the_json_contract(tmp_path, capsys):
 
 def test_demo_writes_calibrations_runs_and_analysis(tmp_path, capsys):
     out = tmp_path / "demo"
-    code, stdout, _ = _effmass(capsys, "demo", "--out", out, "--stresses", 3, "--step-hz", 100)
+    code, stdout, _ = effmass(capsys, "demo", "--out", out, "--stresses", 3, "--step-hz", 100)
     assert code == 0 and "Omega'" in stdout
     for name in ("cup_mass.json", "press.json", "known_mass.json", "cup_empty.h5"):
         assert (out / "calibrations" / name).is_file()
@@ -148,21 +143,21 @@ def test_demo_writes_calibrations_runs_and_analysis(tmp_path, capsys):
         assert f["entry/run/status"][()].decode() == "completed"
     doc = json.loads((out / "analysis.json").read_text())
     assert len(doc["runs"]) == 3 and doc["scaling"]["omega_prime"] == pytest.approx(0.15, abs=0.02)
-    code, _, err = _effmass(capsys, "demo", "--out", out)
+    code, _, err = effmass(capsys, "demo", "--out", out)
     assert code == EXIT_OPERATOR_ERROR and "already" in err
 
 
 def test_replay_measures_a_recording_again_with_fresh_noise(simulated_rig_config, tmp_path,
                                                             capsys):
     cup = tmp_path / "cup.json"
-    assert _effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
-                    *COARSE)[0] == 0
+    assert effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
+                   *COARSE)[0] == 0
     recorded = tmp_path / "recorded.h5"
-    assert _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
-                    "--out", recorded, "--stress-pa", 2e5, "--static-mass-kg", 0.1019,
-                    *COARSE)[0] == 0
+    assert effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                   "--out", recorded, "--stress-pa", 2e5, "--static-mass-kg", 0.1019,
+                   *COARSE)[0] == 0
     again = tmp_path / "again.h5"
-    code, out, _ = _effmass(capsys, "replay", recorded, "--out", again, "--seed", 7)
+    code, out, _ = effmass(capsys, "replay", recorded, "--out", again, "--seed", 7)
     assert code == 0 and "replayed" in out
     first, second = read_run(recorded), read_run(again)
     np.testing.assert_allclose(second.f_hz, first.f_hz)
@@ -175,8 +170,8 @@ def test_replay_measures_a_recording_again_with_fresh_noise(simulated_rig_config
 def test_demo_on_a_packing_stores_the_exact_poles_beside_each_run(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("EFFMASS_PACKING_CACHE", str(tmp_path / "packings"))
     out = tmp_path / "demo"
-    code, stdout, _ = _effmass(capsys, "demo", "--out", out, "--sample", "packing:tungsten:40",
-                               "--stresses", 2, "--step-hz", 100)
+    code, stdout, _ = effmass(capsys, "demo", "--out", out, "--sample", "packing:tungsten:40",
+                              "--stresses", 2, "--step-hz", 100)
     assert code == 0 and "simulated packing, N = 40" in stdout
     runs = sorted((out / "campaign").glob("run_*.h5"))
     truths = [read_truth(run) for run in runs]
@@ -190,5 +185,5 @@ def test_demo_on_a_packing_stores_the_exact_poles_beside_each_run(tmp_path, caps
 
 
 def test_an_unknown_sample_is_refused_with_the_names_to_use(tmp_path, capsys):
-    code, _, err = _effmass(capsys, "demo", "--out", tmp_path / "demo", "--sample", "packing:gold")
+    code, _, err = effmass(capsys, "demo", "--out", tmp_path / "demo", "--sample", "packing:gold")
     assert code == EXIT_OPERATOR_ERROR and "packing:<material>" in err and "tungsten" in err

@@ -15,14 +15,10 @@ from effmass.simulators.faults import Fault
 PLAN = ["--start-hz", "1000", "--stop-hz", "3000", "--step-hz", "100"]
 
 
-@pytest.fixture
-def cup(simulated_rig_config, tmp_path, capsys, monkeypatch):
+@pytest.fixture(autouse=True)
+def command_logs(tmp_path, monkeypatch):
+    """The commands' log files go to the test's folder."""
     monkeypatch.setenv("EFFMASS_LOG_DIR", str(tmp_path / "logs"))
-    path = tmp_path / "cup.json"
-    assert main(["calibrate-cup", "--rig", str(simulated_rig_config), "--out", str(path),
-                 "--step-hz", "500"]) == 0
-    capsys.readouterr()
-    return path
 
 
 def sweep(rig_config, cup, out, capsys):

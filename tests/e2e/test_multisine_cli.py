@@ -4,25 +4,19 @@ M per line against the plant's truth within its std, and the shaker off at the e
 
 import numpy as np
 
-from effmass.app.cli import main
 from effmass.app.storage.reader import read_run
-from tests.e2e.test_adaptive_cli import cup  # noqa: F401  (fixture)
+from tests.cup_records import save_constant_cup
+from tests.e2e.cli import effmass
 
 BAND = ["--start-hz", "2000", "--stop-hz", "6000"]
 
 
-def _effmass(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_a_multisine_run_holds_every_line_with_its_std(capsys, simulated_rig,
-                                                       simulated_rig_config, cup, tmp_path):  # noqa: F811
+                                                       simulated_rig_config, cup, tmp_path):
     out = tmp_path / "ms.h5"
-    code, text, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
-                               "--out", out, "--mode", "multisine", *BAND,
-                               "--static-mass-kg", simulated_rig.plant.sample.static_mass_kg)
+    code, text, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
+                              "--out", out, "--mode", "multisine", *BAND,
+                              "--static-mass-kg", simulated_rig.plant.sample.static_mass_kg)
     assert code == 0, err
     assert "multisine completed" in text
     run = read_run(out)
@@ -36,24 +30,19 @@ def test_a_multisine_run_holds_every_line_with_its_std(capsys, simulated_rig,
     assert np.median(z) < 1.5
     assert not simulated_rig.generator.output_on                       # made safe
     assert simulated_rig.generator.function == "SIN"
-    code, out_text, err = _effmass(capsys, "analyze", out)
+    code, out_text, err = effmass(capsys, "analyze", out)
     assert code in (0, 1) and "ms.h5" in out_text, err
 
 
 def test_combined_measures_by_the_stepped_sine_where_the_distortion_costs_information(
         capsys, start_simulated_rig, tmp_path):
-    from effmass.app.calibration.cup_mass import calibrate_cup_mass
-
     sim = start_simulated_rig(preset="tungsten", fast=True, seed=0, softening=0.02)
     config = sim.write_config(tmp_path / "rig")
-    cup_file = tmp_path / "cup.json"
-    f = np.linspace(100.0, 15000.0, 20)
-    calibrate_cup_mass(f, np.full(20, sim.plant.cup_mass_kg + 0j), np.ones(20),
-                       np.ones(20)).record.save(cup_file)
+    cup_file = save_constant_cup(tmp_path / "cup.json", sim.plant.cup_mass_kg)
     out = tmp_path / "c.h5"
-    code, text, err = _effmass(capsys, "sweep", "--rig", config, "--cup-mass", cup_file, "--out", out,
-                               "--mode", "combined", *BAND,
-                               "--static-mass-kg", sim.plant.sample.static_mass_kg)
+    code, text, err = effmass(capsys, "sweep", "--rig", config, "--cup-mass", cup_file, "--out", out,
+                              "--mode", "combined", *BAND,
+                              "--static-mass-kg", sim.plant.sample.static_mass_kg)
     assert code == 0, err
     run = read_run(out)
     meta = run.run["metadata"]
@@ -81,5 +70,5 @@ def test_combined_measures_by_the_stepped_sine_where_the_distortion_costs_inform
         assert decision["predicted_rel_std_trusted"] > decision["target_rel_std"]
         assert meta["stepped_points"] < in_bands
     assert not sim.generator.output_on
-    code, out_text, err = _effmass(capsys, "analyze", out)
+    code, out_text, err = effmass(capsys, "analyze", out)
     assert code in (0, 1) and "c.h5" in out_text, err

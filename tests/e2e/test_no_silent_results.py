@@ -8,16 +8,16 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
-from effmass.app.calibration.cup_mass import calibrate_cup_mass
-from effmass.app.cli import EXIT_OPERATOR_ERROR, main
+from effmass.app.cli import EXIT_OPERATOR_ERROR
 from effmass.app.events import RunStop
 from effmass.app.recording import IMPLAUSIBLE_POINTS, RunRecorder
 from effmass.app.storage import layout
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
+from tests.cup_records import save_constant_cup
+from tests.e2e.cli import effmass
 from tests.e2e.test_bad_input import Listener, refused, write_rig
 from tests.storage.synthetic_run import LOAD, SAMPLE, point, run_start
 
@@ -41,21 +41,15 @@ def runs(tmp_path):
             _run(folder / "partial.h5", 560, "aborted"))
 
 
-def _effmass(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_an_incomplete_run_is_refused_unless_asked_for(capsys, runs, tmp_path):
     complete, partial = runs
-    code, _, err = _effmass(capsys, "analyze", partial.parent)
+    code, _, err = effmass(capsys, "analyze", partial.parent)
     assert code == EXIT_OPERATOR_ERROR
     assert "partial.h5" in err and "560 of 600 points" in err and "--allow-incomplete" in err
     assert len(err.strip().splitlines()) == 1
 
-    code, out, _ = _effmass(capsys, "analyze", complete, partial, "--allow-incomplete",
-                            "--json", tmp_path / "a.json")
+    code, out, _ = effmass(capsys, "analyze", complete, partial, "--allow-incomplete",
+                           "--json", tmp_path / "a.json")
     assert code == 0
     assert "WARNING: " + str(partial) + " is incomplete (560 of 600 points, aborted)" in out
     doc = json.loads((tmp_path / "a.json").read_text())
@@ -70,7 +64,7 @@ def test_an_incomplete_run_is_refused_unless_asked_for(capsys, runs, tmp_path):
 
 def test_a_complete_run_analyses_without_a_flag(capsys, runs, tmp_path):
     complete, _ = runs
-    code, out, _ = _effmass(capsys, "analyze", complete, "--json", tmp_path / "a.json")
+    code, out, _ = effmass(capsys, "analyze", complete, "--json", tmp_path / "a.json")
     assert code == 0 and "WARNING" not in out
     assert json.loads((tmp_path / "a.json").read_text())["runs"][0]["incomplete"] is None
 
@@ -92,9 +86,9 @@ def test_resume_with_another_cup_mass_is_refused_before_the_rig_is_opened(capsys
 def test_resume_with_an_allowed_calibration_change_records_both(capsys, simulated_rig_config,
                                                                 tmp_path):
     run = _run(tmp_path / "r.h5", 560, "aborted")
-    code, out, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass",
-                              _other_cup(tmp_path), "--out", run, "--resume",
-                              "--allow-calibration-change")
+    code, out, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass",
+                             _other_cup(tmp_path), "--out", run, "--resume",
+                             "--allow-calibration-change")
     assert code == 0, err
     stored = read_run(run)
     assert stored.status == "completed" and stored.completed_points == N_PLAN
@@ -108,10 +102,7 @@ def test_resume_with_an_allowed_calibration_change_records_both(capsys, simulate
 
 
 def _other_cup(tmp_path):
-    f = np.linspace(100.0, 15000.0, 20)
-    path = tmp_path / "other-cup.json"
-    calibrate_cup_mass(f, np.full(20, 0.5 + 0j), np.ones(20), np.ones(20)).record.save(path)
-    return path
+    return save_constant_cup(tmp_path / "other-cup.json", 0.5)
 
 
 def test_a_force_gauge_read_1000_times_too_sensitive_stops_the_sweep(capsys, simulated_rig,
@@ -119,15 +110,15 @@ def test_a_force_gauge_read_1000_times_too_sensitive_stops_the_sweep(capsys, sim
     """A sensitivity in V/N typed as mV/N passes the file check (both are plausible gauges) but
     the force then reads 1000 times too small: M = -M_c everywhere unless the sweep stops."""
     coarse = ["--step-hz", "500"]
-    assert _effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out",
-                    tmp_path / "cup.json", *coarse)[0] == 0
+    assert effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out",
+                   tmp_path / "cup.json", *coarse)[0] == 0
     sensors = simulated_rig_config.parent / "sensors.toml"
     text = sensors.read_text()
     line = next(s for s in text.splitlines() if s.startswith("sensitivity_mv_per_n"))
     value = float(line.split("=")[1])
     sensors.write_text(text.replace(line, f"sensitivity_mv_per_n = {value * 1000!r}"))
-    code, _, err = _effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass",
-                            tmp_path / "cup.json", "--out", tmp_path / "r.h5", *coarse)
+    code, _, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass",
+                           tmp_path / "cup.json", "--out", tmp_path / "r.h5", *coarse)
     assert code == EXIT_OPERATOR_ERROR
     assert "the force reads" in err and "sensitivity in sensors.toml" in err
     # Stopped before the end (how many points the runner measures before it sees the listener's

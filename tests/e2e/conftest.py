@@ -1,0 +1,15 @@
+"""Fixtures of the end-to-end tests.
+
+``cup``: ``tmp_path/cup.json``, the cup-mass record of the default simulated rig's own cup
+(`tests.cup_records.constant_cup` of ``simulated_rig.plant.cup_mass_kg``): the sweeps' masses
+are then the plant's, without an empty-cup sweep first (``calibrate-cup`` has its own tests).
+"""
+
+import pytest
+
+from tests.cup_records import save_constant_cup
+
+
+@pytest.fixture
+def cup(simulated_rig, tmp_path):
+    return save_constant_cup(tmp_path / "cup.json", simulated_rig.plant.cup_mass_kg)
