@@ -14,7 +14,8 @@ first compression is always timed. Writes ``docs/bench/packing.md`` (section
 per run against the truth sidecars and the analysed Omega' against the exact one, with what
 limits each omega* (the fit's order, the exact modes next to it, the resolution floor);
 ``--demo DIR`` scores the folder of an earlier demo instead. Writes the section "series" and
-``docs/bench/packing_series.json``.
+``docs/bench/packing_series.json`` (tungsten; another ``--material``: "series-<material>" and
+``packing_series_<material>.json``).
 
 ``presets``: for each material preset (tungsten, glass, steel) at N grains (default 1000), the
 main mode omega* (the truth sidecar's, ``PackingSample.omega_star``) at the series' first and
@@ -216,9 +217,11 @@ def run_series(grains: int, material: str, demo: pathlib.Path | None = None) -> 
 def series_markdown(s: dict) -> str:
     how = (f"{s['elapsed_s']:.0f} s including the packings" if s["elapsed_s"] is not None
            else "scored from the folder of an earlier run of it, `--demo DIR`")
-    lines = ["## Stress series through the simulated rig", "",
-             f"Command: `python -m bench.packing_bench series --grains {s['grains']}` "
-             f"(`effmass demo --sample packing:{s['material']}:{s['grains']} --stresses 8`: 8 stresses 44.8 kPa - "
+    other = s["material"] != "tungsten"
+    title = f" ({s['material']})" if other else ""
+    command = f"python -m bench.packing_bench series --grains {s['grains']}" + (f" --material {s['material']}" if other else "")
+    lines = [f"## Stress series through the simulated rig{title}", "",
+             f"Command: `{command}` (`effmass demo --sample packing:{s['material']}:{s['grains']} --stresses 8`: 8 stresses 44.8 kPa - "
              f"6.39 MPa, 1490 points each; {how}; modulus scale {s['modulus_scale']}). "
              "Floor: the resolution floor gamma (noise / max|M|)^(1/2) of omega* (gamma = |Im omega*|, "
              "M the exact M on the band, noise the fit's); neighbour: the exact mode with the largest residue "
@@ -240,6 +243,15 @@ def series_markdown(s: dict) -> str:
     lines += ["", f"Omega' found: {verdict}; exact (slope of log |omega*| of the truth sidecars against "
               f"log true stress): {exact:.5f}. Exit code of the demo: {s['exit_code']}.", ""]
     return "\n".join(lines) + "\n"
+
+
+def _series_name(material: str) -> str:
+    """The series' section: "series" for tungsten (the issue's), "series-<material>" else."""
+    return "series" if material == "tungsten" else f"series-{material}"
+
+
+def _series_file(material: str) -> str:
+    return "packing_series" if material == "tungsten" else f"packing_series_{material}"
 
 
 def _write_section(name: str, text: str) -> None:
@@ -282,11 +294,12 @@ def main(argv=None) -> None:
         (DOCS / "packing_presets.json").write_text(json.dumps({"rows": rows}, indent=1) + "\n")
         _write_section("presets", presets_markdown(rows))
     elif args.render:
-        _write_section("series", series_markdown(json.loads((DOCS / "packing_series.json").read_text())))
+        _write_section(_series_name(args.material),
+                       series_markdown(json.loads((DOCS / f"{_series_file(args.material)}.json").read_text())))
     else:
         s = run_series(args.grains, args.material, args.demo)
-        (DOCS / "packing_series.json").write_text(json.dumps(s, indent=1) + "\n")
-        _write_section("series", series_markdown(s))
+        (DOCS / f"{_series_file(args.material)}.json").write_text(json.dumps(s, indent=1) + "\n")
+        _write_section(_series_name(args.material), series_markdown(s))
 
 
 if __name__ == "__main__":
