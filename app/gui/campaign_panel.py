@@ -1,13 +1,15 @@
-"""The Campaign panel: open or create a campaign, its runs, and the next cap-turn count with
-the stress it maps to (through the campaign's own press map, as ``campaign turn`` shows it)."""
+"""The Campaign panel: open or create a campaign, its runs, and the next run: the cap-turn
+count with the stress it maps to (through the campaign's own press map, as ``campaign turn``
+shows it) and the sweep mode with the options the mode uses (as ``campaign turn --mode``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtCore import Signal
+from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
     QCheckBox,
+    QComboBox,
     QGroupBox,
     QHBoxLayout,
     QLabel,
@@ -19,16 +21,17 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from effmass.app.adaptive_sweep import AdaptiveOptions
 from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.calibration.press import PressCalibration
 from effmass.app.campaign import Campaign
 from effmass.app.errors import EffmassError
-from effmass.app.gui.fields import CheckedField, positive_number, reveal_on_press
-from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.gui.fields import CheckedField, optional, positive_number, reveal_on_press
+from effmass.app.plan import MODES, FrequencyPlan, SweepSettings
 from effmass.app.records import CalibrationRecord
 from effmass.app.storage.sample import Sample
 
-RUN_COLUMNS = ("run", "turns", "stress (kPa)", "branch", "status", "points", "file")
+RUN_COLUMNS = ("run", "turns", "stress (kPa)", "branch", "status", "points", "mode", "file")
 
 
 def _existing_file(text: str) -> tuple[Path, str]:
@@ -40,6 +43,16 @@ def _existing_file(text: str) -> tuple[Path, str]:
     return path, ""
 
 
+def _relative_std(text: str) -> tuple[float, str]:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"'{text}' is not a number; enter a relative std such as 0.002") from None
+    if not 0 < value < 1:
+        raise ValueError(f"{text}: a relative std of |omega*| is between 0 and 1 (0.002: 0.2 %)")
+    return value, f"{value:.2%} of |f*|"
+
+
 class CampaignPanel(QWidget):
     """Campaign folder, runs table, new-campaign form and the next turn count.
 
@@ -48,7 +61,8 @@ class CampaignPanel(QWidget):
     campaign_changed
         A campaign was opened or created (:attr:`campaign`), or its runs changed.
     turns_changed
-        The turn field was edited (:attr:`turns` is the value, or None with :attr:`turns_problem`).
+        A field of the next run was edited (:attr:`turns`, the mode or its options; see
+        :meth:`next_run_problem`).
     """
 
     campaign_changed = Signal()
@@ -100,6 +114,25 @@ class CampaignPanel(QWidget):
         self.turns = CheckedField("cap turns from first contact", self._turns,
                                   placeholder="e.g. 0.5")
         self.turns.changed.connect(self.turns_changed)
+        self.mode = QComboBox()
+        for name, what in MODES.items():
+            self.mode.addItem(name)
+            self.mode.setItemData(self.mode.count() - 1, what, Qt.ItemDataRole.ToolTipRole)
+        self.mode_note = QLabel(MODES["standard"])
+        self.target = CheckedField("target uncertainty (relative std of |f*|)",
+                                   optional(_relative_std, "none: the time budget ends it"),
+                                   placeholder="e.g. 0.002")
+        self.budget = CheckedField("time budget (s)",
+                                   optional(positive_number("s"), "none: the standard plan's time"),
+                                   placeholder="e.g. 600")
+        self.adaptive_fields = (self.target, self.budget)
+        self.mode.currentTextChanged.connect(self._mode_changed)
+        for field in self.adaptive_fields:
+            field.changed.connect(self.turns_changed)
+        mode_row = QHBoxLayout()
+        mode_row.addWidget(QLabel("sweep mode"))
+        mode_row.addWidget(self.mode)
+        mode_row.addWidget(self.mode_note, stretch=1)
         layout = QVBoxLayout(self)
         layout.addLayout(top)
         layout.addWidget(self.status_label)
@@ -107,6 +140,10 @@ class CampaignPanel(QWidget):
         layout.addWidget(QLabel("runs"))
         layout.addWidget(self.runs_table, stretch=1)
         layout.addWidget(self.turns)
+        layout.addLayout(mode_row)
+        for field in self.adaptive_fields:
+            layout.addWidget(field)
+        self._mode_changed(self.mode.currentText())
         self._update_create()
 
     # -- field checks ---------------------------------------------------------------------------
@@ -130,6 +167,48 @@ class CampaignPanel(QWidget):
         except EffmassError as exc:
             raise ValueError(str(exc)) from None
         return turns, f"-> {load.stress_pa / 1e3:.1f} kPa on the {load.branch.value} branch"
+
+    def _mode_changed(self, mode: str) -> None:
+        self.mode_note.setText(MODES[mode])
+        for field in self.adaptive_fields:
+            field.setEnabled(mode == "adaptive")
+        self.turns_changed.emit()
+
+    def sweep_mode(self) -> tuple[str, AdaptiveOptions | None]:
+        """The mode chosen for the next run, with its adaptive options (None unless the
+        adaptive mode).
+
+        Raises
+        ------
+        ValueError
+            The adaptive mode without a target uncertainty or a time budget, or an option's
+            text not acceptable (the field says why).
+        """
+        mode = self.mode.currentText()
+        if mode != "adaptive":
+            return mode, None
+        for field in self.adaptive_fields:
+            if field.problem:
+                raise ValueError(f"{field.label}: {field.problem}")
+        if self.target.value is None and self.budget.value is None:
+            raise ValueError("enter a target uncertainty or a time budget (or both)")
+        return mode, AdaptiveOptions(target_rel_std=self.target.value or 0.0,
+                                     time_budget_s=self.budget.value)
+
+    def next_run_problem(self) -> str:
+        """Why the next run cannot start with what is typed ("" if it can)."""
+        if self.turns.value is None:
+            return f"cap turns: {self.turns.problem}"
+        try:
+            self.sweep_mode()
+        except (ValueError, EffmassError) as exc:
+            return f"{self.mode.currentText()} mode: {exc}"
+        return ""
+
+    def next_run_fields(self) -> tuple[CheckedField, ...]:
+        """The fields the next run needs (their problems shown when Start is pressed)."""
+        return (self.turns, *(self.adaptive_fields if self.mode.currentText() == "adaptive"
+                              else ()))
 
     def _update_create(self) -> None:
         problems = [f"{f.label}: {f.problem}" for f in self.create_fields if f.problem]
@@ -178,7 +257,7 @@ class CampaignPanel(QWidget):
         self.runs_table.setRowCount(len(c.runs))
         for r, run in enumerate(c.runs):
             cells = (run.index, f"{run.turns:g}", f"{run.stress_pa / 1e3:.1f}", run.branch.value,
-                     run.status, run.completed_points, run.file)
+                     run.status, run.completed_points, run.mode, run.file)
             for col, text in enumerate(cells):
                 self.runs_table.setItem(r, col, QTableWidgetItem(str(text)))
         self.runs_table.resizeColumnsToContents()

@@ -33,6 +33,7 @@ from effmass.app.gui.bridge import EventBridge
 from effmass.app.gui.calibrations_panel import CalibrationsPanel
 from effmass.app.gui.campaign_panel import CampaignPanel
 from effmass.app.gui.closing import stopped_in_time
+from effmass.app.gui.fields import reveal_on_press
 from effmass.app.gui.instruments_panel import InstrumentsPanel
 from effmass.app.gui.live_panel import LivePanel
 from effmass.app.gui.pacing import RedrawPacer
@@ -98,6 +99,7 @@ class OperatorWindow(QMainWindow):
         self.log_label.setWordWrap(True)
         self.log_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         self.start_button.clicked.connect(self.start_sweep)
+        reveal_on_press(self.start_button, self.campaign_panel.next_run_fields)
         self.pause_button.clicked.connect(self._toggle_pause)
         self.abort_button.clicked.connect(lambda: self.abort("aborted by the operator (window)"))
         bar = QHBoxLayout()
@@ -151,9 +153,7 @@ class OperatorWindow(QMainWindow):
             return "open or create a campaign first (Campaign tab)"
         if panel.campaign.incomplete_run() is not None:
             return ""
-        if panel.turns.value is None:
-            return f"cap turns: {panel.turns.problem}"
-        return ""
+        return panel.next_run_problem()
 
     def _update_controls(self) -> None:
         blocker = self.start_blocker()
@@ -173,6 +173,7 @@ class OperatorWindow(QMainWindow):
             return
         campaign = self.campaign_panel.campaign
         turns = self.campaign_panel.turns.value
+        mode, adaptive = self.campaign_panel.sweep_mode()
         progress, hands, rig = self.bridge.subscriber, self.hands, self.rig
         if campaign.incomplete_run() is not None:
             def job(execute):
@@ -181,7 +182,8 @@ class OperatorWindow(QMainWindow):
             def job(execute):
                 if hands is not None:
                     hands.cap_turns = turns
-                return campaign.run_turn(rig, turns, progress=progress, execute=execute)
+                return campaign.run_turn(rig, turns, progress=progress, execute=execute,
+                                         adaptive=adaptive, mode=mode)
         self.run_job(job, None, self._campaign_run_done)
 
     def run_job(self, job, context: str | None, on_done) -> None:

@@ -72,10 +72,13 @@ class SweepWorker(QObject):
 
     # -- the operator's requests (GUI thread) ------------------------------------------------
     def pause(self) -> None:
-        """Raises RunStateError if the run cannot pause now (message says why)."""
+        """Raises RunStateError if the run cannot pause now (message says why): also while
+        no stepped sweep runs (a multisine is one record, played to its end)."""
         with self._lock:
-            if self._runner is not None:
-                self._runner.pause()
+            if self._runner is None:
+                raise RunStateError("no sweep", "pause", "nothing to pause: no stepped sweep "
+                                    "runs now (a multisine record is played to its end)")
+            self._runner.pause()
 
     def resume(self) -> None:
         with self._lock:

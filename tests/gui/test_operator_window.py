@@ -16,6 +16,7 @@ from effmass.app.campaign import Campaign
 from effmass.app.gui.analysis_views import FIGURES, plus_minus
 from effmass.app.gui.main_window import OperatorWindow
 from effmass.app.gui.stop_signals import window_stops_on_signals
+from effmass.app.plan import MODES
 from effmass.app.records import CalibrationRecord
 from effmass.app.storage.reader import read_run
 from effmass.simulators.control import ControlClient
@@ -349,6 +350,54 @@ def test_calibrations_from_the_window_then_a_new_campaign_from_them(qtbot, sim, 
         assert made.cup_mass.mass_kg == cal.cup.mass_kg
         assert panel.campaign is not None and panel.runs_table.rowCount() == 0
         window.close()
+
+
+def test_the_campaign_tab_measures_the_next_run_in_the_mode_chosen(qtbot, operator):
+    window, simulated, folder = operator
+    panel = window.campaign_panel
+    panel.open_campaign(folder)
+    window.tabs.setCurrentWidget(panel)
+    assert [panel.mode.itemText(i) for i in range(panel.mode.count())] == list(MODES)
+    assert panel.mode.currentText() == "standard" and panel.mode_note.text() == MODES["standard"]
+    assert not panel.target.isEnabled() and not panel.budget.isEnabled()
+    _type(qtbot, panel.turns, "1")
+    panel.mode.setCurrentText("adaptive")
+    assert panel.target.isEnabled() and panel.budget.isEnabled()
+    assert not window.start_button.isEnabled()
+    assert window.why_label.text() == ("cannot start: adaptive mode: enter a target uncertainty "
+                                       "or a time budget (or both)")
+    _type(qtbot, panel.target, "2")
+    assert panel.target.message.text() == ("2: a relative std of |omega*| is between 0 and 1 "
+                                           "(0.002: 0.2 %)")
+    assert window.why_label.text().startswith("cannot start: adaptive mode: target uncertainty")
+    _type(qtbot, panel.target, "0.002")
+    assert panel.target.message.text() == "0.20% of |f*|"
+    assert window.start_button.isEnabled()
+    save_screenshot(window, "campaign_adaptive")
+
+    panel.mode.setCurrentText("multisine")
+    assert not panel.target.isEnabled() and window.start_button.isEnabled()
+    # A multisine is one record: Pause is refused (and said so), the record played to its end.
+    with qtbot.waitSignal(window.worker.finished, timeout=FINISH_MS):
+        _click(qtbot, window.start_button)
+        _click(qtbot, window.pause_button)
+        refusal, pause = window.log_label.text(), window.pause_button.text()
+    assert refusal.startswith("error: nothing to pause: no stepped sweep runs now")
+    assert pause == "Pause"
+    entry = window.last_result
+    assert entry.mode == "multisine" and entry.status == "completed"
+    assert Campaign.open(folder).runs[0].mode == "multisine"
+    assert read_run(folder / entry.file).plan["mode"] == "multisine"
+    assert _cell(panel.runs_table, 0, 6) == "multisine"
+    assert not simulated.generator.output_on
+
+    panel.mode.setCurrentText("adaptive")      # the options typed before are kept
+    _type(qtbot, panel.budget, "20")
+    _type(qtbot, panel.turns, "2")
+    entry = _finish(qtbot, window, lambda: _click(qtbot, window.start_button))
+    assert entry.mode == "adaptive" and entry.status == "completed" and entry.index == 2
+    assert _cell(panel.runs_table, 1, 6) == "adaptive"
+    assert not simulated.generator.output_on
 
 
 def test_an_instrument_that_drops_out_pauses_the_sweep_with_its_points_kept(qtbot, operator):
