@@ -19,9 +19,9 @@ from effmass.simulators.plant.errors import PlantParameterError
 class Material:
     """An elastic, viscoelastic grain material (SI units).
 
-    ``modulus_scale`` multiplies the real shear modulus: the effective modulus of a packing
-    whose main mode must land where the paper's does with far fewer, larger grains
-    (docs/packing.md, "Effective modulus").
+    ``modulus_scale`` multiplies the real shear modulus: the effective modulus of contacts
+    more compliant than smooth Hertz spheres of the bulk material (rough, coated grains),
+    fixed from the frequency the sample's main mode has (docs/packing.md, "Effective modulus").
     """
 
     name: str
