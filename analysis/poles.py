@@ -39,10 +39,14 @@ weighted least-squares sense instead of interpolating them:
    other modes and the residues. The model-order spread of each pole and residue (how far it
    moved while the search added poles, and without each small pole next to ``omega*``:
    ``_order_spread``, ``_without_small_neighbours``) is added to its variance, so that its std
-   covers that bias (docs/bench/analysis.md).
+   covers that bias (docs/bench/analysis.md), and so are a pole's width beyond the damping
+   parabola (the modes it merged, ``_broadening``) and, for ``omega*``, the spread of the poles
+   at the main peak that may hold the largest mode (``_which_pole_spread``; packings:
+   docs/bench/packing.md).
 6. **Vouching** - the characteristic pole must stand ``min_snr`` times above the noise, have a
    residue ``min_z`` std from zero and lift more than its nearest points; otherwise FitError
-   ("no resonance"), never a confident pole fitted to noise.
+   ("no resonance"), never a confident pole fitted to noise. Before refusing, the fit starts
+   again from AAA starts of fewer terms (``RETRY_TERMS``).
 """
 
 from __future__ import annotations
@@ -90,9 +94,32 @@ SMALL_RESIDUE = 0.1
 (``_without_small_neighbours``)."""
 
 RIVAL_SHARE = 0.6
-"""Residue share of ``omega*``'s from which another mode at the main peak is its rival
-(``_rival_distance``): calibrated on a training set of packings (docs/bench/packing.md),
-and below the 0.53 of the close-pair benchmark case, whose two modes the fit resolves."""
+"""Residue share of ``omega*``'s from which another candidate at the main peak is its rival
+even where the models agree on the residues (``_which_pole_spread``): below the 0.53 of the
+close-pair benchmark case, whose two modes the fit resolves."""
+
+MIX_FULL_SHARE = 0.3
+"""Residue share of ``omega*``'s from which a candidate at the main peak weighs as much as
+``omega*`` in the average over which pole is ``omega*`` (``_which_pole_spread``); smaller ones
+weigh in proportion. Chosen on the packings' training set (docs/bench/packing.md)."""
+
+MIX_LEAST_SHARE = 0.02
+"""Least residue share of ``omega*``'s of a candidate in that average, and of a pole that sets
+the damping parabola's lower envelope (``_broadening``): below it lie the plant presets'
+remainder modes (1/80-1/800 of the main residue), no candidates for the largest mode, and
+poorly determined widths."""
+
+ENVELOPE_STD = 2.0
+"""How many statistical std of its ``Im`` a pole may be narrower than it looks when it sets
+the lower envelope of the damping parabola (``_broadening``)."""
+
+RETRY_TERMS = (12, 8)
+"""AAA term budgets from which the fit starts again, in turn, when the one from the given
+budget cannot be vouched for: on packings a rich start can leave a near-degenerate cluster
+at the main peak that neither converges nor lets the search start (no pole added), and
+the quick fit, its residue a few std from zero, was refused for a resonance standing
+1000-9000 times above the noise (6 of 132 packing fits, each fitted from 12 terms:
+docs/bench/packing.md). Pure noise is refused from every start."""
 
 QUICK_ITERATIONS = 5
 """Iterations of the first refinement, enough to tell spurious AAA poles from modes."""
@@ -377,8 +404,28 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     Raises
     ------
     FitError
-        No significant resonance in the band, or the refinement failed.
+        No significant resonance in the band, or the refinement failed, from every start.
     """
+    options = dict(aaa_points=aaa_points, min_snr=min_snr, min_z=min_z, max_background=max_background,
+                   max_rounds=max_rounds, max_iter=max_iter, constant=constant)
+    first = None
+    for terms in [aaa_terms] + [t for t in RETRY_TERMS if t < aaa_terms]:
+        try:
+            fit = _fit_from_start(prepared, aaa_terms=terms, **options)
+        except FitError as exc:
+            first = first or exc
+            continue
+        if terms == aaa_terms:
+            return fit
+        return dataclasses.replace(fit, notes=fit.notes + (
+            f"the fit from the {aaa_terms}-term AAA start could not be vouched for: refitted from a "
+            f"{terms}-term start",))
+    raise first
+
+
+def _fit_from_start(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_background, max_rounds, max_iter,
+                    constant):
+    """``fit_default`` from one AAA start of at most ``aaa_terms`` terms."""
     sigma = noise_level(prepared)
     notes = []
     excess = scatter_excess(prepared)
@@ -465,7 +512,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     # Whether noise can make the main residue is judged on the statistical std, before the
     # model-order term (which measures the model, not the noise) joins it.
     _vouch(prepared, finished, sigma, min_snr, min_z, ratio)
-    return _order_spread(finished, accepted, _rival_distance(finished))
+    return _order_spread(finished, accepted)
 
 
 def _misfit(prepared, refined, sigma, notes):
@@ -558,25 +605,62 @@ def _without_small_neighbours(fit, prepared, refined):
     return models
 
 
-def _rival_distance(fit):
-    """How far the farthest rival of ``omega*`` lies from it, rad/s (0 without one).
+def _which_pole_spread(fit, residues_agree):
+    """Second moment (rad/s)^2 of the distance of the candidates for ``omega*`` to it, averaged
+    over which of them is ``omega*``, and how many candidates entered.
 
-    A rival is a candidate for ``omega*`` (``result.peak_candidates``: a resonant pole at the
-    main peak, broadened or not) whose residue reaches ``RIVAL_SHARE`` of ``omega*``'s. On a
-    sample of many modes the residues of the fitted poles at the peak are those of the modes
-    plus the unresolved ones they absorbed, so which of two such poles holds the largest
-    residue, and is ``omega*``, the data do not decide (packings: docs/bench/packing.md).
+    The candidates are the poles the rule could take (``result.peak_candidates``: resonant, at
+    the main peak, broadened or not: a broadened pole passed over may hold the dominant mode).
+    On a sample of many modes the fitted poles at the peak are clusters of modes closer than
+    the data separate, and their residues sums over the clusters; which cluster holds the
+    largest single mode, the paper's ``omega*``, the data do not decide (the Cramer-Rao bound
+    with the neighbouring modes free is singular; packings: docs/bench/packing.md). Each
+    candidate is then a model of ``omega*`` the data cannot reject: ``omega*`` itself weighs 1,
+    another candidate ``min(1, share / MIX_FULL_SHARE)`` (``share`` its residue over
+    ``omega*``'s, from ``MIX_LEAST_SHARE``). Where the models the order search visited agree on
+    ``omega*``'s residue (``residues_agree``: resolved modes, whose residues are their own),
+    only candidates holding ``RIVAL_SHARE`` of it or more are counted, fully: between residues
+    that close the rule, not the data, decides. The distance is |complex|, for ``Re`` and
+    ``Im`` alike: a cluster's mode may lie anywhere within it, not only along the line
+    between the fitted poles (separate moments of ``Re`` and ``Im`` left a packing's Im 10
+    std off).
     """
     w = 2.0 * np.pi * fit.f_hz
-    # Without the std: a broadened pole passed over for omega* may hold the dominant mode
-    # within its cluster (on packings it did, 1.1 kHz from the mode taken), so it is a rival too.
-    rivals = peak_candidates(fit.poles, fit.residues, w, fit.reconstructed.imag)
-    rivals &= np.abs(fit.residues) >= RIVAL_SHARE * abs(fit.residues[fit.star_index])
-    rivals[fit.star_index] = False
-    return float(np.max(np.abs(fit.poles[rivals] - fit.omega_star))) if np.any(rivals) else 0.0
+    k = fit.star_index
+    share = np.abs(fit.residues) / abs(fit.residues[k])
+    candidates = peak_candidates(fit.poles, fit.residues, w, fit.reconstructed.imag)
+    if residues_agree:
+        weight = np.where(candidates & (share >= RIVAL_SHARE), 1.0, 0.0)
+    else:
+        weight = np.where(candidates & (share >= MIX_LEAST_SHARE), np.minimum(1.0, share / MIX_FULL_SHARE), 0.0)
+    weight[k] = 1.0
+    moment = float(np.sum(weight * np.abs(fit.poles - fit.omega_star) ** 2) / np.sum(weight))
+    return moment, int(np.count_nonzero(weight)) - 1
 
 
-def _order_spread(fit, accepted, rival=0.0):
+def _broadening(fit):
+    """How much broader each pole is than the damping parabola's lower envelope, rad/s (>= 0).
+
+    With one damping law for all modes (paper Eq. quadratic, ``B = xi K``) every normal mode
+    lies on ``|Im omega| = (xi/2) |omega|^2``, and a fitted pole that merges modes closer than
+    the data separate is broader than that, by about the spread of the modes it merged: the
+    packing's mode the pole stands for lies within that distance of it, in ``Re`` as in ``Im``
+    (its ``Im`` on the parabola). Merging only broadens, so ``xi`` is the envelope from below:
+    the least ``2 (|Im omega_n| + ENVELOPE_STD std) / |omega_n|^2`` over the poles holding
+    ``MIX_LEAST_SHARE`` of ``omega*``'s residue or more (the median parabola of
+    ``result.broadened_poles`` sits inside the merged widths and left packing fits 4-24 std
+    off, docs/bench/packing.md). The statistical std, not the final one, as the final one
+    includes this term.
+    """
+    a = np.abs(fit.residues)
+    significant = a >= MIX_LEAST_SHARE * a[fit.star_index]
+    w2 = np.abs(fit.poles) ** 2
+    narrowest = 2.0 * (np.abs(fit.poles.imag) + ENVELOPE_STD * np.abs(fit.pole_std.imag)) / w2
+    xi = float(np.min(narrowest[significant]))
+    return np.clip(np.abs(fit.poles.imag) - 0.5 * xi * w2, 0.0, None)
+
+
+def _order_spread(fit, accepted):
     """Add the model-order error of every pole and residue to the covariance.
 
     On a sample with many modes the model is always truncated: tiny modes under a peak, with
@@ -592,14 +676,15 @@ def _order_spread(fit, accepted, rival=0.0):
     move that the noise cannot make) is added to the variance of both ``Re`` and ``Im``; the
     residue is treated alike. Where the models agree to within the noise (spectra of a few
     resolved modes) the statistical std stands. It is an upper estimate: on the plant's
-    packings the std of ``omega*`` so obtained is about twice the actual error. The distance
-    ``rival`` to the farthest rival of ``omega*`` (``_rival_distance``) is added, squared,
-    to the variance of its ``Re`` and ``Im``: which of them is the characteristic mode the
-    data do not decide.
+    packings the std of ``omega*`` so obtained is about twice the actual error. Each pole's
+    width beyond the damping parabola (``_broadening``: the modes it merged), squared, and the
+    spread of the candidates for ``omega*`` about it (``_which_pole_spread``, told whether the
+    models agreed on its residue) are added to the variances of ``Re`` and ``Im``.
     """
     cov = np.array(fit.covariance)
     pole_std, residue_std = np.array(fit.pole_std), np.array(fit.residue_std)
     star_move = 0.0
+    residues_agree = True
     for k, (pole, residue) in enumerate(zip(fit.poles, fit.residues)):
         reach = np.inf if k == fit.star_index else abs(pole.imag)
         moves = []
@@ -616,18 +701,31 @@ def _order_spread(fit, accepted, rival=0.0):
             if excess > 0.0:
                 cov[i + offset, i + offset] += excess
                 cov[i + offset + 1, i + offset + 1] += excess
+                if k == fit.star_index and offset == 2:
+                    residues_agree = False
         pole_std[k] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
         residue_std[k] = np.sqrt(cov[i + 2, i + 2]) + 1j * np.sqrt(cov[i + 3, i + 3])
         if k == fit.star_index and d_pole**2 > (SPREAD_ALLOWANCE * abs(fit.omega_star_std)) ** 2:
             star_move = d_pole
     notes = fit.notes
-    if rival:
+    broadening = _broadening(fit)
+    for k in np.flatnonzero(broadening):
+        i = PARAMS_PER_POLE * k
+        cov[i, i] += broadening[k] ** 2
+        cov[i + 1, i + 1] += broadening[k] ** 2
+        pole_std[k] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
+    if broadening[fit.star_index]:
+        notes += (f"omega* is {broadening[fit.star_index] / (2 * np.pi):.3g} Hz broader than the damping "
+                  "parabola (unresolved modes): added to its std",)
+    moment, n_candidates = _which_pole_spread(fit, residues_agree)
+    if n_candidates:
         i = PARAMS_PER_POLE * fit.star_index
-        cov[i, i] += rival**2
-        cov[i + 1, i + 1] += rival**2
+        cov[i, i] += moment
+        cov[i + 1, i + 1] += moment
         pole_std[fit.star_index] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
-        notes += (f"a mode {rival / (2 * np.pi):.3g} Hz from omega* holds a residue as large, within "
-                  f"{1 - RIVAL_SHARE:.0%}: added to its std",)
+        notes += (f"{n_candidates} other pole(s) at the main peak may hold the largest mode "
+                  f"({'residues within ' + format(1 - RIVAL_SHARE, '.0%') if residues_agree else 'residues model-dependent'})"
+                  f": their spread about omega* added to its std",)
     for arr in (cov, pole_std, residue_std):
         arr.setflags(write=False)
     if star_move:
