@@ -39,10 +39,10 @@ weighted least-squares sense instead of interpolating them:
    other modes and the residues. The model-order spread of each pole and residue (how far it
    moved while the search added poles, and without each small pole next to ``omega*``:
    ``_order_spread``, ``_without_small_neighbours``) is added to its variance, so that its std
-   covers that bias (docs/bench/analysis.md), and so are a pole's width beyond the damping
-   parabola (the modes it merged, ``_broadening``) and, for ``omega*``, the spread of the poles
-   at the main peak that may hold the largest mode (``_which_pole_spread``; packings:
-   docs/bench/packing.md).
+   covers that bias (docs/bench/analysis.md), and so are, for ``omega*``, the spread of the
+   poles at the main peak that may hold the largest mode (``_which_pole_spread``) and, for
+   samples whose damping is proportional to their stiffness (option), a pole's width beyond
+   the damping parabola (the modes it merged, ``_broadening``; packings: docs/bench/packing.md).
 6. **Vouching** - the characteristic pole must stand ``min_snr`` times above the noise, have a
    residue ``min_z`` std from zero and lift more than its nearest points; otherwise FitError
    ("no resonance"), never a confident pole fitted to noise. Before refusing, the fit starts
@@ -139,6 +139,7 @@ DEFAULTS = {
     "max_rounds": 24,
     "max_iter": 30,
     "constant": False,
+    "proportional_damping": False,
 }
 """Default options of the default method (see the module docstring and docs/bench/analysis.md)."""
 
@@ -372,7 +373,8 @@ def _robust_refine(fit, prepared, poles, max_drops=None):
             drops += 1
 
 
-def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_background, max_rounds, max_iter, constant):
+def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_background, max_rounds, max_iter, constant,
+                proportional_damping):
     """The default extractor on prepared data (see the module docstring for the steps).
 
     Parameters
@@ -396,6 +398,13 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     constant : bool
         Whether a real constant joins the background model (off by default: an out-of-band
         pair follows a broad background better, and a constant correlates with the modes).
+    proportional_damping : bool
+        Whether the sample's damping is proportional to its stiffness (``B = xi K``, the
+        paper's reading, as in a simulated packing): every normal mode then lies on one
+        parabola, and a pole broader than it holds modes the fit merged (``_broadening``),
+        which widens its std. Off by default: the pole-model presets scatter their modes'
+        damping about the parabola, and the term would take that scatter for merged modes
+        (their std of omega* 5-20 times larger, docs/bench/packing.md).
 
     Returns
     -------
@@ -407,7 +416,8 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         No significant resonance in the band, or the refinement failed, from every start.
     """
     options = dict(aaa_points=aaa_points, min_snr=min_snr, min_z=min_z, max_background=max_background,
-                   max_rounds=max_rounds, max_iter=max_iter, constant=constant)
+                   max_rounds=max_rounds, max_iter=max_iter, constant=constant,
+                   proportional_damping=proportional_damping)
     first = None
     for terms in [aaa_terms] + [t for t in RETRY_TERMS if t < aaa_terms]:
         try:
@@ -424,7 +434,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
 
 
 def _fit_from_start(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_background, max_rounds, max_iter,
-                    constant):
+                    constant, proportional_damping):
     """``fit_default`` from one AAA start of at most ``aaa_terms`` terms."""
     sigma = noise_level(prepared)
     notes = []
@@ -512,7 +522,7 @@ def _fit_from_start(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_back
     # Whether noise can make the main residue is judged on the statistical std, before the
     # model-order term (which measures the model, not the noise) joins it.
     _vouch(prepared, finished, sigma, min_snr, min_z, ratio)
-    return _order_spread(finished, accepted)
+    return _order_spread(finished, accepted, proportional_damping)
 
 
 def _misfit(prepared, refined, sigma, notes):
@@ -660,7 +670,7 @@ def _broadening(fit):
     return np.clip(np.abs(fit.poles.imag) - 0.5 * xi * w2, 0.0, None)
 
 
-def _order_spread(fit, accepted):
+def _order_spread(fit, accepted, proportional_damping=False):
     """Add the model-order error of every pole and residue to the covariance.
 
     On a sample with many modes the model is always truncated: tiny modes under a peak, with
@@ -676,10 +686,11 @@ def _order_spread(fit, accepted):
     move that the noise cannot make) is added to the variance of both ``Re`` and ``Im``; the
     residue is treated alike. Where the models agree to within the noise (spectra of a few
     resolved modes) the statistical std stands. It is an upper estimate: on the plant's
-    packings the std of ``omega*`` so obtained is about twice the actual error. Each pole's
-    width beyond the damping parabola (``_broadening``: the modes it merged), squared, and the
-    spread of the candidates for ``omega*`` about it (``_which_pole_spread``, told whether the
-    models agreed on its residue) are added to the variances of ``Re`` and ``Im``.
+    packings the std of ``omega*`` so obtained is about twice the actual error. The spread of
+    the candidates for ``omega*`` about it (``_which_pole_spread``, told whether the models
+    agreed on its residue) and, with ``proportional_damping``, each pole's width beyond the
+    damping parabola (``_broadening``: the modes it merged), squared, are added to the
+    variances of ``Re`` and ``Im``.
     """
     cov = np.array(fit.covariance)
     pole_std, residue_std = np.array(fit.pole_std), np.array(fit.residue_std)
@@ -708,7 +719,7 @@ def _order_spread(fit, accepted):
         if k == fit.star_index and d_pole**2 > (SPREAD_ALLOWANCE * abs(fit.omega_star_std)) ** 2:
             star_move = d_pole
     notes = fit.notes
-    broadening = _broadening(fit)
+    broadening = _broadening(fit) if proportional_damping else np.zeros(fit.poles.size)
     for k in np.flatnonzero(broadening):
         i = PARAMS_PER_POLE * k
         cov[i, i] += broadening[k] ** 2

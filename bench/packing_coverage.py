@@ -1,16 +1,21 @@
 """Coverage of the analysis' stated uncertainty on packing ensembles, run as tasks on Dask.
 
-Two sets of cases, each packings (N grains, several structure seeds) x stresses x noise levels
-x noise seeds: the *training* set, on which the analysis' constants for packings were chosen
-(``analysis.poles.RIVAL_SHARE``, ``analysis.result.BROAD_RATIO``; docs/bench/packing.md), and
-a *test* set of other packings and other noise draws, which says whether they hold. Each case
+Three sets of cases, each packings (N grains, several structure seeds) x stresses x noise
+levels x noise seeds: the *training* set, on which the analysis' constants for packings were
+chosen (``analysis.poles.RIVAL_SHARE``, ``MIX_FULL_SHARE``, ``ENVELOPE_STD``,
+``analysis.result.BROAD_RATIO``; docs/bench/packing.md), a *test* set of other packings and
+other noise draws (seen while the estimator was changed, so not independent of it), and a
+*holdout* set of further packings and draws, run only for the verdict. Each set is fitted
+with the default method as it stands and with ``proportional_damping`` (the sample's damping
+proportional to its stiffness, as in the packings). Each case
 (``simulators.plant.packing.ensemble.coverage_case``) fits a noisy M(f) of the packing's
 Krylov model on the standard 1490-point grid and scores omega* against the simulator's omega*
 (the analysis' own rule on the exact modes: the largest residue among the resonant modes at
 the main peak), and the secondary poles (|A| >= 0.1 |A*|) against the nearest exact mode, in
 units of the stated std. Results are gathered into one table per set: the fraction of errors
-(Re and Im pooled) within 1, 2 and 3 stated std with its binomial std (counted over fits: the
-Re and Im errors of one fit are not independent), rms(error) / rms(std), how often the fit's
+(Re and Im pooled) within 1, 2 and 3 stated std with its binomial std (counted over cases: the
+Re and Im errors of one fit are not independent; a case whose fit was refused counts as a
+miss, strict scoring), rms(error) / rms(std) over the fits, how often the fit's
 omega* is the simulator's mode, and the stated std against the Cramer-Rao bound. Writes the
 "coverage" section of ``docs/bench/packing.md`` and ``docs/bench/packing_coverage.json``.
 
@@ -37,21 +42,24 @@ from dask.distributed import Client, LocalCluster, wait
 from bench.packing_bench import DOCS, _write_section
 from effmass.simulators.plant.packing.ensemble import coverage_case
 
-SETS = ("train", "test")
+SETS = ("train", "test", "holdout")
+VARIANTS = {"default": {}, "proportional damping": {"proportional_damping": True}}
+"""Fit options of each variant of the analysis (``analysis.poles.DEFAULTS``)."""
 
 
-def _coverage(scored, n_fits=None) -> dict:
+def _coverage(scored, n_fits=None, misses=0) -> dict:
+    """Coverage of ``scored`` errors; ``misses`` refused fits count as errors beyond any std."""
     if not scored:
         return {"n": 0}
     errors = np.array([[s["re_error"], s["im_error"]] for s in scored]).ravel()
     stds = np.array([[s["re_std"], s["im_std"]] for s in scored]).ravel()
     ok = np.isfinite(stds) & (stds > 0)
     z = np.abs(errors[ok] / stds[ok])
-    n_fits = len(scored) if n_fits is None else n_fits
-    out = {"n": int(z.size), "fits": n_fits, "max_z": float(z.max()), "no_std": int((~ok).sum()),
+    n_fits = (len(scored) if n_fits is None else n_fits) + misses
+    out = {"n": int(z.size), "fits": n_fits, "misses": misses, "max_z": float(z.max()), "no_std": int((~ok).sum()),
            "rms_error_over_rms_std": float(np.sqrt(np.mean(errors[ok] ** 2)) / np.sqrt(np.mean(stds[ok] ** 2)))}
     for k in (1, 2, 3):
-        p = float(np.mean(z <= k))
+        p = float(np.sum(z <= k)) / (z.size + 2 * misses)
         out[f"within_{k}"] = p
         out[f"within_{k}_std"] = float(np.sqrt(max(p * (1 - p), 1.0 / n_fits) / n_fits))
     return out
@@ -76,8 +84,8 @@ def _cases(seeds, stresses, noise, noise_seeds):
 
 
 def run(args) -> dict:
-    sets = {"train": _cases(args.train_seeds, args.stresses, args.noise, args.train_noise_seeds),
-            "test": _cases(args.test_seeds, args.stresses, args.noise, args.test_noise_seeds)}
+    sets = {name: _cases(getattr(args, f"{name}_seeds"), args.stresses, args.noise, getattr(args, f"{name}_noise_seeds"))
+            for name in SETS}
     cluster = None
     started = time.perf_counter()
     if args.scheduler:
@@ -87,9 +95,10 @@ def run(args) -> dict:
                                dashboard_address="127.0.0.1:0")
         client = Client(cluster)
     try:
-        futures = {name: [client.submit(coverage_case, args.grains, args.material, seed, stress, noise, nseed,
-                                        args.cache, pure=False) for seed, stress, noise, nseed in cases]
-                   for name, cases in sets.items()}
+        futures = {(name, variant): [client.submit(coverage_case, args.grains, args.material, seed, stress, noise,
+                                                   nseed, args.cache, options, pure=False)
+                                     for seed, stress, noise, nseed in cases]
+                   for name, cases in sets.items() for variant, options in VARIANTS.items()}
         everything = [f for fs in futures.values() for f in fs]
         done, _ = wait(everything, timeout=args.timeout_s)
         for f in everything:
@@ -104,26 +113,29 @@ def run(args) -> dict:
             cluster.close()
     elapsed = time.perf_counter() - started
     return {"elapsed_s": elapsed, "grains": args.grains, "material": args.material, "stresses": args.stresses,
-            "noise": args.noise,
-            "sets": {name: summarise(sets[name], *gathered[name], {
-                "seeds": getattr(args, f"{name}_seeds"), "noise_seeds": getattr(args, f"{name}_noise_seeds")})
-                for name in SETS}}
+            "noise": args.noise, "variants": VARIANTS,
+            "sets": {f"{name}/{variant}": summarise(sets[name], *gathered[name, variant], {
+                "set": name, "variant": variant, "seeds": getattr(args, f"{name}_seeds"),
+                "noise_seeds": getattr(args, f"{name}_noise_seeds")})
+                for name in SETS for variant in VARIANTS}}
 
 
 def summarise(cases, results, task_errors, spec) -> dict:
     """The table's numbers of one set from its gathered case results."""
     fits = [r for r in results if "star" in r]
+    refused = [r for r in results if "error" in r]
     by_noise = {}
-    for noise in sorted({r["noise_rel"] for r in fits}):
+    for noise in sorted({r["noise_rel"] for r in results}):
         rows = [r for r in fits if r["noise_rel"] == noise]
-        by_noise[str(noise)] = {"star": _coverage([r["star"] for r in rows]),
+        misses = sum(r["noise_rel"] == noise for r in refused)
+        by_noise[str(noise)] = {"star": _coverage([r["star"] for r in rows], misses=misses),
                                 "secondary": _coverage([s for r in rows for s in r["secondary"]], len(rows)),
-                                "identified": float(np.mean([r["star_identified"] for r in rows]))}
+                                "identified": float(np.mean([r["star_identified"] for r in rows])) if rows else None}
     return {**spec, "cases": len(cases), "finished": len(results), "failed_fits": [r for r in results if "error" in r],
             "task_errors": task_errors, "unfinished": len(cases) - len(results) - len(task_errors),
             "identified": float(np.mean([r["star_identified"] for r in fits])) if fits else None,
             "identified_star": _coverage([r["star"] for r in fits if r["star_identified"]]),
-            "all": {"star": _coverage([r["star"] for r in fits]),
+            "all": {"star": _coverage([r["star"] for r in fits], misses=len(refused)),
                     "secondary": _coverage([s for r in fits for s in r["secondary"]], len(fits))},
             "bound": _against_bound(fits), "by_noise": by_noise, "results": results}
 
@@ -136,40 +148,40 @@ def markdown(s: dict) -> str:
     lines = ["## Coverage of the stated std on packing ensembles (Dask)", "",
              f"Command: `python -m bench.packing_coverage --grains {s['grains']}` ({s['material']}, N = {s['grains']}, "
              f"stresses {', '.join(f'{x / 1e3:g} kPa' for x in s['stresses'])}, noise {s['noise']} of max |M|, "
-             f"on a 2-worker LocalCluster, {s['elapsed_s']:.0f} s).", ""]
-    for name in SETS:
-        t = s["sets"][name]
-        lines += [f"**{name} set**: packing seeds {t['seeds']}, noise seeds {t['noise_seeds']}: {t['cases']} cases, "
+             f"on a 2-worker LocalCluster, {s['elapsed_s']:.0f} s; each set fitted with the default method "
+             f"and with the option `proportional_damping=True`).", ""]
+    for key, t in s["sets"].items():
+        lines += [f"**{key}**: packing seeds {t['seeds']}, noise seeds {t['noise_seeds']}: {t['cases']} cases, "
                   f"{t['finished']} finished, {len(t['failed_fits'])} fits refused (no resonance vouched for), "
                   f"{len(t['task_errors'])} task errors, {t['unfinished']} not finished in time.", ""]
-    lines += ["Errors of Re and Im pooled, in units of the analysis' stated std; ± is the binomial std of the "
-              "fraction over the fits (n fits). A Gaussian error gives 0.68 / 0.95 / 0.997. Target: >= 0.90 within 2, "
-              ">= 0.99 within 3, rms error / rms std between 0.5 and 1.", "",
-              "| set | noise | poles | n fits | within 1 | within 2 | within 3 | max |err|/std | rms err / rms std "
-              "| fit's omega* is the simulator's mode |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-    for name in SETS:
-        t = s["sets"][name]
+    lines += ["Errors of Re and Im pooled, in units of the analysis' stated std, over all cases: a refused fit "
+              "counts as a miss (strict scoring); ± is the binomial std of the fraction over the cases (n). A "
+              "Gaussian error gives 0.68 / 0.95 / 0.997. Targets: >= 0.90 within 2, >= 0.99 within 3, std no more "
+              "than 2x the rms error (rms err / rms std >= 0.5, over the fits).", "",
+              "| set | variant | noise | poles | n | within 1 | within 2 | within 3 | max |err|/std "
+              "| rms err / rms std | fit's omega* is the simulator's mode |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for t in s["sets"].values():
         groups = [("all", t["all"], t["identified"])] + [(k, v, v["identified"]) for k, v in t["by_noise"].items()]
         for noise, group, identified in groups:
             for kind in ("star", "secondary"):
                 c = group[kind]
                 ident = f"{identified:.0%}" if kind == "star" and identified is not None else ""
+                head = f"| {t['set']} | {t['variant']} | {noise} | {kind} |"
                 if not c["n"]:
-                    lines.append(f"| {name} | {noise} | {kind} | 0 | | | | | | {ident} |")
+                    lines.append(f"{head} 0 | | | | | | {ident} |")
                     continue
-                lines.append(f"| {name} | {noise} | {kind} | {c['fits']} | {_cell(c, 1)} | {_cell(c, 2)} | "
+                lines.append(f"{head} {c['fits']} | {_cell(c, 1)} | {_cell(c, 2)} | "
                              f"{_cell(c, 3)} | {c['max_z']:.1f} | {c['rms_error_over_rms_std']:.2f} | {ident} |")
     lines.append("")
-    for name in SETS:
-        t = s["sets"][name]
+    for key, t in s["sets"].items():
         c, b = t["identified_star"], t["bound"]
         if c["n"]:
-            lines.append(f"- {name}: on the {c['fits']} fits whose omega* is the simulator's mode, omega* is within "
+            lines.append(f"- {key}: on the {c['fits']} fits whose omega* is the simulator's mode, omega* is within "
                          f"1/2/3 std in {_cell(c, 1)} / {_cell(c, 2)} / {_cell(c, 3)} (max {c['max_z']:.1f} std, "
                          f"rms err / rms std {c['rms_error_over_rms_std']:.2f}).")
         if b["n"]:
-            lines.append(f"- {name}: Cramér–Rao bound of omega* (|std| of Re and Im, exact modes): with the modes "
+            lines.append(f"- {key}: Cramér–Rao bound of omega* (|std| of Re and Im, exact modes): with the modes "
                          f"holding a tenth of its residue or more free, singular in {b['singular_with_neighbours_free']} "
                          f"of {b['cases']} cases (modes closer than the data separate); with omega* alone free (the "
                          f"floor), the stated std is {b['median_std_over_crb']:.3g} times it and the error "
@@ -186,10 +198,12 @@ def main(argv=None) -> None:
     parser.add_argument("--train-noise-seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--test-seeds", type=int, nargs="+", default=list(range(10, 18)))
     parser.add_argument("--test-noise-seeds", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--holdout-seeds", type=int, nargs="+", default=list(range(20, 28)))
+    parser.add_argument("--holdout-noise-seeds", type=int, nargs="+", default=[3, 4])
     parser.add_argument("--stresses", type=float, nargs="+", default=[44.8e3, 400e3])
     parser.add_argument("--noise", type=float, nargs="+", default=[1e-4, 1e-3, 3e-3])
     parser.add_argument("--cache", default=None, help="packing cache folder (default: the user cache)")
-    parser.add_argument("--timeout-s", type=float, default=2400.0)
+    parser.add_argument("--timeout-s", type=float, default=3600.0)
     parser.add_argument("--render", action="store_true",
                         help="only rewrite the table from docs/bench/packing_coverage.json")
     args = parser.parse_args(argv)

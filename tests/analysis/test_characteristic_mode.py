@@ -1,10 +1,11 @@
 """Which fitted pole is omega*, and how sure: broadened clusters and rivals at the main peak."""
 
 import numpy as np
+import pytest
 
 from effmass.analysis.model import oscillator_pole, pole_expansion
 from effmass.analysis.pole_fit import fit_poles
-from effmass.analysis.poles import _rival_distance
+from effmass.analysis.poles import _broadening, _order_spread, _which_pole_spread
 from effmass.analysis.prepare import prepare
 from effmass.analysis.result import assemble_fit, broadened_poles, characteristic_index
 from effmass.analysis.synthetic import noisy_spectrum, standard_grid_hz
@@ -50,21 +51,21 @@ def _fit(modes, noise_rel=1e-4):
 
 def test_a_rival_of_omega_star_at_the_main_peak_enters_its_std():
     # Two resolved modes at the main peak whose residues differ by 15 %: which one is omega*
-    # the rule decides, not the data; the std spans both.
+    # the rule decides, not the data; the std is the rms distance over the two, in Re and Im.
     modes = [_on_parabola(0.05, 5600.0), _on_parabola(0.043, 6200.0), _on_parabola(0.01, 10000.0)]
     fit = _fit(modes)
     others = fit.poles[np.arange(fit.poles.size) != fit.star_index]
     rival = others[np.argmin(np.abs(others - fit.omega_star))]
     assert abs(rival.real - fit.omega_star.real) > 2 * np.pi * 400
-    assert min(fit.omega_star_std.real, fit.omega_star_std.imag) >= abs(rival - fit.omega_star)
-    assert any("holds a residue as large" in note for note in fit.notes)
+    assert min(fit.omega_star_std.real, fit.omega_star_std.imag) >= abs(rival - fit.omega_star) / np.sqrt(2)
+    assert any("may hold the largest mode" in note for note in fit.notes)
 
 
 def test_a_clearly_weaker_neighbour_is_no_rival():
     # The close pair of the analysis benchmark (residue ratio 0.53): the statistical std stands.
     modes = [oscillator_pole(0.06, 5780.0, 7.9), oscillator_pole(0.03, 6100.0, 7.9)]
     fit = _fit(modes, 1e-3)
-    assert not any("holds a residue as large" in note for note in fit.notes)
+    assert not any("may hold the largest mode" in note for note in fit.notes)
     assert abs(fit.omega_star - modes[0][0]) < 5 * abs(fit.omega_star_std)
 
 
@@ -76,4 +77,55 @@ def test_a_broadened_pole_passed_over_for_omega_star_is_its_rival():
     spectrum, _ = noisy_spectrum(standard_grid_hz(), poles, residues, 1e-4, seed=3)
     fit = assemble_fit(prepare(spectrum), poles, residues, method="test", covariance=np.eye(16))
     assert fit.omega_star == poles[0]
-    assert _rival_distance(fit) == abs(poles[1] - poles[0])
+    # Its residue is twice omega*'s: it counts fully, and omega* may be either of the two.
+    moment, n_candidates = _which_pole_spread(fit, residues_agree=True)
+    assert n_candidates == 1
+    assert moment == pytest.approx(abs(poles[1] - poles[0]) ** 2 / 2, rel=1e-12)
+
+
+def test_a_weak_candidate_weighs_in_proportion_where_the_residues_depend_on_the_model():
+    modes = [_on_parabola(0.06, 5600.0), _on_parabola(0.006, 6000.0), _on_parabola(0.01, 12000.0)]
+    poles, residues = np.array([p for p, _ in modes]), np.array([a for _, a in modes])
+    spectrum, _ = noisy_spectrum(standard_grid_hz(), poles, residues, 1e-4, seed=3)
+    fit = assemble_fit(prepare(spectrum), poles, residues, method="test", covariance=np.eye(12))
+    share = abs(residues[1]) / abs(residues[0])
+    assert fit.omega_star == poles[0] and 0.02 < share < 0.3
+    # Resolved residues (the models agree): a tenth of omega*'s is no rival; model-dependent
+    # ones: the neighbour may hold the largest mode, weighted by its share over 0.3.
+    assert _which_pole_spread(fit, residues_agree=True) == (0.0, 0)
+    weight = share / 0.3
+    moment, n_candidates = _which_pole_spread(fit, residues_agree=False)
+    assert n_candidates == 1
+    assert moment == pytest.approx(weight * abs(poles[1] - poles[0]) ** 2 / (1 + weight), rel=1e-9)
+
+
+def _assembled(modes, std_hz=1.0):
+    poles, residues = np.array([p for p, _ in modes]), np.array([a for _, a in modes])
+    spectrum, _ = noisy_spectrum(standard_grid_hz(), poles, residues, 1e-4, seed=3)
+    cov = np.eye(4 * poles.size) * (2 * np.pi * std_hz) ** 2
+    return assemble_fit(prepare(spectrum), poles, residues, method="test", covariance=cov)
+
+
+def test_a_pole_broader_than_the_damping_parabola_by_its_merged_modes_widens_its_std_if_asked():
+    # Modes on one parabola and one 1.3 times as broad, as a cluster of merged modes fits.
+    modes = [_on_parabola(0.06, 5800.0, scale=1.3), _on_parabola(0.02, 4000.0), _on_parabola(0.02, 9000.0),
+             _on_parabola(0.01, 12000.0)]
+    fit = _assembled(modes)
+    excess = _broadening(fit)
+    k = fit.star_index
+    width = abs(fit.poles[k].imag)
+    # The envelope is the parabola up to the 2 std the narrowest pole may hide.
+    assert excess[k] == pytest.approx(0.3 / 1.3 * width, abs=2 * 2 * np.pi * 1.0 * 1.3)
+    assert np.all(excess[np.arange(excess.size) != k] == 0.0)
+    plain, asked = _order_spread(fit, []), _order_spread(fit, [], proportional_damping=True)
+    assert plain.omega_star_std == fit.omega_star_std
+    assert asked.omega_star_std.real == pytest.approx(np.hypot(fit.omega_star_std.real, excess[k]), rel=1e-12)
+    assert asked.omega_star_std.imag == pytest.approx(np.hypot(fit.omega_star_std.imag, excess[k]), rel=1e-12)
+    assert any("broader than the damping parabola" in note for note in asked.notes)
+
+
+def test_modes_on_one_parabola_keep_their_std_with_proportional_damping():
+    modes = [_on_parabola(0.06, 5800.0), _on_parabola(0.02, 4000.0), _on_parabola(0.02, 9000.0)]
+    fit = _assembled(modes)
+    asked = _order_spread(fit, [], proportional_damping=True)
+    assert np.allclose(asked.pole_std, fit.pole_std, rtol=1e-12)

@@ -39,7 +39,7 @@ def _crb_star(prepared, exact, residues, free):
 
 
 def coverage_case(n_grains: int, material: str, seed: int, stress_pa: float, noise_rel: float,
-                  noise_seed: int, cache_folder: str | None = None) -> dict:
+                  noise_seed: int, cache_folder: str | None = None, fit_options: dict | None = None) -> dict:
     """Fit one noisy spectrum of a packing and score omega* and the secondary poles against truth.
 
     Parameters
@@ -54,6 +54,8 @@ def coverage_case(n_grains: int, material: str, seed: int, stress_pa: float, noi
         Seed of the noise.
     cache_folder : str, optional
         Packing cache folder (default: ``cache.default_folder()``).
+    fit_options : dict, optional
+        Options of the analysis' default method (``analysis.poles.DEFAULTS``).
 
     Returns
     -------
@@ -73,9 +75,9 @@ def coverage_case(n_grains: int, material: str, seed: int, stress_pa: float, noi
     spectrum, _ = noisy_spectrum(standard_grid_hz(), poles, residues, noise_rel, seed=noise_seed,
                                  source=f"packing {material} N={n_grains} seed {seed}")
     case = {"n_grains": n_grains, "material": material, "seed": seed, "stress_pa": stress_pa,
-            "noise_rel": noise_rel, "noise_seed": noise_seed}
+            "noise_rel": noise_rel, "noise_seed": noise_seed, "fit_options": dict(fit_options or {})}
     try:
-        fit = fit_poles(spectrum)
+        fit = fit_poles(spectrum, **(fit_options or {}))
     except AnalysisError as exc:
         return {**case, "error": str(exc)}
     exact, exact_residues = sample.exact_poles_residues(stress_pa)
