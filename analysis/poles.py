@@ -734,9 +734,9 @@ def _order_spread(fit, accepted, proportional_damping=False):
         cov[i, i] += moment
         cov[i + 1, i + 1] += moment
         pole_std[fit.star_index] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
-        notes += (f"{n_candidates} other pole(s) at the main peak may hold the largest mode "
-                  f"({'residues within ' + format(1 - RIVAL_SHARE, '.0%') if residues_agree else 'residues model-dependent'})"
-                  f": their spread about omega* added to its std",)
+        why = f"residues within {1 - RIVAL_SHARE:.0%}" if residues_agree else "residues model-dependent"
+        notes += (f"{n_candidates} other pole(s) at the main peak may hold the largest mode ({why}): "
+                  "their spread about omega* added to its std",)
     for arr in (cov, pole_std, residue_std):
         arr.setflags(write=False)
     if star_move:
