@@ -39,10 +39,11 @@ weighted least-squares sense instead of interpolating them:
    other modes and the residues. The model-order spread of each pole and residue (how far it
    moved while the search added poles, and without each small pole next to ``omega*``:
    ``_order_spread``, ``_without_small_neighbours``) is added to its variance, so that its std
-   covers that bias (docs/bench/analysis.md), and so are, for ``omega*``, the spread of the
-   poles at the main peak that may hold the largest mode (``_which_pole_spread``) and, for
-   samples whose damping is proportional to their stiffness (option), a pole's width beyond
-   the damping parabola (the modes it merged, ``_broadening``; packings: docs/bench/packing.md).
+   covers that bias (docs/bench/analysis.md), and so is, for ``omega*``, the distance to its
+   farthest rival at the main peak (``_which_pole_spread``). For samples whose damping is
+   proportional to their stiffness (option ``proportional_damping``, packings:
+   docs/bench/packing.md) each pole's width beyond the damping parabola (the modes it merged,
+   ``_broadening``) joins too, and the rivals become every comparable pole at the peak.
 6. **Vouching** - the characteristic pole must stand ``min_snr`` times above the noise, have a
    residue ``min_z`` std from zero and lift more than its nearest points; otherwise FitError
    ("no resonance"), never a confident pole fitted to noise. Before refusing, the fit starts
@@ -95,13 +96,14 @@ SMALL_RESIDUE = 0.1
 
 RIVAL_SHARE = 0.6
 """Residue share of ``omega*``'s from which another candidate at the main peak is its rival
-even where the models agree on the residues (``_which_pole_spread``): below the 0.53 of the
-close-pair benchmark case, whose two modes the fit resolves."""
+(``_which_pole_spread``): calibrated on a training set of packings (docs/bench/packing.md),
+and below the 0.53 of the close-pair benchmark case, whose two modes the fit resolves."""
 
 MIX_FULL_SHARE = 0.3
 """Residue share of ``omega*``'s from which a candidate at the main peak weighs as much as
-``omega*`` in the average over which pole is ``omega*`` (``_which_pole_spread``); smaller ones
-weigh in proportion. Chosen on the packings' training set (docs/bench/packing.md)."""
+``omega*`` in the average over which pole is ``omega*`` (``_which_pole_spread`` with
+``proportional_damping``); smaller ones weigh in proportion. Chosen on the packings' training
+set (docs/bench/packing.md)."""
 
 MIX_LEAST_SHARE = 0.02
 """Least residue share of ``omega*``'s of a candidate in that average, and of a pole that sets
@@ -402,9 +404,11 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         Whether the sample's damping is proportional to its stiffness (``B = xi K``, the
         paper's reading, as in a simulated packing): every normal mode then lies on one
         parabola, and a pole broader than it holds modes the fit merged (``_broadening``),
-        which widens its std. Off by default: the pole-model presets scatter their modes'
-        damping about the parabola, and the term would take that scatter for merged modes
-        (their std of omega* 5-20 times larger, docs/bench/packing.md).
+        which widens its std; the poles at the main peak are taken for clusters of comparable
+        modes, any of which may hold the largest (``_which_pole_spread``). Off by default:
+        the pole-model presets scatter their modes' damping about the parabola, and the
+        terms would take that scatter for merged modes (their std of omega* 5-40 times
+        larger, docs/bench/packing.md).
 
     Returns
     -------
@@ -615,37 +619,44 @@ def _without_small_neighbours(fit, prepared, refined):
     return models
 
 
-def _which_pole_spread(fit, residues_agree):
-    """Second moment (rad/s)^2 of the distance of the candidates for ``omega*`` to it, averaged
-    over which of them is ``omega*``, and how many candidates entered.
+def _which_pole_spread(fit, residues_agree, clusters):
+    """The variance (rad/s)^2 that the choice of the pole for ``omega*`` adds to its ``Re`` and
+    ``Im`` alike, and how many other candidates entered.
 
     The candidates are the poles the rule could take (``result.peak_candidates``: resonant, at
     the main peak, broadened or not: a broadened pole passed over may hold the dominant mode).
-    On a sample of many modes the fitted poles at the peak are clusters of modes closer than
-    the data separate, and their residues sums over the clusters; which cluster holds the
-    largest single mode, the paper's ``omega*``, the data do not decide (the Cramer-Rao bound
-    with the neighbouring modes free is singular; packings: docs/bench/packing.md). Each
-    candidate is then a model of ``omega*`` the data cannot reject: ``omega*`` itself weighs 1,
-    another candidate ``min(1, share / MIX_FULL_SHARE)`` (``share`` its residue over
-    ``omega*``'s, from ``MIX_LEAST_SHARE``). Where the models the order search visited agree on
-    ``omega*``'s residue (``residues_agree``: resolved modes, whose residues are their own),
-    only candidates holding ``RIVAL_SHARE`` of it or more are counted, fully: between residues
-    that close the rule, not the data, decides. The distance is |complex|, for ``Re`` and
-    ``Im`` alike: a cluster's mode may lie anywhere within it, not only along the line
-    between the fitted poles (separate moments of ``Re`` and ``Im`` left a packing's Im 10
-    std off).
+    A *rival* holds ``RIVAL_SHARE`` of ``omega*``'s residue or more: between residues that
+    close the rule, not the data, decides, and the std spans the farthest rival.
+
+    With ``clusters`` (``proportional_damping``: a sample of many comparable modes) the fitted
+    poles at the peak are clusters of modes closer than the data separate, their residues sums
+    over the clusters; which cluster holds the largest single mode, the paper's ``omega*``, the
+    data do not decide (the Cramer-Rao bound with the neighbouring modes free is singular;
+    packings: docs/bench/packing.md). Each candidate is then a model of ``omega*`` the data
+    cannot reject, and the variance is the mean squared distance over them: ``omega*`` weighs
+    1, another candidate ``min(1, share / MIX_FULL_SHARE)`` (``share`` its residue over
+    ``omega*``'s, from ``MIX_LEAST_SHARE``), or, where the models the order search visited
+    agree on ``omega*``'s residue (``residues_agree``: resolved modes, whose residues are their
+    own), a rival 1 and any other 0. The distance is |complex|: a cluster's mode may lie
+    anywhere within it (separate moments of ``Re`` and ``Im`` left a packing's ``Im`` 10 std
+    off). Without ``clusters`` a weak candidate is no model of ``omega*``: on the pole-model
+    presets it widened the std of a steel run 20 times (the main mode dominates there).
     """
     w = 2.0 * np.pi * fit.f_hz
     k = fit.star_index
     share = np.abs(fit.residues) / abs(fit.residues[k])
     candidates = peak_candidates(fit.poles, fit.residues, w, fit.reconstructed.imag)
+    distance2 = np.abs(fit.poles - fit.omega_star) ** 2
+    if not clusters:
+        rivals = candidates & (share >= RIVAL_SHARE)
+        rivals[k] = False
+        return (float(np.max(distance2[rivals])) if np.any(rivals) else 0.0), int(np.count_nonzero(rivals))
     if residues_agree:
         weight = np.where(candidates & (share >= RIVAL_SHARE), 1.0, 0.0)
     else:
         weight = np.where(candidates & (share >= MIX_LEAST_SHARE), np.minimum(1.0, share / MIX_FULL_SHARE), 0.0)
     weight[k] = 1.0
-    moment = float(np.sum(weight * np.abs(fit.poles - fit.omega_star) ** 2) / np.sum(weight))
-    return moment, int(np.count_nonzero(weight)) - 1
+    return float(np.sum(weight * distance2) / np.sum(weight)), int(np.count_nonzero(weight)) - 1
 
 
 def _broadening(fit):
@@ -686,11 +697,11 @@ def _order_spread(fit, accepted, proportional_damping=False):
     move that the noise cannot make) is added to the variance of both ``Re`` and ``Im``; the
     residue is treated alike. Where the models agree to within the noise (spectra of a few
     resolved modes) the statistical std stands. It is an upper estimate: on the plant's
-    packings the std of ``omega*`` so obtained is about twice the actual error. The spread of
-    the candidates for ``omega*`` about it (``_which_pole_spread``, told whether the models
-    agreed on its residue) and, with ``proportional_damping``, each pole's width beyond the
-    damping parabola (``_broadening``: the modes it merged), squared, are added to the
-    variances of ``Re`` and ``Im``.
+    packings the std of ``omega*`` so obtained is about twice the actual error. The variance
+    from the choice of ``omega*`` among the poles at the main peak (``_which_pole_spread``,
+    told whether the models agreed on its residue) and, with ``proportional_damping``, each
+    pole's width beyond the damping parabola (``_broadening``: the modes it merged), squared,
+    are added to the variances of ``Re`` and ``Im``.
     """
     cov = np.array(fit.covariance)
     pole_std, residue_std = np.array(fit.pole_std), np.array(fit.residue_std)
@@ -728,13 +739,14 @@ def _order_spread(fit, accepted, proportional_damping=False):
     if broadening[fit.star_index]:
         notes += (f"omega* is {broadening[fit.star_index] / (2 * np.pi):.3g} Hz broader than the damping "
                   "parabola (unresolved modes): added to its std",)
-    moment, n_candidates = _which_pole_spread(fit, residues_agree)
+    moment, n_candidates = _which_pole_spread(fit, residues_agree, proportional_damping)
     if n_candidates:
         i = PARAMS_PER_POLE * fit.star_index
         cov[i, i] += moment
         cov[i + 1, i + 1] += moment
         pole_std[fit.star_index] = np.sqrt(cov[i, i]) + 1j * np.sqrt(cov[i + 1, i + 1])
-        why = f"residues within {1 - RIVAL_SHARE:.0%}" if residues_agree else "residues model-dependent"
+        why = (f"residues within {1 - RIVAL_SHARE:.0%}" if residues_agree or not proportional_damping
+               else "residues model-dependent")
         notes += (f"{n_candidates} other pole(s) at the main peak may hold the largest mode ({why}): "
                   "their spread about omega* added to its std",)
     for arr in (cov, pole_std, residue_std):

@@ -51,13 +51,13 @@ def _fit(modes, noise_rel=1e-4):
 
 def test_a_rival_of_omega_star_at_the_main_peak_enters_its_std():
     # Two resolved modes at the main peak whose residues differ by 15 %: which one is omega*
-    # the rule decides, not the data; the std is the rms distance over the two, in Re and Im.
+    # the rule decides, not the data; the std spans both, in Re and Im.
     modes = [_on_parabola(0.05, 5600.0), _on_parabola(0.043, 6200.0), _on_parabola(0.01, 10000.0)]
     fit = _fit(modes)
     others = fit.poles[np.arange(fit.poles.size) != fit.star_index]
     rival = others[np.argmin(np.abs(others - fit.omega_star))]
     assert abs(rival.real - fit.omega_star.real) > 2 * np.pi * 400
-    assert min(fit.omega_star_std.real, fit.omega_star_std.imag) >= abs(rival - fit.omega_star) / np.sqrt(2)
+    assert min(fit.omega_star_std.real, fit.omega_star_std.imag) >= abs(rival - fit.omega_star)
     assert any("may hold the largest mode" in note for note in fit.notes)
 
 
@@ -77,24 +77,30 @@ def test_a_broadened_pole_passed_over_for_omega_star_is_its_rival():
     spectrum, _ = noisy_spectrum(standard_grid_hz(), poles, residues, 1e-4, seed=3)
     fit = assemble_fit(prepare(spectrum), poles, residues, method="test", covariance=np.eye(16))
     assert fit.omega_star == poles[0]
-    # Its residue is twice omega*'s: it counts fully, and omega* may be either of the two.
-    moment, n_candidates = _which_pole_spread(fit, residues_agree=True)
+    # Its residue is twice omega*'s: omega* may be either of the two.
+    variance, n_candidates = _which_pole_spread(fit, residues_agree=True, clusters=False)
     assert n_candidates == 1
-    assert moment == pytest.approx(abs(poles[1] - poles[0]) ** 2 / 2, rel=1e-12)
+    assert variance == pytest.approx(abs(poles[1] - poles[0]) ** 2, rel=1e-12)
+    # As clusters of comparable modes: the mean over the two.
+    variance, n_candidates = _which_pole_spread(fit, residues_agree=True, clusters=True)
+    assert n_candidates == 1
+    assert variance == pytest.approx(abs(poles[1] - poles[0]) ** 2 / 2, rel=1e-12)
 
 
-def test_a_weak_candidate_weighs_in_proportion_where_the_residues_depend_on_the_model():
+def test_a_weak_candidate_weighs_in_proportion_for_clusters_whose_residues_depend_on_the_model():
     modes = [_on_parabola(0.06, 5600.0), _on_parabola(0.006, 6000.0), _on_parabola(0.01, 12000.0)]
     poles, residues = np.array([p for p, _ in modes]), np.array([a for _, a in modes])
     spectrum, _ = noisy_spectrum(standard_grid_hz(), poles, residues, 1e-4, seed=3)
     fit = assemble_fit(prepare(spectrum), poles, residues, method="test", covariance=np.eye(12))
     share = abs(residues[1]) / abs(residues[0])
     assert fit.omega_star == poles[0] and 0.02 < share < 0.3
-    # Resolved residues (the models agree): a tenth of omega*'s is no rival; model-dependent
-    # ones: the neighbour may hold the largest mode, weighted by its share over 0.3.
-    assert _which_pole_spread(fit, residues_agree=True) == (0.0, 0)
+    # A tenth of omega*'s residue is no rival, nor where the models agree on the residues;
+    # for clusters whose residues depend on the model the neighbour may hold the largest
+    # mode, weighted by its share over 0.3.
+    assert _which_pole_spread(fit, residues_agree=False, clusters=False) == (0.0, 0)
+    assert _which_pole_spread(fit, residues_agree=True, clusters=True) == (0.0, 0)
     weight = share / 0.3
-    moment, n_candidates = _which_pole_spread(fit, residues_agree=False)
+    moment, n_candidates = _which_pole_spread(fit, residues_agree=False, clusters=True)
     assert n_candidates == 1
     assert moment == pytest.approx(weight * abs(poles[1] - poles[0]) ** 2 / (1 + weight), rel=1e-9)
 
