@@ -9,7 +9,7 @@ from effmass.analysis.crb import cramer_rao
 from effmass.analysis.errors import AnalysisError, DegenerateModelError, FitError
 from effmass.analysis.model import oscillator_pole, pole_expansion
 from effmass.analysis.pole_fit import fit_poles
-from effmass.analysis.poles import DEFAULTS
+from effmass.analysis.poles import DEFAULTS, _fit_from_start
 from effmass.analysis.prepare import noise_level, prepare
 from effmass.analysis.refine import _stack, _weighted, mode_jacobian, physical_jacobian, refine
 from effmass.analysis.result import assemble_fit, characteristic_index
@@ -166,3 +166,21 @@ def test_dispatch_refuses_unknown_methods_and_options():
     with pytest.raises(AnalysisError, match="unknown option"):
         fit_poles(spectrum, aaa_degree=3)
     assert set(DEFAULTS) >= {"aaa_terms", "min_snr", "max_iter"}
+
+
+def test_a_fit_the_default_start_cannot_vouch_for_is_made_again_from_fewer_aaa_terms():
+    # A merged cluster at the main peak (two modes 4 Hz apart among four within 9 %), as on
+    # packings: from AAA's 20-term start the refinement stays near-degenerate and omega*'s
+    # residue is 1.2 std from zero, a resonance 1e4 times above the noise.
+    modes = [oscillator_pole(m, f, 8.0 * 5000.0 / f) for m, f in
+             ((0.00826, 5777.5), (0.0185, 5957.3), (0.0182, 5953.6), (0.00853, 6299.9))]
+    modes += [oscillator_pole(0.01, 9000.0, 8.0 * 5000.0 / 9000.0), oscillator_pole(0.02, 13000.0, 3.0)]
+    spectrum, _ = noisy_spectrum(standard_grid_hz(), [p for p, _ in modes], [a for _, a in modes], 1e-3, seed=16)
+    options = {k: v for k, v in DEFAULTS.items() if k != "aaa_terms"}
+    with pytest.raises(FitError, match="no resonance"):
+        _fit_from_start(prepare(spectrum), aaa_terms=20, **options)
+    fit = fit_poles(spectrum)
+    assert any("refitted from a 12-term start" in note for note in fit.notes)
+    assert fit.omega_star == fit_poles(spectrum, aaa_terms=12).omega_star
+    # The pair at 5.95 kHz, the largest residue, is within the std.
+    assert abs(fit.omega_star - modes[1][0]) < 3 * abs(fit.omega_star_std)
