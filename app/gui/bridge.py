@@ -25,17 +25,17 @@ FREQUENT = (PointMeasured, StepRecord)
 
 
 class EventBridge(QObject):
-    """A run subscriber whose events arrive, in order, as the signal :attr:`event` emitted
-    on the thread the bridge lives in (the GUI thread).
+    """A run subscriber whose events arrive, in order, as the signal :attr:`events` (a list
+    of events, oldest first) emitted on the thread the bridge lives in (the GUI thread).
 
     ``subscriber`` is called on the runner's dispatch thread; it only queues the event (and
     posts a wake-up to the GUI thread's queue if none is pending), so it returns at once
     however busy the GUI is. Connect receivers directly (the default automatic connection):
-    :attr:`event` is emitted on the GUI thread, and a queued receiver would see the events
+    :attr:`events` is emitted on the GUI thread, and a queued receiver would see the events
     after signals posted by the worker meanwhile (such as its end).
     """
 
-    event = Signal(object)
+    events = Signal(list)
     _wake = Signal()
 
     def __init__(self, parent=None):
@@ -72,10 +72,10 @@ class EventBridge(QObject):
             self._timer.start(max(int(1000 * wait_s), 1))
 
     def deliver(self) -> None:
-        """Emit :attr:`event` for every event queued so far, in order (GUI thread)."""
+        """Emit :attr:`events` with every event queued so far (GUI thread; none: no signal)."""
         with self._lock:
             batch, self._queue = self._queue, []
             self._pending = self._urgent = False
         self._delivered_s = time.monotonic()
-        for event in batch:
-            self.event.emit(event)
+        if batch:
+            self.events.emit(batch)

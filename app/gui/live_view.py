@@ -89,7 +89,7 @@ class LiveSweepWindow(QMainWindow):
         self.resize(1100, 700)
 
         self.bridge = EventBridge(self)
-        self.bridge.event.connect(self._on_event)   # emitted on this thread (EventBridge)
+        self.bridge.events.connect(self._on_events)   # emitted on this thread (EventBridge)
         self._worker_done.connect(self._on_worker_done, Qt.ConnectionType.QueuedConnection)
         self._pacer = RedrawPacer(self, self._min_interval_s, self.redraw)
         self.trace = LiveTrace()
@@ -157,6 +157,10 @@ class LiveSweepWindow(QMainWindow):
         self.run_finished.emit()
 
     # -- events (GUI thread) --------------------------------------------------------------
+    def _on_events(self, events: list) -> None:
+        for event in events:
+            self._on_event(event)
+
     def _on_event(self, event) -> None:
         if isinstance(event, PointMeasured):
             self.trace.add(event)

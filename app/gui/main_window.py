@@ -68,7 +68,7 @@ class OperatorWindow(QMainWindow):
         self._min_interval_s = 1.0 / redraw_hz
         self.setWindowTitle("effmass")
         self.bridge = EventBridge(self)
-        self.bridge.event.connect(self._on_event)   # emitted on this thread (EventBridge)
+        self.bridge.events.connect(self._on_events)   # emitted on this thread (EventBridge)
         self.worker = SweepWorker(self)
         self.worker.finished.connect(self._on_finished)
         self.instruments = InstrumentsPanel(rig)
@@ -221,6 +221,10 @@ class OperatorWindow(QMainWindow):
         self._update_controls()
 
     # -- events (GUI thread) --------------------------------------------------------------------
+    def _on_events(self, events: list) -> None:
+        for event in events:
+            self._on_event(event)
+
     def _on_event(self, event) -> None:
         if isinstance(event, PointMeasured):
             self.live.on_point(event)

@@ -19,11 +19,11 @@ def test_events_from_a_worker_thread_arrive_in_order_on_the_gui_thread(qtbot):
     bridge = EventBridge()
     received, threads = [], set()
 
-    def slot(event):
-        received.append(event)
+    def slot(batch):
+        received.extend(batch)
         threads.add(threading.current_thread())
 
-    bridge.event.connect(slot)
+    bridge.events.connect(slot)
     events = [LogMessage("info", f"message {i}") for i in range(500)]
     worker = threading.Thread(target=lambda: [bridge.subscriber(e) for e in events])
     worker.start()
@@ -48,12 +48,11 @@ def test_step_events_arrive_in_few_batches_and_a_stop_before_what_the_worker_sig
     bridge, done = EventBridge(), Done()
     received, batches, order = [], [], []
 
-    def slot(event):
-        if not batches or batches[-1] != bridge._delivered_s:
-            batches.append(bridge._delivered_s)
-        received.append(event)
+    def slot(batch):
+        batches.append(bridge._delivered_s)
+        received.extend(batch)
 
-    bridge.event.connect(slot)
+    bridge.events.connect(slot)
     done.signal.connect(lambda: order.append(len(received)), Qt.ConnectionType.QueuedConnection)
     events = _records(3000) + [LogMessage("info", "stop")]
 
@@ -79,7 +78,7 @@ def test_step_events_arrive_in_few_batches_and_a_stop_before_what_the_worker_sig
 
 def test_a_lone_step_event_is_delivered_without_a_later_event(qtbot):
     bridge, received = EventBridge(), []
-    bridge.event.connect(received.append)
+    bridge.events.connect(received.extend)
     for batch in (_records(1), _records(2)):
         worker = threading.Thread(target=lambda b=batch: [bridge.subscriber(e) for e in b])
         worker.start()
