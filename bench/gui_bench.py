@@ -207,6 +207,9 @@ def _sweep_window(window, counter, turns, profile=None) -> dict:
     panel = window.campaign_panel
     panel.open_campaign(panel.campaign.folder)
     panel.turns.edit.setText(f"{turns:g}")
+    # A sweep that cannot start (a turn count beyond the cap map) would leave the loop
+    # waiting for ever.
+    assert not window.start_blocker(), window.start_blocker()
     done = []
     loop = QEventLoop()
 
