@@ -170,15 +170,15 @@ def test_replay_measures_a_recording_again_with_fresh_noise(simulated_rig_config
 def test_demo_on_a_packing_stores_the_exact_poles_beside_each_run(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("EFFMASS_PACKING_CACHE", str(tmp_path / "packings"))
     out = tmp_path / "demo"
-    code, stdout, _ = effmass(capsys, "demo", "--out", out, "--sample", "packing:tungsten:40",
-                              "--stresses", 2, "--step-hz", 100)
-    assert code == 0 and "simulated packing, N = 40" in stdout
+    code, stdout, _ = effmass(capsys, "demo", "--out", out, "--sample", "packing:tungsten:20",
+                              "--stresses", 2, "--step-hz", 200)
+    assert code == 0 and "simulated packing, N = 20" in stdout
     runs = sorted((out / "campaign").glob("run_*.h5"))
     truths = [read_truth(run) for run in runs]
     assert len(runs) == 2 and all(t is not None for t in truths)
     assert all(t["omega_star"].imag < 0 < t["omega_star"].real for t in truths)
     assert truths[1]["stress_pa"] > 100 * truths[0]["stress_pa"]
-    sample = PackingSample.preset("tungsten", n_grains=40)          # the same packing, from the cache
+    sample = PackingSample.preset("tungsten", n_grains=20)          # the same packing, from the cache
     assert truths[0]["omega_star"] == pytest.approx(sample.omega_star(truths[0]["stress_pa"]), rel=1e-12)
     poles, _ = sample.exact_poles_residues(truths[0]["stress_pa"])
     np.testing.assert_allclose(truths[0]["poles"], poles, rtol=1e-12)
