@@ -80,14 +80,11 @@ def test_resume_refuses_another_sweep_before_the_rig_is_opened(campaign, capsys,
     if "metadata" in change:
         kwargs["metadata"] = {**_own(campaign), **change["metadata"]}
     path = _interrupted(campaign, campaign.folder / "run_01.h5", **kwargs)
-    lst = Listener()
-    try:
+    with Listener() as lst:
         files = {"rig": write_rig(tmp_path / "rig", lst.port), "camp": campaign.folder}
         line = refused(capsys, ["campaign", "resume", "{camp}", "--rig", "{rig}"], files, words)
         assert "not run 1 of the campaign" in line
         assert lst.connections() == 0
-    finally:
-        lst.sock.close()
     assert read_run(path).completed_points == 20 and read_run(path).status == "aborted"
 
 
@@ -119,13 +116,10 @@ def test_a_link_out_of_the_folder_is_refused(campaign, tmp_path):
 
 def test_a_sensor_file_outside_the_rig_folder_is_refused(campaign, capsys, tmp_path):
     campaign.cup_mass.record.save(tmp_path / "cup.json")
-    lst = Listener()
-    try:
+    with Listener() as lst:
         rig = write_rig(tmp_path / "rig", lst.port, sensors="../sensors.toml")
         (tmp_path / "sensors.toml").write_text((tmp_path / "rig" / "sensors.toml").read_text())
         refused(capsys, ["sweep", "--rig", "{rig}", "--cup-mass", "{tmp}/cup.json", "--out",
                          "{tmp}/r.h5"],
                 {"rig": rig, "tmp": tmp_path}, ["outside", "sensors.toml"])
         assert lst.connections() == 0
-    finally:
-        lst.sock.close()

@@ -74,12 +74,11 @@ class Listener:
             conn.close()
             n += 1
 
+    def __enter__(self) -> Listener:
+        return self
 
-@pytest.fixture
-def listener():
-    lst = Listener()
-    yield lst
-    lst.sock.close()
+    def __exit__(self, *exc) -> None:
+        self.sock.close()
 
 
 def write_rig(folder, port, force_sensitivity="112.4", sensors="sensors.toml"):

@@ -17,7 +17,7 @@ from effmass.app.cli import build_parser
 from effmass.app.config import ClockConfig, DigitizerConfig, GeneratorConfig, PressConfig, SensorsConfig
 from effmass.drivers.shaker_limits import ShakerLimits
 from tests.cup_records import save_constant_cup
-from tests.e2e.test_bad_input import Listener, refused, write_rig
+from tests.e2e.test_bad_input import refused, write_rig
 
 # A valid command line per command, so that the option under test is what is refused.
 BASE = {
@@ -81,13 +81,6 @@ _PLAN_OPTIONS = {option for path, option, _ in _options() if path == ("calibrate
 CASES = [pytest.param(path, option, value, id=f"{' '.join(path)} {option or action.dest}={value!r}")
          for path, option, action in _options()
          for value in (_values(action)[-1:] if _shared(path, option) else _values(action))]
-
-
-@pytest.fixture
-def listener():
-    lst = Listener()
-    yield lst
-    lst.sock.close()
 
 
 class Accepted(Exception):

@@ -70,8 +70,7 @@ def test_a_complete_run_analyses_without_a_flag(capsys, runs, tmp_path):
 
 
 def test_resume_with_another_cup_mass_is_refused_before_the_rig_is_opened(capsys, tmp_path):
-    lst = Listener()
-    try:
+    with Listener() as lst:
         files = {"rig": write_rig(tmp_path / "rig", lst.port), "tmp": tmp_path,
                  "run": _run(tmp_path / "r.h5", 100, "aborted"), "cup": _other_cup(tmp_path)}
         refused(capsys, ["sweep", "--rig", "{rig}", "--cup-mass", "{cup}", "--out", "{run}",
@@ -79,8 +78,6 @@ def test_resume_with_another_cup_mass_is_refused_before_the_rig_is_opened(capsys
         assert lst.connections() == 0
         refused(capsys, ["sweep", "--rig", "{rig}", "--cup-mass", "{cup}", "--out", "{tmp}/new.h5",
                          "--allow-calibration-change"], files, ["--resume"])
-    finally:
-        lst.sock.close()
 
 
 def test_resume_with_an_allowed_calibration_change_records_both(capsys, simulated_rig_config,
