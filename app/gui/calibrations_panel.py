@@ -22,7 +22,7 @@ from effmass.app.calibration.press import CUP_INNER_DIAMETER_M, calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
 from effmass.app.calibration.sensor_check import check_known_mass
 from effmass.app.errors import CalibrationError, StorageError
-from effmass.app.gui.fields import CheckedField, positive_number, reveal_on_press
+from effmass.app.gui.fields import CheckedField, align_captions, positive_number, reveal_on_press
 from effmass.app.gui.sweep_plots import fast_curve, plain_axes
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.recording import calibration_sweep
@@ -85,6 +85,7 @@ class CalibrationsPanel(QWidget):
         self.mass_button.clicked.connect(self.start_known_mass)
         self.press_button.clicked.connect(self.start_press)
         self.fields = (self.folder, self.step_hz, self.known_mass, self.force_limit)
+        align_captions(f.caption for f in self.fields)
         for button in (self.cup_button, self.mass_button, self.press_button):
             reveal_on_press(button, lambda: self.fields)
         self.results = {name: QLabel("not measured in this session") for name in ("cup", "mass", "press")}

@@ -26,7 +26,13 @@ from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.calibration.press import PressCalibration
 from effmass.app.campaign import Campaign
 from effmass.app.errors import EffmassError
-from effmass.app.gui.fields import CheckedField, optional, positive_number, reveal_on_press
+from effmass.app.gui.fields import (
+    CheckedField,
+    align_captions,
+    optional,
+    positive_number,
+    reveal_on_press,
+)
 from effmass.app.plan import MODES, FrequencyPlan, SweepSettings
 from effmass.app.records import CalibrationRecord
 from effmass.app.storage.sample import Sample
@@ -129,8 +135,12 @@ class CampaignPanel(QWidget):
         self.mode.currentTextChanged.connect(self._mode_changed)
         for field in self.adaptive_fields:
             field.changed.connect(self.turns_changed)
+        mode_caption = QLabel("sweep mode")
+        align_captions([f.caption for f in self.create_fields])
+        align_captions([self.turns.caption, mode_caption,
+                        *(f.caption for f in self.adaptive_fields)])
         mode_row = QHBoxLayout()
-        mode_row.addWidget(QLabel("sweep mode"))
+        mode_row.addWidget(mode_caption)
         mode_row.addWidget(self.mode)
         mode_row.addWidget(self.mode_note, stretch=1)
         layout = QVBoxLayout(self)

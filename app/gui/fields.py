@@ -23,7 +23,8 @@ class CheckedField(QWidget):
     ``parse(text)`` returns ``(value, note)`` or raises ``ValueError`` whose message is shown
     beside the field once the field was edited or :meth:`reveal` was called (the note, e.g.
     the stress a turn count maps to, is shown whenever the value is good). :attr:`value` is
-    None while the text is not acceptable; :attr:`problem` says why.
+    None while the text is not acceptable; :attr:`problem` says why. :attr:`caption` is the
+    label in front of the entry.
 
     Signals
     -------
@@ -44,7 +45,8 @@ class CheckedField(QWidget):
         self.message.setWordWrap(True)
         layout = QHBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
-        layout.addWidget(QLabel(label))
+        self.caption = QLabel(label)
+        layout.addWidget(self.caption)
         layout.addWidget(self.edit, stretch=1)
         layout.addWidget(self.message, stretch=2)
         self.value = None
@@ -81,6 +83,15 @@ class CheckedField(QWidget):
         else:
             self.message.setStyleSheet(_NOTE_STYLE)
             self.message.setText(self._note)
+
+
+def align_captions(captions: Iterable[QLabel]) -> None:
+    """Give ``captions`` (the :attr:`CheckedField.caption` of a form's fields, and any label
+    in front of another entry of the form) the width of the widest, so the entries line up."""
+    captions = list(captions)
+    width = max(c.sizeHint().width() for c in captions)
+    for caption in captions:
+        caption.setMinimumWidth(width)
 
 
 class _RevealOnPress(QObject):

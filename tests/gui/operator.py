@@ -7,6 +7,8 @@ sample goes into the cup.
 
 from pathlib import Path
 
+from PySide6.QtWidgets import QApplication
+
 from effmass.app.calibration.cup_mass import cup_mass_from_run
 from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
@@ -51,6 +53,7 @@ SCREENSHOTS = Path(__file__).resolve().parents[2] / "test-screenshots"
 def save_screenshot(widget, name: str) -> Path:
     """A PNG of ``widget`` as drawn now, in :data:`SCREENSHOTS`."""
     SCREENSHOTS.mkdir(exist_ok=True)
+    QApplication.processEvents()    # the layouts a text change asked for, as a screen shows
     path = SCREENSHOTS / f"{name}.png"
     assert widget.grab().save(str(path)), f"could not save {path}"
     return path

@@ -7,7 +7,7 @@ import signal
 import numpy as np
 import pyqtgraph as pg
 import pytest
-from PySide6.QtCore import Qt, QTimer
+from PySide6.QtCore import QPoint, Qt, QTimer
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication
 
@@ -360,6 +360,11 @@ def test_the_campaign_tab_measures_the_next_run_in_the_mode_chosen(qtbot, operat
     assert [panel.mode.itemText(i) for i in range(panel.mode.count())] == list(MODES)
     assert panel.mode.currentText() == "standard" and panel.mode_note.text() == MODES["standard"]
     assert not panel.target.isEnabled() and not panel.budget.isEnabled()
+    QApplication.processEvents()
+    # Each form's entries line up (their captions are as wide as the widest).
+    for entries in ([f.edit for f in panel.create_fields],
+                    [panel.turns.edit, panel.mode, panel.target.edit, panel.budget.edit]):
+        assert len({e.mapTo(panel, QPoint(0, 0)).x() for e in entries}) == 1
     _type(qtbot, panel.turns, "1")
     panel.mode.setCurrentText("adaptive")
     assert panel.target.isEnabled() and panel.budget.isEnabled()
