@@ -33,7 +33,8 @@ MODES = {
                 "fastest, until the target uncertainty or the time budget",
     "multisine": "the plan's band in one odd random-phase multisine, M per line and the "
                  "distortion per band",
-    "combined": "the multisine, then the stepped sine where it found strong distortion",
+    "combined": "the multisine, then the stepped sine at the points that restore the "
+                "information about omega* its strongly distorted bands lost",
 }
 
 
