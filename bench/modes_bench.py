@@ -110,7 +110,10 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
 MODES = ("adaptive", "multisine", "combined")
 
 
-def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print) -> list[dict]:
+def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print,
+        stored=lambda rows: None) -> list[dict]:
+    """Every measurement (see the module docstring); ``stored(rows)`` after each plant and
+    seed (a bench cut off keeps what it measured)."""
     rows = []
     for plant in plants:
         for seed in range(repeats):
@@ -119,6 +122,10 @@ def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print) -> li
                 done = [std]
                 for mode in modes:
                     target = std["rel_std"] if mode == "adaptive" else None
+                    if mode == "adaptive" and not np.isfinite(target):
+                        progress(f"{plant} seed {seed}: no adaptive run (the standard run's fit "
+                                 "vouched for no resonance: no uncertainty to reach)")
+                        continue
                     done.append(_measure(plant, seed, mode, Path(d), target=target))
                     if seed < softening_repeats and mode != "adaptive":
                         done.append(_measure(plant, seed, mode, Path(d), softening=SOFTENING))
@@ -128,6 +135,7 @@ def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print) -> li
                          f"{r['rel_std']:.2e}, error/std {r['z']:+.2f}, wall {r['wall_s']:.0f} s",
                          flush=True)
             rows += done
+            stored(rows)
     return rows
 
 
@@ -337,9 +345,11 @@ def main() -> None:
         rows, command, date = data["rows"], data["command"], data["date"]
     else:
         date = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-        rows = run(args.plants, args.repeats, args.modes, args.softening_repeats)
-        (args.out / "modes_results.json").write_text(
-            json.dumps({"command": command, "date": date, "rows": rows}, indent=1))
+        def stored(rows):
+            (args.out / "modes_results.json").write_text(
+                json.dumps({"command": command, "date": date, "rows": rows}, indent=1))
+
+        rows = run(args.plants, args.repeats, args.modes, args.softening_repeats, stored=stored)
     (args.out / "modes.md").write_text(report(rows, command, date) + NOTES)
 
 
