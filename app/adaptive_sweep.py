@@ -231,6 +231,14 @@ def coarse_frequencies(grid_hz, every: int, ratio: float = COARSE_RATIO,
     return np.array(chosen[::-1], float)
 
 
+def peak_window(grid_hz, f_star_hz: complex) -> np.ndarray:
+    """The grid points across the main peak of a pole ``f_star_hz`` (Hz): within
+    ``PEAK_WIDTHS |Im f*|`` of ``Re f*``, every k-th so that ``PEAK_POINTS`` at most."""
+    grid = np.sort(np.asarray(grid_hz, float))
+    window = grid[np.abs(grid - f_star_hz.real) <= PEAK_WIDTHS * abs(f_star_hz.imag)]
+    return window[::max(1, math.ceil(window.size / PEAK_POINTS))]
+
+
 def point_cost_s(f_hz, measure_cycles: float, settings: SweepSettings, grid_step_hz: float):
     """Predicted sweep time of one point, s: settle and record with the block dwell margin,
     plus its share of the instrument overhead (``app.blocks``): a block's overhead shared by
@@ -481,9 +489,7 @@ class AdaptiveSweep:
         fit = fit_measured(measured, m0, source)
         if fit is not None:
             f_star = fit.omega_star / (2 * np.pi)
-            window = self.grid_hz[np.abs(self.grid_hz - f_star.real)
-                                  <= PEAK_WIDTHS * abs(f_star.imag)]
-            window = window[::max(1, math.ceil(window.size / PEAK_POINTS))]
+            window = peak_window(self.grid_hz, f_star)
             peak = window[~np.isin(window, measured.f_hz)]
             if stage(peak, "peak", self.settings.measure_cycles, measured, {}) not in (
                     "completed", "empty"):

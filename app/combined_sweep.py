@@ -12,7 +12,9 @@ information about ``omega*`` is lost to nonlinear distortion.
    little about ``omega*``). Otherwise :func:`analysis.design.design_stage` chooses the
    standard-grid points inside the distorted bands, and their measure cycles, that restore
    that uncertainty at the least predicted sweep time (the noise of a stepped point predicted
-   from the lines' noise at the stepped sine's level, :func:`stepped_noise`), measured by the
+   from the lines' noise at the stepped sine's level, :func:`stepped_noise`), with the grid
+   across ``omega*``'s peak where that is distorted (``app.adaptive_sweep.peak_window``),
+   measured by the
    stepped sine (a :class:`~app.point_plan.PointPlan` run by the same runner into
    ``<out>.stages/stepped.h5``, resumable as any sweep). Without a fit of the lines (no
    resonance found) the distorted bands are measured on the whole standard grid.
@@ -44,7 +46,7 @@ from effmass.analysis.design import (
 )
 from effmass.analysis.errors import AnalysisError
 from effmass.analysis.pole_fit import fit_poles
-from effmass.app.adaptive_sweep import point_cost_s
+from effmass.app.adaptive_sweep import peak_window, point_cost_s
 from effmass.app.errors import StorageError
 from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
@@ -165,9 +167,14 @@ def choose_stepped(lines, bands, grid_hz, settings: SweepSettings,
         lambda f, m: point_cost_s(f, m, settings, step), cycle_options=DESIGN_CYCLES,
         budget_s=budget, target_rel_std=target, static_mass_sigma=sigma0, noise=noise,
         prior_rel=PRIOR_REL)
-    return design.f_hz, design.measure_cycles, {
+    # The grid across omega*'s peak where it lies in a distorted band, as the adaptive plan's
+    # peak stage: a few points of high information alone let the model-order check miss
+    # the structure under the peak (a std of omega* far too small).
+    peak = np.intersect1d(peak_window(grid_hz, fit.f_star_hz), inside)
+    return np.union1d(design.f_hz, peak), design.measure_cycles, {
         **figures, "predicted_rel_std_after": design.rel_std_after,
-        "predicted_stepped_s": design.cost_s,
+        "predicted_stepped_s": design.cost_s, "designed_points": int(design.f_hz.size),
+        "peak_points": int(peak.size),
         "rule": "stepped sine where the information about omega* is lost"}
 
 

@@ -60,6 +60,8 @@ def test_a_distortion_at_omega_star_is_measured_by_the_stepped_sine_under_its_pe
     inside = GRID[(GRID >= bands[0][0]) & (GRID < bands[0][1])]
     assert f.size < inside.size
     assert np.median(np.abs(f - star.real)) <= 2 * abs(star.imag)
+    # ... the grid across the peak among them (as the adaptive plan's peak stage).
+    assert decision["peak_points"] >= 10 and f.size >= decision["peak_points"]
     assert cycles in (10.0, 20.0, 40.0)
 
 
