@@ -68,6 +68,8 @@ FALSE_ALARM = 0.01
 BROADEST_XI_S = 2.2e-5
 """Damping parameter of the most damped of the paper's materials (tungsten powder), s: a mode
 at ``f`` has the half-power width ``xi f^2`` (paper Eq. quadratic) or less."""
+SHARPEST_XI_S = 1.2e-5
+"""Damping parameter of the least damped of the paper's materials (steel), s."""
 COARSE_RATIO = 1.5
 """Frequency ratio of neighbouring coarse points where the coarse stride resolves no mode."""
 
@@ -233,9 +235,13 @@ def coarse_frequencies(grid_hz, every: int, ratio: float = COARSE_RATIO,
 
 def peak_window(grid_hz, f_star_hz: complex) -> np.ndarray:
     """The grid points across the main peak of a pole ``f_star_hz`` (Hz): within
-    ``PEAK_WIDTHS |Im f*|`` of ``Re f*``, every k-th so that ``PEAK_POINTS`` at most."""
+    ``PEAK_WIDTHS`` half-widths of ``Re f*``, every k-th so that ``PEAK_POINTS`` at most. The
+    half-width is ``|Im f*|``, or that of the least damped material's law
+    (``SHARPEST_XI_S (Re f*)^2 / 2``) if wider: a fit of distorted lines can put a pole far
+    sharper than any mode there."""
     grid = np.sort(np.asarray(grid_hz, float))
-    window = grid[np.abs(grid - f_star_hz.real) <= PEAK_WIDTHS * abs(f_star_hz.imag)]
+    half = max(abs(f_star_hz.imag), 0.5 * SHARPEST_XI_S * f_star_hz.real**2)
+    window = grid[np.abs(grid - f_star_hz.real) <= PEAK_WIDTHS * half]
     return window[::max(1, math.ceil(window.size / PEAK_POINTS))]
 
 

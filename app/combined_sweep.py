@@ -170,7 +170,7 @@ def choose_stepped(lines, bands, grid_hz, settings: SweepSettings,
     # The grid across omega*'s peak where it lies in a distorted band, as the adaptive plan's
     # peak stage: a few points of high information alone let the model-order check miss
     # the structure under the peak (a std of omega* far too small).
-    peak = np.intersect1d(peak_window(grid_hz, fit.f_star_hz), inside)
+    peak = np.intersect1d(peak_window(grid_hz, fit.omega_star / (2 * np.pi)), inside)
     return np.union1d(design.f_hz, peak), design.measure_cycles, {
         **figures, "predicted_rel_std_after": design.rel_std_after,
         "predicted_stepped_s": design.cost_s, "designed_points": int(design.f_hz.size),
