@@ -91,6 +91,14 @@ def _assert_left_axes_clear_of_their_labels(figure):
                                                                    needed)
 
 
+def _start_at_one_turn(qtbot, window, folder):
+    """Open the campaign, start a run at 1 cap turn and wait for its first points."""
+    window.campaign_panel.open_campaign(folder)
+    _type(qtbot, window.campaign_panel.turns, "1")
+    _click(qtbot, window.start_button)
+    qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=WAIT_MS)
+
+
 def _cell(table, row, col):
     return table.item(row, col).text()
 
@@ -227,10 +235,7 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
 
 def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, operator):
     window, simulated, folder = operator
-    window.campaign_panel.open_campaign(folder)
-    _type(qtbot, window.campaign_panel.turns, "1")
-    _click(qtbot, window.start_button)
-    qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=WAIT_MS)
+    _start_at_one_turn(qtbot, window, folder)
     _answer_soon(Qt.Key.Key_N)
     window.close()
     assert window.isVisible() and window.worker.running       # "No": the sweep goes on
@@ -244,10 +249,7 @@ def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, o
 
 def test_closing_while_an_instrument_hangs_keeps_the_window_until_the_sweep_stopped(qtbot, operator):
     window, simulated, folder = operator
-    window.campaign_panel.open_campaign(folder)
-    _type(qtbot, window.campaign_panel.turns, "1")
-    _click(qtbot, window.start_button)
-    qtbot.waitUntil(lambda: window.live.trace.measured >= 3, timeout=WAIT_MS)
+    _start_at_one_turn(qtbot, window, folder)
     window.stop_timeout_s = 0.2
     stall = Fault("stall", match=".", at=1, duration_s=2.0)
     simulated.faults["digitizer"].add(stall)
