@@ -114,6 +114,9 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     assert _cell(table, rows["generator"], 2).startswith("Agilent Technologies,335")
     assert _cell(table, rows["generator"], 3) == "off"
     assert _cell(table, rows["generator"], 4) == "empty"
+    # The stand has no *IDN?: its identity names it, its status and the gauge's force unit.
+    assert _cell(table, rows["press"], 2) == ("Mark-10 ESM303 stand + force gauge (status SC: "
+                                              "stopped, PC control; gauge in N)")
 
     assert panel.turns.message.text() == "" and panel.turns.problem   # not edited yet
     _type(qtbot, panel.turns, "1")
