@@ -80,6 +80,9 @@ class RunEntry:
     completed_points: int
     started_utc: str = ""
     mode: str = "standard"
+    multisine: dict | None = None
+    """The ``MultisineOptions`` a multisine or combined run was asked with (None: the
+    defaults), so that measuring it again after a crash asks the same."""
 
     def to_json(self) -> dict:
         """The entry as ``campaign.json`` lists it."""
@@ -251,7 +254,8 @@ class Campaign:
 
     def run_turn(self, rig, turns: float, progress: Callable | None = None,
                  execute: Callable | None = None,
-                 adaptive: AdaptiveOptions | None = None, mode: str | None = None) -> RunEntry:
+                 adaptive: AdaptiveOptions | None = None, mode: str | None = None,
+                 multisine: MultisineOptions | None = None) -> RunEntry:
         """Measure one sweep at ``turns`` cap rotations and store ``run_XX_<stress>Pa.h5``.
 
         Parameters
@@ -272,6 +276,9 @@ class Campaign:
             "multisine" one multisine over the plan's band (``app.multisine_sweep``),
             "combined" the multisine and the stepped sine in its distorted bands
             (``app.combined_sweep``). ``campaign.json`` records it with the run.
+        multisine : MultisineOptions, optional
+            The multisine's options (a target uncertainty: ``app.multisine_sweep``) in the
+            multisine and combined modes; ``campaign.json`` records them with the run.
 
         Returns
         -------
@@ -283,15 +290,18 @@ class Campaign:
             raise StorageError(f"run {run.index} ({run.file}) is {run.status}; continue it with "
                                "resume_incomplete before measuring a new cap setting")
         mode = mode or ("adaptive" if adaptive is not None else "standard")
-        if mode not in MODES or (mode == "adaptive") != (adaptive is not None):
-            raise ValueError(f"mode {mode!r} with adaptive options {adaptive!r}: the adaptive "
-                             "mode takes them, the others none")
+        if (mode not in MODES or (mode == "adaptive") != (adaptive is not None)
+                or (multisine is not None and mode not in ("multisine", "combined"))):
+            raise ValueError(f"mode {mode!r} with adaptive options {adaptive!r} and multisine "
+                             f"options {multisine!r}: the adaptive mode takes the first, the "
+                             "multisine and combined modes may take the second")
         load = self.load_for_turns(turns)
         index = len(self.runs) + 1
         entry = RunEntry(index=index, file=f"run_{index:02d}_{load.stress_pa:.0f}Pa.h5",
                          turns=float(turns), stress_pa=load.stress_pa, branch=load.branch,
                          status="running", completed_points=0, started_utc=utc_now(),
-                         mode=mode)
+                         mode=mode,
+                         multisine=None if multisine is None else dataclasses.asdict(multisine))
         writer = (RunFileWriter(self.folder / entry.file, self.sample, load, self.records)
                   if mode == "standard" else None)
         self.runs.append(entry)
@@ -328,16 +338,17 @@ class Campaign:
         """Measure ``entry`` as a multisine, or combined (its stages reused: see
         ``app.combined_sweep``)."""
         path = self.folder / entry.file
+        options = MultisineOptions(**(entry.multisine or {}))
         try:
             if entry.mode == "multisine":
-                measure_multisine(rig, path, self.plan, self.settings, MultisineOptions(),
+                measure_multisine(rig, path, self.plan, self.settings, options,
                                   sample=self.sample, load=load, cup_mass=self.cup_mass.mass_at,
                                   calibrations=self.records, metadata=self._metadata(entry))
             else:
                 measure_combined(rig, path, self.plan, self.settings, sample=self.sample,
                                  load=load, cup_mass=self.cup_mass.mass_at,
                                  calibrations=self.records, metadata=self._metadata(entry),
-                                 progress=progress, execute=execute)
+                                 options=options, progress=progress, execute=execute)
         finally:
             if path.exists():
                 self._record(entry, path)

@@ -263,9 +263,10 @@ def measure_combined(rig, out, grid: FrequencyPlan, settings: SweepSettings, *,
               "decision": decision, "stepped_measure_cycles": cycles,
               "confirm_ratio": CONFIRM_RATIO, "multisine_lines": int(np.count_nonzero(keep)),
               "stepped_points": 0 if stepped is None else stepped.completed_points,
-              "multisine": {k: meta[k] for k in ("distortion_band_edges_hz", "distortion_to_noise",
-                                                 "distortion_flagged", "drive_vpp", "crest_factor",
-                                                 "periods", "settle_periods")}}
+              "multisine": {k: meta.get(k) for k in (
+                  "distortion_band_edges_hz", "distortion_to_noise", "distortion_flagged",
+                  "drive_vpp", "crest_factor", "periods", "settle_periods", "target_rel_std",
+                  "achieved_rel_std", "target_stop")}}
     header = RunHeader(
         run_id=str(ms.run.get("run_id", "")), frequencies_hz=points[layout.FREQUENCY.path],
         plan={**dataclasses.asdict(grid), "mode": MODE}, settings=dict(ms.settings),

@@ -93,6 +93,10 @@ class MultisineOptions:
         still lower it (0: ``periods`` only).
     max_periods : int
         Most periods averaged for ``target_rel_std``.
+    time_budget_s : float or None
+        Most measurement time (instrument clock, s, from the first record) the periods for
+        ``target_rel_std`` may take: no record of more periods starts that would end after it
+        (the level's records and the first ``periods`` are measured whatever it is).
     """
 
     f0_hz: float = 5.0
@@ -105,6 +109,7 @@ class MultisineOptions:
     seed: int = 0
     target_rel_std: float = 0.0
     max_periods: int = 32
+    time_budget_s: float | None = None
 
     def __post_init__(self):
         if not self.periods >= 2 or int(self.periods) != self.periods:
@@ -118,6 +123,12 @@ class MultisineOptions:
             raise PlanError(f"target_rel_std = {self.target_rel_std!r}: a relative std in [0, 1)")
         if int(self.max_periods) != self.max_periods or self.max_periods < self.periods:
             raise PlanError(f"max_periods = {self.max_periods!r}: a whole number >= periods")
+        budget = self.time_budget_s
+        if budget is not None and not (math.isfinite(budget) and budget > 0):
+            raise PlanError(f"time budget {budget!r} s must be a positive number of seconds")
+        if budget is not None and self.target_rel_std == 0:
+            raise PlanError("a multisine's time budget bounds the periods for a target "
+                            "uncertainty (--target-uncertainty); give one too")
         if not 0 < self.peak_fraction <= 1:
             raise PlanError(f"peak_fraction = {self.peak_fraction!r}: between 0 and 1")
         for name in ("f0_hz", "arb_rate_sa_s", "probe_vpp"):
@@ -127,7 +138,9 @@ class MultisineOptions:
 
 @dataclass(frozen=True)
 class MultisineResult:
-    """How a multisine measurement ended: its file, lines, time and distortion per band."""
+    """How a multisine measurement ended: its file, lines, time, distortion per band, the
+    periods averaged, and for a target uncertainty the fit's std reached and why no more
+    periods were taken."""
 
     path: Path
     n_lines: int
@@ -137,6 +150,9 @@ class MultisineResult:
     band_edges_hz: tuple
     distortion_ratio: tuple
     distortion_flagged: tuple
+    periods: int
+    achieved_rel_std: float | None
+    target_stop: str | None
 
 
 def _record(rig, roles, periods: int, n: int, period_s: float, settle_s: float):
@@ -223,7 +239,8 @@ def _rel_std(spectra, ms, cup, static_mass_kg) -> float:
     return float(fit.abs_omega_star_std / fit.abs_omega_star)
 
 
-def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, static_mass_kg):
+def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, static_mass_kg,
+                  deadline: float):
     """``spectra`` and as many more periods as the fit says ``options.target_rel_std`` needs.
 
     The fit's std has a noise part, whose variance falls as 1/P, and a model part (the model
@@ -231,9 +248,14 @@ def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, st
     ``P`` periods and ``h`` that of their last half, ``n^2 = h^2 - s^2`` is the noise's share
     and ``m^2 = s^2 - n^2`` the rest. Periods are planned to ``P n^2 / (target^2 - m^2)`` (at
     most ``max_periods``, one scope record at a time) and none where the rest alone is above
-    the target. Returns the spectra and the fit's std reached."""
+    the target, nor beyond the clock time ``deadline`` (a record waits up to a period for the
+    sync). Returns the spectra, the fit's std reached and why no more periods were taken."""
     rel = _rel_std(spectra, ms, cup, static_mass_kg)
-    while rel > options.target_rel_std and spectra.periods < options.max_periods:
+    reason = "target reached"
+    while rel > options.target_rel_std:
+        if options.max_periods - spectra.periods < 2:     # a record is 2 periods or more
+            reason = f"max_periods ({options.max_periods}) reached"
+            break
         p = spectra.periods
         if p < 4:       # a half of fewer than 2 periods has no scatter: take the std as noise
             noise2, model2 = rel**2, 0.0
@@ -246,18 +268,27 @@ def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, st
             log.info("the multisine's omega* std %.3g is not noise that more periods lower "
                      "(%.0f %% of its variance); target %.3g not reached", rel,
                      100 * noise2 / rel**2 if math.isfinite(rel) else 0, options.target_rel_std)
+            reason = "the std is not noise that more periods lower"
             break
         want = math.ceil(p * noise2 / room)
-        # At least 2 periods a record (the clock's drift), within max_periods.
+        left = (math.floor((deadline - drive.rig.clock.now()) / drive.period_s + 1e-9) - 1
+                if math.isfinite(deadline) else math.inf)
+        # At least 2 periods a record (the clock's drift), within max_periods and the budget.
         extra = min(max(want - p, 2), RECORD_POINTS // drive.n, options.max_periods - p)
         if want <= p or extra < 2:
+            reason = "the fit asks for no more periods"
             break
+        if min(extra, left) < 2:
+            reason = "time budget spent"
+            break
+        extra = min(extra, left)
         si, overload = drive.record(extra, 0)
         if any(overload.values()):
+            reason = "a record clipped"
             break
         spectra = join([spectra, _spectra(si, drive.n, ms)])
         rel = _rel_std(spectra, ms, cup, static_mass_kg)
-    return spectra, rel
+    return spectra, rel, reason
 
 
 LEVEL_ROUNDS = 12
@@ -336,7 +367,7 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
     limits = shaker.limits
     band = (float(ms.frequencies_hz[0]), float(ms.frequencies_hz[-1]))
     cup = cup_mass(ms.frequencies_hz) if callable(cup_mass) else float(cup_mass)
-    achieved = None
+    achieved, stopped = None, None
     t0 = rig.clock.now()
     try:
         shaker.play_waveform(ARB_NAME, wave, options.arb_rate_sa_s, options.probe_vpp, band)
@@ -372,8 +403,9 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
                         spectra = _settled(drive, si, ms, options)
                         if spectra is not None:
                             if options.target_rel_std > 0:
-                                spectra, achieved = _more_periods(
-                                    drive, spectra, ms, options, cup, sample.static_mass_kg)
+                                spectra, achieved, stopped = _more_periods(
+                                    drive, spectra, ms, options, cup, sample.static_mass_kg,
+                                    t0 + (options.time_budget_s or math.inf))
                             break
                     full = True
                     continue
@@ -401,7 +433,8 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         "mode": MODE, "f0_hz": ms.f0_hz, "periods": est.periods,
         "settle_periods": options.settle_periods, "crest_factor": ms.crest_factor(arb_points),
         "drive_vpp": vpp, "late_replies": drive.late_replies,
-        "target_rel_std": options.target_rel_std,
+        "target_rel_std": options.target_rel_std, "time_budget_s": options.time_budget_s,
+        "target_stop": stopped,
         "achieved_rel_std": achieved if achieved is None or math.isfinite(achieved) else None,
         "clock_error": est.clock_error, "clock_error_std": est.clock_error_std,
         "arb_rate_sa_s": options.arb_rate_sa_s, "arb_points": arb_points,
@@ -421,4 +454,5 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
     path = write_complete_run(out, header, sample, load, points)
     return MultisineResult(path, int(lines.size), sweep_s, vpp, design["crest_factor"],
                            tuple(est.band_edges_hz), tuple(est.distortion_ratio),
-                           tuple(est.distortion_flagged))
+                           tuple(est.distortion_flagged), int(est.periods),
+                           design["achieved_rel_std"], stopped)

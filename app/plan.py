@@ -25,8 +25,8 @@ MAX_PLAN_POINTS = 100_000
 """Most frequencies one plan may hold (the standard plan has 1490; a 1 Hz step over the whole
 shaker band 20000): checked from the parameters before any array is built."""
 #: How a sweep can be measured, with what each mode does: the choices of the CLI's
-#: ``--mode`` and of the Campaign tab, and the mode a campaign run records. Only the adaptive
-#: mode takes a target uncertainty and a time budget (``app.adaptive_sweep.AdaptiveOptions``).
+#: ``--mode`` and of the Campaign tab, and the mode a campaign run records. What each takes
+#: of a target uncertainty and a time budget is in :data:`MODE_OPTIONS`.
 MODES = {
     "standard": "every point of the plan",
     "adaptive": "a coarse pass, then the points that shrink the uncertainty of omega* "
@@ -35,6 +35,20 @@ MODES = {
                  "distortion per band",
     "combined": "the multisine, then the stepped sine at the points that restore the "
                 "information about omega* its strongly distorted bands lost",
+}
+#: The sweep-mode options each mode takes beyond the plan (the CLI's dests: ``--target-uncertainty``
+#: a relative std of |omega*|, ``--time-budget-s`` s of instrument clock), with what they
+#: bound there; a mode refuses the options it does not list. The adaptive plan's
+#: (``app.adaptive_sweep.AdaptiveOptions``) stop it; the multisine's
+#: (``app.multisine_sweep.MultisineOptions``) add periods, within the budget, while the noise
+#: part of the fit's std says they help; the combined mode's are its multisine's (its stepped
+#: sine has its own target, from the multisine's information, and no budget).
+MODE_OPTIONS = {
+    "standard": {},
+    "adaptive": {"target_uncertainty": "stop at this std", "time_budget_s": "or after this time"},
+    "multisine": {"target_uncertainty": "more periods until this std",
+                  "time_budget_s": "the periods for the target within this time"},
+    "combined": {"target_uncertainty": "the multisine part's target"},
 }
 
 

@@ -9,7 +9,7 @@ from effmass.app.combined_sweep import measure_combined
 from effmass.app.commands.common import sweep_executor, writable_new_file
 from effmass.app.commands.wiring import open_rig
 from effmass.app.errors import UsageError
-from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
+from effmass.app.multisine_sweep import measure_multisine
 from effmass.app.progress import ProgressBar
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.sample import LoadState, Sample
@@ -44,12 +44,12 @@ def run(args, cup, plan, settings, options) -> int:
     return 0 if result.status == "completed" else 1
 
 
-def run_multisine(args, cup, plan, settings) -> int:
-    """One multisine over ``plan``'s band into ``--out``."""
+def run_multisine(args, cup, plan, settings, options) -> int:
+    """One multisine over ``plan``'s band into ``--out`` (``options``: MultisineOptions)."""
     out = writable_new_file(args.out)
     sample = Sample(material=args.material, static_mass_kg=args.static_mass_kg)
     with open_rig(args.rig, watchdog=True) as rig:
-        result = measure_multisine(rig, out, plan, settings, MultisineOptions(), sample=sample,
+        result = measure_multisine(rig, out, plan, settings, options, sample=sample,
                                    load=LoadState(stress_pa=args.stress_pa),
                                    cup_mass=cup.mass_at, calibrations=(cup.record,))
     flagged = [f"{lo:.0f}-{hi:.0f} Hz" for lo, hi, bad in
@@ -57,17 +57,30 @@ def run_multisine(args, cup, plan, settings) -> int:
                if bad]
     print(f"{args.out}: multisine completed, {result.n_lines} lines in {result.sweep_s:.1f} s of "
           f"measurement at {result.drive_vpp:.3g} Vpp (crest factor {result.crest_factor:.2f}); "
-          f"distortion above the noise in {', '.join(flagged) if flagged else 'no band'}")
+          f"distortion above the noise in {', '.join(flagged) if flagged else 'no band'}"
+          f"{_target(options, result)}")
     return 0
 
 
-def run_combined(args, cup, plan, settings) -> int:
-    """A multisine, then the stepped sine in its strongly distorted bands, into ``--out``."""
+def _target(options, result) -> str:
+    """What a target uncertainty reached, for the closing line ('' without one)."""
+    if not options.target_rel_std:
+        return ""
+    achieved = ("no fit" if result.achieved_rel_std is None
+                else f"{result.achieved_rel_std:.3g}")
+    return (f"; std(|omega*|)/|omega*| {achieved} for target {options.target_rel_std:g} "
+            f"with {result.periods} periods ({result.target_stop})")
+
+
+def run_combined(args, cup, plan, settings, options) -> int:
+    """A multisine (``options``), then the stepped sine in its strongly distorted bands,
+    into ``--out``."""
     sample = Sample(material=args.material, static_mass_kg=args.static_mass_kg)
     with open_rig(args.rig, watchdog=True) as rig:
         result = measure_combined(rig, args.out, plan, settings, sample=sample,
                                   load=LoadState(stress_pa=args.stress_pa), cup_mass=cup.mass_at,
-                                  calibrations=(cup.record,), progress=ProgressBar(),
+                                  calibrations=(cup.record,), options=options,
+                                  progress=ProgressBar(),
                                   execute=sweep_executor(args))
     bands = ", ".join(f"{lo:.0f}-{hi:.0f} Hz" for lo, hi in result.confirmed_bands_hz) or "none"
     print(f"{args.out}: combined {result.status}, {result.multisine_lines} multisine lines and "

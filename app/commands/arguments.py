@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from effmass.app.errors import PlanError, UsageError
-from effmass.app.plan import MODES, FrequencyPlan, SweepSettings, check_workload
+from effmass.app.plan import MODE_OPTIONS, MODES, FrequencyPlan, SweepSettings, check_workload
 
 #: Defaults of the plan and settings options (to tell which ones an operator gave).
 _PLAN_DEFAULTS = {
@@ -79,41 +79,73 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
                        help="hard maximum generator amplitude (V peak-to-peak)")
 
 
+def _uses(dest: str) -> str:
+    """What ``dest`` bounds in each mode that takes it (``MODE_OPTIONS``), for its help."""
+    return "; ".join(f"{mode}: {options[dest]}" for mode, options in MODE_OPTIONS.items()
+                     if dest in options)
+
+
 def mode_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("sweep mode")
     group.add_argument("--mode", choices=MODES, default="standard",
                        help="; ".join(f"{name}: {what}" for name, what in MODES.items())
                        + " (default: %(default)s)")
     group.add_argument("--target-uncertainty", type=float, default=None,
-                       help="adaptive: stop at this relative std of |omega*| (e.g. 0.001)")
+                       help="relative std of |omega*| (e.g. 0.001); "
+                            + _uses("target_uncertainty"))
     group.add_argument("--time-budget-s", type=float, default=None,
-                       help="adaptive: most sweep time (instrument clock) to spend, s")
+                       help="sweep time (instrument clock), s; " + _uses("time_budget_s"))
 
 
-def adaptive_options_from_args(args):
-    """The adaptive design the operator asked for (``--mode adaptive``); None for the
-    standard plan, which refuses the adaptive options.
+def mode_options_from_args(args):
+    """The design options of the mode the operator asked for: ``AdaptiveOptions`` for
+    ``--mode adaptive``, ``MultisineOptions`` for multisine and combined (the combined mode's
+    multisine part), None for the standard plan. A mode refuses the options it does not
+    take (``MODE_OPTIONS``).
 
     Raises
     ------
     UsageError
-        An adaptive option given with the standard mode.
+        An option given with a mode that does not take it.
+    PlanError
+        A value the mode cannot use (e.g. a target outside 0..1).
     """
     mode = getattr(args, "mode", "standard")
+    takes = MODE_OPTIONS[mode]
     given = [name for name in ("target_uncertainty", "time_budget_s")
              if getattr(args, name, None) is not None]
-    if mode != "adaptive":
-        if given:
-            options = ", ".join("--" + n.replace("_", "-") for n in given)
-            raise UsageError(f"{options}: only the adaptive mode uses them; add --mode adaptive "
-                             "or leave them out")
-        return None
-    # Imported here: the parser and the standard sweep start without the adaptive design (and
+    refused = [name for name in given if name not in takes]
+    if refused:
+        options = ", ".join("--" + n.replace("_", "-") for n in refused)
+        modes = " or ".join(f"--mode {m}" for m, o in MODE_OPTIONS.items()
+                            if all(n in o for n in refused))
+        raise UsageError(f"{options}: not used by --mode {mode}, only with {modes}; leave "
+                         "it out or choose such a mode")
+    # Imported here: the parser and the standard sweep start without these modes' design (and
     # the analysis it loads).
-    from effmass.app.adaptive_sweep import AdaptiveOptions
+    if mode == "adaptive":
+        from effmass.app.adaptive_sweep import AdaptiveOptions
 
-    return AdaptiveOptions(target_rel_std=args.target_uncertainty or 0.0,
-                           time_budget_s=args.time_budget_s)
+        return AdaptiveOptions(target_rel_std=args.target_uncertainty or 0.0,
+                               time_budget_s=args.time_budget_s)
+    if mode == "standard":
+        return None
+    from effmass.app.multisine_sweep import MultisineOptions
+
+    if args.target_uncertainty is not None and not 0 < args.target_uncertainty < 1:
+        raise PlanError(f"--target-uncertainty {args.target_uncertainty:g}: a relative std of "
+                        "|omega*| between 0 and 1 (e.g. 0.001)")
+    return MultisineOptions(target_rel_std=args.target_uncertainty or 0.0,
+                            time_budget_s=getattr(args, "time_budget_s", None))
+
+
+def turn_options(args) -> dict:
+    """The mode and its options (:func:`mode_options_from_args`) as the keywords of
+    ``Campaign.run_turn``."""
+    options = mode_options_from_args(args)
+    if options is None:
+        return {"mode": args.mode}
+    return {"mode": args.mode, ("adaptive" if args.mode == "adaptive" else "multisine"): options}
 
 
 def gui_argument(parser: argparse.ArgumentParser) -> None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from effmass.app.campaign import Campaign
-from effmass.app.commands.arguments import adaptive_options_from_args, sweep_from_args
+from effmass.app.commands.arguments import sweep_from_args, turn_options
 from effmass.app.commands.common import cup_mass_record, press_record, sweep_executor
 from effmass.app.commands.wiring import open_rig, simulated_operator
 from effmass.app.progress import ProgressBar
@@ -37,7 +37,7 @@ def _size_m(text: str) -> float:
 
 
 def _turn(args) -> None:
-    adaptive = adaptive_options_from_args(args)
+    options = turn_options(args)
     campaign = Campaign.open(args.folder)
     load = campaign.load_for_turns(args.turns)
     print(f"cap at {args.turns:g} turns -> {load.stress_pa / 1e3:.1f} kPa on the "
@@ -46,8 +46,7 @@ def _turn(args) -> None:
         if hands is not None:
             hands.cap_turns = args.turns
         entry = campaign.run_turn(rig, args.turns, progress=ProgressBar(),
-                                  execute=sweep_executor(args), adaptive=adaptive,
-                                  mode=args.mode)
+                                  execute=sweep_executor(args), **options)
         if hands is not None:         # a simulated rig: its sample's exact poles beside the run
             write_truth(campaign.folder / entry.file, hands.sample_poles())
     print(f"run {entry.index}: {entry.file} {entry.status} ({entry.completed_points} points)")

@@ -34,7 +34,7 @@ from effmass.app.calibration.press import calibrate_press
 from effmass.app.calibration.press_data import PressProcedure, record_press_cycle
 from effmass.app.calibration.sensor_check import check_known_mass
 from effmass.app.campaign import Campaign
-from effmass.app.commands.arguments import adaptive_options_from_args, sweep_from_args
+from effmass.app.commands.arguments import sweep_from_args, turn_options
 from effmass.app.commands.common import calibrate_cup
 from effmass.app.commands.wiring import simulated_session
 from effmass.app.errors import CalibrationError, StorageError, UsageError
@@ -89,7 +89,7 @@ def run(args) -> int:
         raise UsageError(f"--stresses {args.stresses}: give 1 to {MAX_STRESSES} stresses "
                          "(the paper's series has 13)")
     plan, settings = sweep_from_args(args)
-    adaptive = adaptive_options_from_args(args)
+    options = turn_options(args)
     out = Path(args.out)
     _prepare_folder(out)
     calibration_plan = FrequencyPlan(start_hz=plan.start_hz, stop_hz=plan.stop_hz,
@@ -140,8 +140,7 @@ def run(args) -> int:
             hands.cap_turns = turns
             _say(f"    [{k}/{len(stresses)}] cap at {turns:.4f} turns -> "
                  f"{campaign.stress_for_turns(turns) / 1e3:.1f} kPa")
-            entry = campaign.run_turn(rig, turns, progress=ProgressBar(), adaptive=adaptive,
-                                       mode=args.mode)
+            entry = campaign.run_turn(rig, turns, progress=ProgressBar(), **options)
             write_truth(campaign.folder / entry.file, hands.sample_poles())
     acquisition_s = time.perf_counter() - started
 

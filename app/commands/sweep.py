@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from effmass.app.commands.arguments import (
-    adaptive_options_from_args,
+    mode_options_from_args,
     plan_option_names,
     refuse_given,
     sweep_from_args,
@@ -40,11 +40,11 @@ def _other_mode(args, cup, options) -> int:
 
     if args.mode == "combined":
         # A resume is the same call: the parts measured already are taken from its stages.
-        return adaptive.run_combined(args, cup, *sweep_from_args(args))
+        return adaptive.run_combined(args, cup, *sweep_from_args(args), options)
     if args.mode == "multisine":
         if args.resume:
             raise UsageError("--resume: a multisine is one record; measure it again instead")
-        return adaptive.run_multisine(args, cup, *sweep_from_args(args))
+        return adaptive.run_multisine(args, cup, *sweep_from_args(args), options)
     if args.resume:
         refuse_given(args, plan_option_names() + ("stress_pa", "static_mass_kg", "material"),
                      "--resume continues with what the adaptive sweep stored beside its "
@@ -55,7 +55,7 @@ def _other_mode(args, cup, options) -> int:
 
 def run(args) -> int:
     cup = cup_mass_record(args.cup_mass)
-    options = adaptive_options_from_args(args) if not args.resume else None
+    options = mode_options_from_args(args) if not args.resume else None
     if args.mode != "standard":
         return _other_mode(args, cup, options)
     if args.resume:
