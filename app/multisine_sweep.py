@@ -256,6 +256,11 @@ def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, st
         if options.max_periods - spectra.periods < 2:     # a record is 2 periods or more
             reason = f"max_periods ({options.max_periods}) reached"
             break
+        left = (math.floor((deadline - drive.rig.clock.now()) / drive.period_s + 1e-9) - 1
+                if math.isfinite(deadline) else math.inf)
+        if left < 2:
+            reason = "time budget spent"
+            break
         p = spectra.periods
         if p < 4:       # a half of fewer than 2 periods has no scatter: take the std as noise
             noise2, model2 = rel**2, 0.0
@@ -271,15 +276,10 @@ def _more_periods(drive: _Drive, spectra, ms, options: MultisineOptions, cup, st
             reason = "the std is not noise that more periods lower"
             break
         want = math.ceil(p * noise2 / room)
-        left = (math.floor((deadline - drive.rig.clock.now()) / drive.period_s + 1e-9) - 1
-                if math.isfinite(deadline) else math.inf)
         # At least 2 periods a record (the clock's drift), within max_periods and the budget.
         extra = min(max(want - p, 2), RECORD_POINTS // drive.n, options.max_periods - p)
         if want <= p or extra < 2:
             reason = "the fit asks for no more periods"
-            break
-        if min(extra, left) < 2:
-            reason = "time budget spent"
             break
         extra = min(extra, left)
         si, overload = drive.record(extra, 0)

@@ -54,8 +54,14 @@ def _other_mode(args, cup, options) -> int:
 
 
 def run(args) -> int:
+    if args.resume and args.mode == "adaptive":
+        refuse_given(args, ("target_uncertainty", "time_budget_s"),
+                     "--resume continues with the target and budget stored beside the stages")
+        options = None
+    else:
+        # A resumed combined run is the same call: its multisine part takes them again.
+        options = mode_options_from_args(args)
     cup = cup_mass_record(args.cup_mass)
-    options = mode_options_from_args(args) if not args.resume else None
     if args.mode != "standard":
         return _other_mode(args, cup, options)
     if args.resume:

@@ -171,6 +171,35 @@ def test_resume_refuses_options_it_would_ignore(capsys, files, listener, extra, 
     assert listener.connections() == 0
 
 
+TURN = ["campaign", "turn", "{tmp}/camp", "--rig", "{rig}", "--turns", "1"]
+DEMO = ["demo", "--out", "{tmp}/demo"]
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (SWEEP + ["--target-uncertainty", "0.01"], ["--target-uncertainty", "--mode standard"]),
+    (SWEEP + ["--mode", "multisine", "--target-uncertainty", "2"],
+     ["--target-uncertainty", "between 0 and 1"]),
+    (SWEEP + ["--mode", "combined", "--target-uncertainty", "-0.1"],
+     ["--target-uncertainty", "between 0 and 1"]),
+    (SWEEP + ["--mode", "multisine", "--time-budget-s", "3"], ["--target-uncertainty"]),
+    (SWEEP + ["--mode", "multisine", "--target-uncertainty", "0.01", "--time-budget-s", "-1"],
+     ["time budget", "positive"]),
+    (SWEEP + ["--mode", "combined", "--time-budget-s", "3"],
+     ["--time-budget-s", "--mode combined", "--mode adaptive or --mode multisine"]),
+    (TURN + ["--mode", "combined", "--time-budget-s", "3"], ["--time-budget-s", "--mode combined"]),
+    (TURN + ["--mode", "multisine", "--target-uncertainty", "1"], ["--target-uncertainty"]),
+    (DEMO + ["--mode", "combined", "--time-budget-s", "3"], ["--time-budget-s", "--mode combined"]),
+    (DEMO + ["--time-budget-s", "3"], ["--time-budget-s", "--mode standard"]),
+    (SWEEP + ["--resume", "--target-uncertainty", "0.1"], ["--target-uncertainty"]),
+    (SWEEP + ["--resume", "--mode", "adaptive", "--time-budget-s", "3"],
+     ["--time-budget-s", "--resume"]),
+])
+def test_mode_options_a_mode_cannot_use_are_refused_first(capsys, files, listener, argv, words):
+    refused(capsys, argv, files, words)
+    assert listener.connections() == 0
+    assert not any((files["tmp"] / name).exists() for name in ("r.h5", "camp", "demo"))
+
+
 def test_press_options_with_a_csv_are_refused(capsys, files, tmp_path):
     (tmp_path / "p.csv").write_text("travel_mm,force_N\n0,0\n")
     refused(capsys, ["calibrate-press", "--out", "{tmp}/p.json", "--csv", "{tmp}/p.csv",

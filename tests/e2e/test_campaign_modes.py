@@ -39,12 +39,19 @@ def test_a_campaign_turn_in_each_mode_is_a_run_of_the_campaign(capsys, simulated
                                                                cup, tmp_path, mode):
     rig, camp = simulated_rig_config, new_campaign(capsys, simulated_rig_config, cup, tmp_path,
                                                     BAND)
-    for turns in (0.3, 0.6):
+    # The second turn with a (loose) target uncertainty: the multisine's, recorded with the
+    # run in campaign.json and in the run file beside the std its fit reached.
+    for turns, target in ((0.3, []), (0.6, ["--target-uncertainty", 0.5])):
         code, out, err = effmass(capsys, "campaign", "turn", camp, "--rig", rig,
-                                 "--turns", turns, "--mode", mode)
+                                 "--turns", turns, "--mode", mode, *target)
         assert code == 0, err
         assert "completed" in out
     entries = _check_runs(camp, mode, 2)
+    assert [e["multisine"]["target_rel_std"] for e in entries] == [0, 0.5]
+    meta = read_run(camp / entries[1]["file"]).run["metadata"]
+    ms = meta if mode == "multisine" else meta["multisine"]
+    assert ms["target_rel_std"] == 0.5 and 0 < ms["achieved_rel_std"] <= 0.5
+    assert ms["target_stop"] == "target reached"
     code, out, err = effmass(capsys, "campaign", "status", camp)
     assert code == 0 and all(e["file"] in out for e in entries), err
     # (The fit on so narrow a band may leave structure: exit 1 is analyze's warning.)
@@ -55,12 +62,12 @@ def test_a_campaign_turn_in_each_mode_is_a_run_of_the_campaign(capsys, simulated
     assert all(r["f_star_hz"] > 0 for r in doc["runs"])
 
 
-def test_adaptive_options_stay_refused_in_the_other_modes(capsys, simulated_rig_config,
-                                                          tmp_path):
+def test_a_mode_refuses_the_options_it_does_not_take(capsys, simulated_rig_config, tmp_path):
     code, _, err = effmass(capsys, "campaign", "turn", tmp_path / "c", "--rig",
-                           simulated_rig_config, "--turns", 1, "--mode", "multisine",
+                           simulated_rig_config, "--turns", 1, "--mode", "combined",
                            "--time-budget-s", 3)
-    assert code == EXIT_OPERATOR_ERROR and "--mode adaptive" in err
+    assert code == EXIT_OPERATOR_ERROR and len(err.strip().splitlines()) == 1
+    assert "--mode combined" in err and "--mode adaptive or --mode multisine" in err
 
 
 @pytest.mark.parametrize("mode", ["multisine", "combined"])

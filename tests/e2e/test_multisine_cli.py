@@ -3,7 +3,12 @@ lines with the mode and the distortion per band, read by ``effmass analyze`` lik
 M per line against the plant's truth within its std, and the shaker off at the end."""
 
 import numpy as np
+import pytest
 
+from effmass.analysis.model import oscillator_pole, pole_expansion
+from effmass.analysis.pole_fit import fit_poles
+from effmass.analysis.spectrum import Spectrum
+from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
 from tests.cup_records import save_constant_cup
 from tests.e2e.cli import effmass
@@ -32,6 +37,34 @@ def test_a_multisine_run_holds_every_line_with_its_std(capsys, simulated_rig,
     assert simulated_rig.generator.function == "SIN"
     code, out_text, err = effmass(capsys, "analyze", out)
     assert code in (0, 1) and "ms.h5" in out_text, err
+
+
+def test_a_target_uncertainty_adds_periods_within_the_time_budget(capsys, start_simulated_rig,
+                                                                tmp_path):
+    """One clean mode (a replayed table) at a low drive, so that the fit's std of omega* is
+    noise: asked for far less than it can reach, the multisine adds periods until the budget
+    is spent and records the target, the budget, the std reached (that of the fit of its own
+    lines) and why it stopped."""
+    pole, residue = oscillator_pole(0.05, 3000.0, 8.0)
+    f = np.linspace(10.0, 20000.0, 20000)
+    sim = start_simulated_rig(replay=Spectrum(f, pole_expansion(2 * np.pi * f, [pole], [residue])),
+                              fast=True)
+    config = sim.write_config(tmp_path / "rig")
+    cup_file = save_constant_cup(tmp_path / "cup.json", sim.plant.cup_mass_kg)
+    out = tmp_path / "ms.h5"
+    code, text, err = effmass(capsys, "sweep", "--rig", config, "--cup-mass", cup_file,
+                              "--out", out, "--mode", "multisine", *BAND, "--max-drive-vpp", 0.05,
+                              "--target-uncertainty", 1e-6, "--time-budget-s", 3)
+    assert code == 0, err
+    meta = read_run(out).run["metadata"]
+    assert meta["target_rel_std"] == 1e-6 and meta["time_budget_s"] == 3.0
+    assert meta["target_stop"] == "time budget spent" and meta["periods"] > 4
+    assert meta["sweep_time_s"] <= 3.0 + 1e-9
+    fit = fit_poles(spectrum_of(read_run(out)))
+    assert meta["achieved_rel_std"] == pytest.approx(fit.abs_omega_star_std / fit.abs_omega_star,
+                                                     rel=1e-6)
+    assert f"{meta['periods']} periods (time budget spent)" in text
+    assert not sim.generator.output_on
 
 
 def test_combined_measures_by_the_stepped_sine_where_the_distortion_costs_information(
