@@ -74,9 +74,13 @@ def test_a_mode_refuses_the_options_it_does_not_take(capsys, simulated_rig_confi
 def test_the_demo_in_each_mode_measures_and_analyses_its_campaign(tmp_path, capsys, mode):
     out = tmp_path / "demo"
     code, stdout, err = effmass(capsys, "demo", "--out", out, "--stresses", 2,
-                                "--step-hz", 100, "--mode", mode)
+                                "--step-hz", 100, "--mode", mode, "--target-uncertainty", 0.5)
     assert code == 0 and "Omega'" in stdout, err
     entries = _check_runs(out / "campaign", mode, 2)
+    for e in entries:              # the target reached by each run's multisine, as recorded
+        meta = read_run(out / "campaign" / e["file"]).run["metadata"]
+        ms = meta if mode == "multisine" else meta["multisine"]
+        assert ms["target_rel_std"] == 0.5 and 0 < ms["achieved_rel_std"] <= 0.5
     doc = json.loads((out / "analysis.json").read_text())
     assert len(doc["runs"]) == 2
     assert doc["runs"][1]["f_star_hz"] > doc["runs"][0]["f_star_hz"]    # stiffer when pressed
