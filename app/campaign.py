@@ -343,7 +343,8 @@ class Campaign:
             if entry.mode == "multisine":
                 measure_multisine(rig, path, self.plan, self.settings, options,
                                   sample=self.sample, load=load, cup_mass=self.cup_mass.mass_at,
-                                  calibrations=self.records, metadata=self._metadata(entry))
+                                  calibrations=self.records, metadata=self._metadata(entry),
+                                  progress=progress, execute=execute)
             else:
                 measure_combined(rig, path, self.plan, self.settings, sample=self.sample,
                                  load=load, cup_mass=self.cup_mass.mass_at,

@@ -77,7 +77,7 @@ DESIGN_CYCLES = (10.0, 20.0, 40.0)
 @dataclass(frozen=True)
 class CombinedResult:
     """How a combined measurement ended: ``status`` "completed" (run file written) or that
-    of its stepped-sine part ("aborted": resume with the same call)."""
+    of its multisine or stepped-sine part ("aborted": resume with the same call)."""
 
     status: str
     path: Path | None
@@ -196,11 +196,18 @@ def measure_combined(rig, out, grid: FrequencyPlan, settings: SweepSettings, *,
     folder.mkdir(parents=True, exist_ok=True)
     ms_path, st_path, timing = folder / "multisine.h5", folder / "stepped.h5", folder / "time.json"
     spent = json.loads(timing.read_text()) if timing.is_file() else {}
+    if ms_path.exists() and read_run(ms_path).status != "completed":
+        # An aborted multisine is kept aside, not taken for the stage: measured again.
+        ms_path.replace(folder / "multisine.aborted.h5")
     if not ms_path.exists():
         t0 = rig.clock.now()
-        measure_multisine(rig, ms_path, grid, settings, options or MultisineOptions(),
-                          sample=sample, load=load,
-                          cup_mass=cup_mass, calibrations=calibrations, metadata=metadata)
+        result = measure_multisine(rig, ms_path, grid, settings, options or MultisineOptions(),
+                                   sample=sample, load=load, cup_mass=cup_mass,
+                                   calibrations=calibrations, metadata=metadata,
+                                   progress=progress, execute=execute)
+        if result.status != "completed":
+            return CombinedResult(result.status, None, rig.clock.now() - t0, result.n_lines, 0,
+                                  (), {})
         spent["multisine_s"] = rig.clock.now() - t0
         timing.write_text(json.dumps(spent))
     ms = read_run(ms_path)

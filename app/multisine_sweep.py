@@ -16,11 +16,20 @@ the drive goes back on and the record is measured again after its settle. The ru
 the standard layout (one point per excited line, on the multisine's own grid) with ``mode``
 = ``multisine`` and the distortion per band in the run metadata; the shaker is made safe
 whatever ends the measurement.
+
+The operator stops it as a stepped run: :class:`MultisineRun` takes ``abort`` from any thread
+(the window's Abort, a closed window: the runner's ``app.run_state.RunControl``), checked
+before every record; during a record's wait the abort switches the drive off at once through
+the reply guard (:meth:`app.rig.Rig.cut_drive_now`), that record is not used and the run
+ends. Ctrl-C (or SIGTERM, SIGHUP: ``app.stop_signals``) interrupts the wait itself. Either way
+the shaker is made safe first and the run file is written with status ``aborted``: the lines
+of the last settled full record when there was one (fewer periods than asked), else none.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import uuid
@@ -40,8 +49,10 @@ from effmass.analysis.multisine import (
 )
 from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.spectrum import Spectrum
-from effmass.app.errors import PlanError
+from effmass.app.errors import PlanError, RunStateError, SweepAborted
+from effmass.app.events import EventBus, LogMessage, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
+from effmass.app.run_state import END_REQUESTS, Request, RunControl, RunState
 from effmass.app.runner import LATE_REPLIES
 from effmass.app.stop_signals import shielded
 from effmass.app.storage import layout
@@ -153,6 +164,8 @@ class MultisineResult:
     periods: int
     achieved_rel_std: float | None
     target_stop: str | None
+    status: str = "completed"
+    reason: str = "all periods measured"
 
 
 def _record(rig, roles, periods: int, n: int, period_s: float, settle_s: float):
@@ -181,11 +194,18 @@ class _Drive:
     the drive off meanwhile: that record is not used, the drive goes back on and settles
     afresh)."""
 
-    def __init__(self, rig, roles, n: int, period_s: float, vpp: float):
+    def __init__(self, rig, roles, n: int, period_s: float, vpp: float, control: RunControl,
+                 bus: EventBus):
         self.rig, self.roles, self.n, self.period_s = rig, roles, n, period_s
         self.vpp = vpp
         self.changed_at = rig.clock.now()
         self.late_replies = 0
+        self.control, self.bus = control, bus
+        self.records = 0
+
+    def _check_abort(self) -> None:
+        if self.control.state is RunState.STOPPING:
+            raise SweepAborted(self.control.reason)
 
     def set(self, vpp: float) -> None:
         self.rig.shaker.set_waveform_amplitude(vpp)
@@ -195,12 +215,17 @@ class _Drive:
         """``periods`` whole periods, ``settle_periods`` after the last change (what has
         passed since counts, in whole periods); SI per role and overload per role."""
         for late in range(LATE_REPLIES):
+            self._check_abort()
             passed = (self.rig.clock.now() - self.changed_at) / self.period_s
             settle = max(0, math.ceil(settle_periods - passed - 1e-9))
+            self.records += 1
+            self.bus.publish(LogMessage("info", f"multisine record {self.records}: {periods} "
+                                                f"period(s) at {self.vpp:.3g} Vpp"))
             try:
                 return _record(self.rig, self.roles, periods, self.n, self.period_s,
                                settle * self.period_s)
             except ReplyOverdue as exc:
+                self._check_abort()  # the abort cut the drive: not back on
                 if late == LATE_REPLIES - 1:
                     raise
                 self.late_replies += 1
@@ -325,9 +350,63 @@ def _ranges_for(rig, roles, si) -> None:
         rig.digitizer.setup_channel(rig.channels[r], max(3.0 * peak_v, 1e-3))
 
 
+class MultisineRun:
+    """One multisine measurement as a run the operator controls, as a ``SweepRunner`` is
+    (``execute(run, 0, metadata)`` of :func:`app.recording.sweep_to_file` runs it; events
+    go to ``subscribers``): :meth:`abort` from any thread; it cannot pause."""
+
+    def __init__(self, rig, measure, subscribers=()):
+        self.rig = rig
+        self.subscribers = list(subscribers)
+        self._measure = measure
+        self._control = RunControl()
+
+    @property
+    def state(self) -> RunState:
+        return self._control.state
+
+    def pause(self) -> None:
+        raise RunStateError(self.state.value, "pause", "a multisine cannot pause (its records "
+                            "are one measurement); abort it")
+
+    def resume(self) -> None:
+        raise RunStateError(self.state.value, "resume", "a multisine never pauses")
+
+    def abort(self, reason: str = "aborted by the operator") -> None:
+        """Stop before the next record; a record being waited for has its drive cut now."""
+        if self._control.request(Request.ABORT, reason) is RunState.STOPPING:
+            self.rig.cut_drive_now()
+
+    def run(self, start_index: int = 0, metadata=None) -> MultisineResult:
+        """Measure (``start_index`` must be 0: a multisine is measured whole)."""
+        if start_index:
+            raise PlanError("a multisine is one measurement: it cannot start at a later point")
+        self._control.request(Request.START)
+        stop = RunStop("failed", "", 0)
+        with EventBus(self.subscribers) as bus:
+            try:
+                result = self._measure(self._control, bus, metadata)
+                stop = RunStop(result.status, result.reason, result.n_lines)
+            except BaseException as exc:
+                stop = RunStop("aborted" if isinstance(exc, KeyboardInterrupt) else "failed",
+                               _interrupted(exc) if isinstance(exc, KeyboardInterrupt)
+                               else f"{type(exc).__name__}: {exc}", 0)
+                raise
+            finally:
+                self._control.request(END_REQUESTS[stop.status])
+                bus.publish(stop)
+        return result
+
+
+def _interrupted(exc: KeyboardInterrupt) -> str:
+    by = getattr(exc, "name", "SIGINT")
+    return f"interrupted ({'Ctrl-C' if by == 'SIGINT' else by})"
+
+
 def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
                       options: MultisineOptions, *, sample: Sample, load: LoadState = LoadState(),
-                      cup_mass=0.0, calibrations=(), metadata=None) -> MultisineResult:
+                      cup_mass=0.0, calibrations=(), metadata=None, progress=None,
+                      execute=None) -> MultisineResult:
     """Measure M(f) over ``grid``'s band with one multisine into the run file ``out``.
 
     Parameters
@@ -341,12 +420,14 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
     settings : SweepSettings
         Its ``max_drive_vpp`` caps the drive.
     options : MultisineOptions
-    sample, load, cup_mass, calibrations, metadata
-        As for a sweep (``cup_mass``: kg, or a function of frequency).
+    sample, load, cup_mass, calibrations, metadata, progress, execute
+        As for a sweep (``cup_mass``: kg, or a function of frequency; ``execute`` is given
+        the :class:`MultisineRun`).
 
     Returns
     -------
     MultisineResult
+        Status "completed", or "aborted" by the operator (the file says so too).
 
     Raises
     ------
@@ -354,7 +435,17 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         The band or the options cannot be played or recorded.
     InstrumentError
         An instrument failed; the shaker was made safe first.
+    KeyboardInterrupt
+        After the shaker is safe and the run file was written "aborted".
     """
+    measure = functools.partial(_measure, rig, out, grid, settings, options, sample, load,
+                                cup_mass, calibrations)
+    run = MultisineRun(rig, measure, [progress] if progress is not None else [])
+    return execute(run, 0, metadata) if execute is not None else run.run(0, metadata)
+
+
+def _measure(rig, out, grid, settings, options, sample, load, cup_mass, calibrations,
+             control, bus, metadata) -> MultisineResult:
     f = grid.frequencies()
     ms = minimise_crest_factor(odd_multisine(float(f.min()), float(f.max()), options.f0_hz,
                                              seed=options.seed))
@@ -368,16 +459,17 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
     band = (float(ms.frequencies_hz[0]), float(ms.frequencies_hz[-1]))
     cup = cup_mass(ms.frequencies_hz) if callable(cup_mass) else float(cup_mass)
     achieved, stopped = None, None
+    drive = _Drive(rig, roles, n, period, options.probe_vpp, control, bus)
+    full, spectra, ceiling, aborted_by = False, None, math.inf, None
     t0 = rig.clock.now()
     try:
+        drive.check_abort()
         shaker.play_waveform(ARB_NAME, wave, options.arb_rate_sa_s, options.probe_vpp, band)
         for r in roles:
             rig.digitizer.setup_channel(rig.channels[r], settings.initial_range_v)
-        drive = _Drive(rig, roles, n, period, options.probe_vpp)
         # The level: the response per volt of a short probe record scales the drive to the
         # limits, and the record of the measurement itself checks it; a response that is not
         # linear (a softening sample) moves the drive again until it keeps within them.
-        full, spectra, ceiling = False, None, math.inf
         for _ in range(LEVEL_ROUNDS):
             if full:
                 si, overload = drive.record(options.periods, options.settle_periods)
@@ -412,15 +504,56 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
             drive.set(target)
             full = target == wanted
         shaker.stop_waveform()
+    except SweepAborted as exc:
+        aborted_by = exc.reason
+    except ReplyOverdue:
+        if control.state is not RunState.STOPPING:
+            raise
+        aborted_by = control.reason  # the abort cut the drive during a setting's exchange
+    except KeyboardInterrupt as exc:
+        aborted_by = _interrupted(exc)
+        raise
     finally:
+        # No stop signal may cut the safe path or the aborted run's file short.
         with shielded():
             rig.safe()
-    sweep_s = rig.clock.now() - t0
-    vpp = drive.vpp
+            if aborted_by is not None:
+                log.warning("multisine %s: the output is off; %s", aborted_by,
+                            "no line was measured" if spectra is None
+                            else "the lines of its last settled record are kept")
+                aborted = _write(out, grid, settings, options, sample, load, cup, calibrations,
+                                 metadata, rig, ms, arb_points, drive, spectra, achieved,
+                                 rig.clock.now() - t0, stopped, aborted_by)
+    if aborted_by is not None:
+        return aborted
     if spectra is None:
         raise PlanError(f"the multisine found no level within the shaker's limits in "
                         f"{LEVEL_ROUNDS} records (last {vpp:.3g} Vpp; a channel clipping or a "
                         "response far from linear); lower peak_fraction")
+    return _write(out, grid, settings, options, sample, load, cup, calibrations, metadata, rig,
+                  ms, arb_points, drive, spectra, achieved, rig.clock.now() - t0, stopped, None)
+
+
+def _write(out, grid, settings, options, sample, load, cup, calibrations, metadata, rig, ms,
+           arb_points, drive, spectra, achieved, sweep_s, stopped,
+           aborted_by) -> MultisineResult:
+    """The run file of the lines of ``spectra`` (None: an aborted run without any) and
+    the result; ``stopped``: why no more periods were taken for the target, ``aborted_by``:
+    why the run was aborted (None: completed)."""
+    vpp = drive.vpp
+    status = "completed" if aborted_by is None else "aborted"
+    if spectra is None:
+        design = {"mode": MODE, "f0_hz": ms.f0_hz, "drive_vpp": vpp, "sweep_time_s": sweep_s,
+                  "late_replies": drive.late_replies, "stop_reason": aborted_by}
+        header = RunHeader(
+            run_id=uuid.uuid4().hex, frequencies_hz=ms.frequencies_hz,
+            plan={**dataclasses.asdict(grid), "mode": MODE},
+            settings=dataclasses.asdict(settings), level_kind=settings.level_kind,
+            instruments=dict(rig.identities()), metadata={**dict(metadata or {}), **design},
+            records=[as_record(c) for c in calibrations])
+        path = write_complete_run(out, header, sample, load, {}, status)
+        return MultisineResult(path, 0, sweep_s, vpp, ms.crest_factor(arb_points), (), (), (),
+                               0, None, None, status, aborted_by)
     est = lines_from_spectra(spectra, ms, cup_mass_kg=cup)
     lines = est.f_hz
     points = {layout.FREQUENCY.path: lines, layout.M1.path: est.mass.real,
@@ -444,6 +577,7 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
                                 for x in est.distortion_ratio],
         "distortion_flagged": [bool(x) for x in est.distortion_flagged],
         "distortion_rel": [None if not np.isfinite(x) else float(x) for x in est.distortion_rel],
+        **({} if aborted_by is None else {"stop_reason": aborted_by}),
     }
     header = RunHeader(
         run_id=uuid.uuid4().hex, frequencies_hz=lines,
@@ -451,8 +585,9 @@ def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
         level_kind=settings.level_kind, instruments=dict(rig.identities()),
         metadata={**dict(metadata or {}), **design},
         records=[as_record(c) for c in calibrations])
-    path = write_complete_run(out, header, sample, load, points)
+    path = write_complete_run(out, header, sample, load, points, status)
     return MultisineResult(path, int(lines.size), sweep_s, vpp, design["crest_factor"],
                            tuple(est.band_edges_hz), tuple(est.distortion_ratio),
                            tuple(est.distortion_flagged), int(est.periods),
-                           design["achieved_rel_std"], stopped)
+                           design["achieved_rel_std"], stopped, status,
+                           aborted_by or "all periods measured")

@@ -245,9 +245,15 @@ class Rig:
         action, on its thread while the runner waits for the reply). True if a drive was on."""
         if not self.shaker.output_on:
             return False
-        log.warning("a digitizer reply is overdue: switching the shaker drive off")
+        log.warning("a digitizer reply is overdue or the run is aborted: switching the "
+                    "shaker drive off")
         self.shaker.switch_off(attempts=1)
         return True
+
+    def cut_drive_now(self) -> None:
+        """Switch the drive off now (read back) if the digitizer is being waited for: the
+        reply guard's action, taken at once (an abort during a long record)."""
+        self._reply_guard.act_now()
 
     def safe(self) -> bool:
         """Ramp the shaker down, switch the output off and read it back (never raises).

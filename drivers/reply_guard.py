@@ -89,6 +89,15 @@ class ReplyGuard:
         """Did ``on_overdue`` act during the last armed exchange?"""
         return self._acted
 
+    def act_now(self) -> None:
+        """Act at once on the exchange in progress, if one is armed (an operator's abort
+        that must not wait for a long record); nothing otherwise. Its reply is then
+        reported as :class:`ReplyOverdue`, like a late one."""
+        with self._cv:
+            if self._due is not None:
+                self._due = time.monotonic()
+                self._cv.notify_all()
+
     def close(self) -> None:
         """Stop the thread (bounded)."""
         with self._cv:

@@ -55,11 +55,11 @@ def run_multisine(args, cup, plan, settings, options) -> int:
     flagged = [f"{lo:.0f}-{hi:.0f} Hz" for lo, hi, bad in
                zip(result.band_edges_hz[:-1], result.band_edges_hz[1:], result.distortion_flagged)
                if bad]
-    print(f"{args.out}: multisine completed, {result.n_lines} lines in {result.sweep_s:.1f} s of "
+    print(f"{args.out}: multisine {result.status}, {result.n_lines} lines in {result.sweep_s:.1f} s of "
           f"measurement at {result.drive_vpp:.3g} Vpp (crest factor {result.crest_factor:.2f}); "
           f"distortion above the noise in {', '.join(flagged) if flagged else 'no band'}"
           f"{_target(options, result)}")
-    return 0
+    return 0 if result.status == "completed" else 1
 
 
 def _target(options, result) -> str:

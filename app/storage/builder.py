@@ -243,9 +243,11 @@ def check_free_space(path: Path, n_points: int) -> None:
 
 
 def write_complete_run(path, header: RunHeader, sample: Sample, load: LoadState,
-                       points: Mapping[str, np.ndarray]) -> Path:
+                       points: Mapping[str, np.ndarray], status: str = "completed") -> Path:
     """Write a finished run in one go (imports): ``points`` maps per-point dataset paths
-    (``layout.M1.path``, ...) to full-length arrays; the others stay NaN.
+    (``layout.M1.path``, ...) to full-length arrays; the others stay NaN. Every point
+    counts as measured, or none when ``points`` is empty (a run ``status`` "aborted" before
+    it measured any).
 
     Raises
     ------
@@ -264,7 +266,7 @@ def write_complete_run(path, header: RunHeader, sample: Sample, load: LoadState,
         with f:
             for key, values in points.items():
                 f[key][...] = values
-            f[layout.COMPLETED_POINTS][()] = n
-            f[layout.STATUS][()] = np.bytes_("completed")
+            f[layout.COMPLETED_POINTS][()] = n if points else 0
+            f[layout.STATUS][()] = np.bytes_(status)
             f[layout.END_TIME][()] = np.bytes_(utc_now())
     return path
