@@ -203,7 +203,8 @@ def measure_combined(rig, out, grid: FrequencyPlan, settings: SweepSettings, *,
         t0 = rig.clock.now()
         result = measure_multisine(rig, ms_path, grid, settings, options or MultisineOptions(),
                                    sample=sample, load=load, cup_mass=cup_mass,
-                                   calibrations=calibrations, metadata=metadata,
+                                   calibrations=calibrations,
+                                   metadata={**dict(metadata or {}), "stage": "multisine"},
                                    progress=progress, execute=execute)
         if result.status != "completed":
             return CombinedResult(result.status, None, rig.clock.now() - t0, result.n_lines, 0,

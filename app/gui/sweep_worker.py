@@ -73,11 +73,10 @@ class SweepWorker(QObject):
     # -- the operator's requests (GUI thread) ------------------------------------------------
     def pause(self) -> None:
         """Raises RunStateError if the run cannot pause now (message says why): also while
-        no stepped sweep runs (a multisine is one record, played to its end)."""
+        no sweep runs, and during a multisine (it can be aborted, not paused)."""
         with self._lock:
             if self._runner is None:
-                raise RunStateError("no sweep", "pause", "nothing to pause: no stepped sweep "
-                                    "runs now (a multisine record is played to its end)")
+                raise RunStateError("no sweep", "pause", "nothing to pause: no sweep runs now")
             self._runner.pause()
 
     def resume(self) -> None:

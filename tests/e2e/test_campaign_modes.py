@@ -114,11 +114,12 @@ def test_an_interrupted_combined_run_resumes_its_stepped_sine(soft_campaign):
 
     def abort_stepped(runner, start_index, metadata):
         stages.append(metadata["stage"])
-        runner.abort("operator test")
+        if metadata["stage"] == "stepped":
+            runner.abort("operator test")
         return runner.run(start_index=start_index, metadata=metadata)
 
     first = campaign.run_turn(rig, 0.3, mode="combined", execute=abort_stepped)
-    assert stages == ["stepped"] and first.status == "running"
+    assert stages == ["multisine", "stepped"] and first.status == "running"
     folder = campaign.folder / (first.file + ".stages")
     multisine = read_run(folder / "multisine.h5").run["run_id"]
     again = Campaign.open(campaign.folder)
@@ -149,3 +150,21 @@ def test_an_interrupted_multisine_run_is_measured_again(soft_campaign):
     assert run.run["metadata"]["mode"] == "multisine"
     assert run.run["metadata"]["campaign_id"] == campaign.id
     assert again.incomplete_run() is None and len(again.spectra()) == 1
+
+
+def test_a_combined_run_aborted_in_its_multisine_measures_the_multisine_again(soft_campaign):
+    campaign, rig = soft_campaign
+
+    def abort_multisine(runner, start_index, metadata):
+        runner.abort("operator test")
+        return runner.run(start_index=start_index, metadata=metadata)
+
+    first = campaign.run_turn(rig, 0.3, mode="combined", execute=abort_multisine)
+    assert first.status == "running" and not rig.generator.output
+    folder = campaign.folder / (first.file + ".stages")
+    aborted = read_run(folder / "multisine.h5")
+    assert aborted.status == "aborted" and aborted.run["metadata"]["stop_reason"] == "operator test"
+    done = campaign.resume_incomplete(rig)
+    assert done.status == "completed"
+    assert read_run(folder / "multisine.aborted.h5").run["run_id"] == aborted.run["run_id"]
+    assert read_run(folder / "multisine.h5").status == "completed"

@@ -139,3 +139,29 @@ def test_safe_command_switches_the_output_off_and_reads_it_back(simulated_rig, s
     assert main(["safe", "--rig", str(simulated_rig_config)]) == 0
     assert "OFF (read back)" in capsys.readouterr().out
     assert not simulated_rig.generator.output_on
+
+
+def test_ctrl_c_during_a_multisine_switches_the_output_off_and_keeps_an_aborted_file(
+        simulated_rig, simulated_rig_config, cup, tmp_path):
+    """The multisine is one measurement written at its end: Ctrl-C while it drives takes
+    the same safe path (output off, read back) and still leaves a run file, "aborted"."""
+    out = tmp_path / "ms.h5"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "effmass.app.cli", "sweep", "--rig", str(simulated_rig_config),
+         "--cup-mass", str(cup), "--out", str(out), "--mode", "multisine",
+         "--start-hz", "2000", "--stop-hz", "6000"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
+    deadline = time.monotonic() + DEADLINE_S  # fails only on a hang, times nothing
+    while not simulated_rig.generator.output_on:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            _, err = proc.communicate(timeout=DEADLINE_S)
+            pytest.fail(f"the multisine did not start driving (exit {proc.returncode}): {err!r}")
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGINT)
+    returncode, err = finish(proc)
+    assert returncode == 130, err
+    assert "OFF (read back" in err.strip().splitlines()[-1], err
+    assert not simulated_rig.generator.output_on and not output_is_on(simulated_rig)
+    run = read_run(out)
+    assert run.status == "aborted" and run.run["metadata"]["stop_reason"] == "interrupted (Ctrl-C)"

@@ -3,6 +3,7 @@
 import contextlib
 import os
 import signal
+import time
 
 import numpy as np
 import pyqtgraph as pg
@@ -387,12 +388,13 @@ def test_the_campaign_tab_measures_the_next_run_in_the_mode_chosen(qtbot, operat
 
     panel.mode.setCurrentText("multisine")
     assert not panel.target.isEnabled() and window.start_button.isEnabled()
-    # A multisine is one record: Pause is refused (and said so), the record played to its end.
+    # A multisine cannot pause: Pause is refused (and said so) during its records.
     with qtbot.waitSignal(window.worker.finished, timeout=FINISH_MS):
         _click(qtbot, window.start_button)
+        qtbot.waitUntil(lambda: "multisine record" in window.log_label.text(), timeout=WAIT_MS)
         _click(qtbot, window.pause_button)
         refusal, pause = window.log_label.text(), window.pause_button.text()
-    assert refusal.startswith("error: nothing to pause: no stepped sweep runs now")
+    assert refusal.startswith("error: a multisine cannot pause"), refusal
     assert pause == "Pause"
     entry = window.last_result
     assert entry.mode == "multisine" and entry.status == "completed"
@@ -454,3 +456,31 @@ def test_a_stop_signal_stops_the_sweep_safely_and_closes_the_window(qtbot, opera
     stored = read_run(folder / Campaign.open(folder).runs[0].file)
     assert stored.status == "aborted" and stored.completed_points >= 3
     assert signal.getsignal(signum) == before     # the handler before the block is back
+
+
+def test_abort_stops_a_multisine_run_with_the_output_read_back_off(qtbot, operator):
+    """Abort while the multisine's records are measured: the drive goes off at once (the
+    reply guard cuts it during a record's wait), the safe path reads the output back off, the
+    run file and the campaign say "aborted" and so does the window."""
+    window, simulated, folder = operator
+    window.campaign_panel.open_campaign(folder)
+    window.campaign_panel.mode.setCurrentText("multisine")
+    _type(qtbot, window.campaign_panel.turns, "1")
+    _click(qtbot, window.start_button)
+    qtbot.waitUntil(lambda: simulated.generator.output_on
+                    and "multisine record" in window.log_label.text(), timeout=WAIT_MS)
+    with qtbot.waitSignal(window.worker.finished, timeout=FINISH_MS):
+        _click(qtbot, window.abort_button)
+        t_abort = time.monotonic()
+        # Polled on the test's thread: the window's own thread is not needed for the drive off.
+        while simulated.generator.output_on and time.monotonic() - t_abort < 10.0:
+            time.sleep(0.002)
+        off_s = time.monotonic() - t_abort
+    entry = window.last_result
+    assert not simulated.generator.output_on and window.rig.output_off_verified
+    assert off_s < 1.0, f"the output went off {off_s:.2f} s after Abort"
+    assert entry.status == "aborted" and entry.mode == "multisine"
+    stored = read_run(folder / entry.file)
+    assert stored.status == "aborted"
+    assert stored.run["metadata"]["stop_reason"] == "aborted by the operator (window)"
+    assert window.status_label.text() == f"run 1: {entry.file} aborted ({entry.completed_points} points)"
