@@ -203,7 +203,7 @@ class _Drive:
         self.control, self.bus = control, bus
         self.records = 0
 
-    def _check_abort(self) -> None:
+    def check_abort(self) -> None:
         if self.control.state is RunState.STOPPING:
             raise SweepAborted(self.control.reason)
 
@@ -215,7 +215,7 @@ class _Drive:
         """``periods`` whole periods, ``settle_periods`` after the last change (what has
         passed since counts, in whole periods); SI per role and overload per role."""
         for late in range(LATE_REPLIES):
-            self._check_abort()
+            self.check_abort()
             passed = (self.rig.clock.now() - self.changed_at) / self.period_s
             settle = max(0, math.ceil(settle_periods - passed - 1e-9))
             self.records += 1
@@ -225,7 +225,7 @@ class _Drive:
                 return _record(self.rig, self.roles, periods, self.n, self.period_s,
                                settle * self.period_s)
             except ReplyOverdue as exc:
-                self._check_abort()  # the abort cut the drive: not back on
+                self.check_abort()  # the abort cut the drive: not back on
                 if late == LATE_REPLIES - 1:
                     raise
                 self.late_replies += 1

@@ -77,3 +77,20 @@ def test_an_action_that_fails_counts_as_acted_and_the_guard_lives_on(caplog):
         assert guard.acted
     finally:
         guard.close()
+
+
+def test_act_now_acts_at_once_on_an_armed_exchange_and_not_otherwise():
+    calls = []
+    seen = threading.Event()
+    guard = ReplyGuard(lambda: calls.append(1) or seen.set() or True, margin_s=60.0)
+    try:
+        guard.act_now()                     # nothing armed: nothing to act on
+        with guard.armed(60.0):
+            guard.act_now()
+            assert seen.wait(30)            # long before its due time
+        assert guard.acted and calls == [1]
+        with guard.armed(0.0):
+            pass
+        assert not guard.acted and calls == [1]
+    finally:
+        guard.close()
