@@ -153,6 +153,9 @@ class CampaignAnalysis:
         Pole-extraction method asked for.
     press_alpha, press_alpha_std : float or None
     notes : tuple of str
+    damping_model : {"free", "proportional"}
+        ``"proportional"`` when the fit took the damping to be proportional to the stiffness
+        (``fit_options`` ``proportional_damping=True``, ``B = xi K``), else ``"free"``.
     """
 
     runs: tuple
@@ -162,6 +165,7 @@ class CampaignAnalysis:
     press_alpha: float | None
     press_alpha_std: float | None
     notes: tuple
+    damping_model: str = "free"
 
 
 def load_inputs(paths, reader_for_h5=None, overrides=None):
@@ -328,6 +332,7 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
         press_alpha=None if press_alpha is None else float(press_alpha),
         press_alpha_std=None if press_alpha_std is None else float(press_alpha_std),
         notes=tuple(notes),
+        damping_model="proportional" if (fit_options or {}).get("proportional_damping") else "free",
     )
 
 

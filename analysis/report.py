@@ -2,7 +2,8 @@
 
 The JSON object (``to_json``) is a public contract::
 
-    {"format": "effmass-analysis", "version": 2, "method": ..., "units": {...},
+    {"format": "effmass-analysis", "version": 2, "method": ...,
+     "damping_model": "free" | "proportional", "units": {...},
      "runs": [{"source", "stress_pa", "static_mass_kg", "branch",      # "load" | "unload" | null
                "omega_star": {"re", "im", "re_std", "im_std"},           # rad/s
                "poles": [{"re", "im", "re_std", "im_std",                # rad/s
@@ -185,6 +186,7 @@ def to_json(analysis):
         "format": FORMAT,
         "version": VERSION,
         "method": analysis.method,
+        "damping_model": analysis.damping_model,
         "press_alpha": analysis.press_alpha,
         "press_alpha_std": analysis.press_alpha_std,
         "units": UNITS,

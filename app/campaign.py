@@ -449,9 +449,10 @@ class Campaign:
         self.save()
         return updated
 
-    def analysis(self):
+    def analysis(self, fit_options=None):
         """The analysis of the completed runs as ``effmass analyze`` makes it, with the press
-        calibration's alpha for Omega and delta (``analysis.command.CampaignAnalysis``).
+        calibration's alpha for Omega and delta (``analysis.command.CampaignAnalysis``);
+        ``fit_options`` as ``analysis.command.analyze`` takes them.
 
         Raises
         ------
@@ -462,7 +463,8 @@ class Campaign:
         if not spectra:
             raise StorageError(f"{self.folder} has no completed run yet; measure one first")
         press = self.cap.press
-        return analyze(spectra, press_alpha=press.alpha, press_alpha_std=press.alpha_std)
+        return analyze(spectra, press_alpha=press.alpha, press_alpha_std=press.alpha_std,
+                       fit_options=fit_options)
 
     def spectra(self):
         """The completed runs as ``analysis.spectrum.Spectrum`` objects, in run order."""

@@ -1,8 +1,10 @@
 """``effmass analyze``: normal modes from run files, campaign folders or text spectra.
 
 alpha (for Omega and delta) comes from ``--press``, else from the press calibration the run
-files carry when they all carry the same one. ``--scheduler ADDRESS|local`` fits the runs as
-tasks on a Dask cluster (``app.task_map``); the output is the same as without it.
+files carry when they all carry the same one. ``--damping proportional`` states the std for a
+sample whose damping is proportional to its stiffness (a packing: the fit option
+``proportional_damping``). ``--scheduler ADDRESS|local`` fits the runs as tasks on a Dask
+cluster (``app.task_map``); the output is the same as without it.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 
 from effmass.analysis.command import analyze, load_inputs
 from effmass.analysis.report import incompleteness, summary_table, to_json
+from effmass.app.commands.arguments import fit_options_from_args
 from effmass.app.errors import StorageError, UsageError
 from effmass.app.task_map import dask_map
 
@@ -64,6 +67,7 @@ def _refuse_incomplete(spectra) -> None:
 
 
 def run(args) -> int:
+    fit_options = fit_options_from_args(args)
     overrides = {k: getattr(args, k) for k in ("stress_pa", "static_mass_kg")
                  if getattr(args, k) is not None}
     runs = _RunFiles()
@@ -74,7 +78,7 @@ def run(args) -> int:
     with contextlib.ExitStack() as stack:
         mapper = map if args.scheduler is None else stack.enter_context(dask_map(args.scheduler))
         result = analyze(spectra, press_alpha=alpha, press_alpha_std=alpha_std, method=args.method,
-                         mapper=mapper)
+                         fit_options=fit_options, mapper=mapper)
     print(summary_table(result))
     if args.json:
         out = Path(args.json)

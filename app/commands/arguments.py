@@ -216,3 +216,27 @@ def settings_from_args(args) -> SweepSettings:
                          adaptive_settle=args.adaptive_settle, monitor_drive=args.monitor_drive,
                          max_drive_vpp=args.max_drive_vpp, acquisition=args.acquisition,
                          keep_raw_records=args.raw_records, **level)
+
+
+#: ``--damping`` values: the damping model of the pole fit's uncertainty (README, "What the
+#: ``_std`` fields mean"); ``free`` is the fit without the option.
+DAMPING_MODELS = ("free", "proportional")
+
+
+def damping_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--damping", choices=DAMPING_MODELS, default="free",
+                        help="'proportional': damping proportional to stiffness (B = xi K, every mode "
+                             "on one parabola, as in granular packings): the std of omega* also "
+                             "spans the modes each pole merged and every comparable pole at the "
+                             "main peak; 'free' (default): no such model, for samples whose modes "
+                             "scatter about the parabola")
+
+
+def fit_options_from_args(args) -> dict:
+    """The pole fit's options ``--damping`` and ``--method`` mean (``analysis.command.analyze``)."""
+    if args.damping == "free":
+        return {}
+    if getattr(args, "method", "default") != "default":
+        raise UsageError(f"--damping {args.damping} is an option of --method default; "
+                         f"leave it out with --method {args.method}")
+    return {"proportional_damping": True}
