@@ -1,0 +1,61 @@
+"""``effmass analyze --damping``: the damping model of the stated std, from the command line."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from effmass.app.campaign import Campaign
+from effmass.app.storage.truth import read_truth
+from tests.e2e.cli import effmass
+from tests.e2e.test_bad_input import refused
+
+
+def _analysis(capsys, tmp_path, campaign, damping):
+    out = tmp_path / f"{damping}.json"
+    code, _, _ = effmass(capsys, "analyze", campaign, "--damping", damping, "--json", out)
+    assert code == 0
+    return json.loads(out.read_text())
+
+
+def test_proportional_damping_changes_the_std_of_a_packing_and_is_recorded(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("EFFMASS_PACKING_CACHE", str(tmp_path / "packings"))
+    demo = tmp_path / "demo"
+    # N = 100: the main peak holds several comparable modes (docs/bench/packing.md), the case
+    # the option is for; at N = 20 omega* has no rival and both models give the same std.
+    assert effmass(capsys, "demo", "--out", demo, "--sample", "packing:tungsten:100",
+                   "--stresses", 2, "--step-hz", 200)[0] == 0
+    campaign = demo / "campaign"
+    free, proportional = (_analysis(capsys, tmp_path, campaign, d) for d in ("free", "proportional"))
+    assert free["damping_model"] == "free" and proportional["damping_model"] == "proportional"
+    assert free["version"] == proportional["version"] == 2
+    runs = sorted(campaign.glob("run_*.h5"))
+    assert [r["source"] for r in free["runs"]] == [r["source"] for r in proportional["runs"]] == \
+        [str(run) for run in runs]
+    for run, a, b in zip(runs, free["runs"], proportional["runs"]):
+        star_a, star_b = a["omega_star"], b["omega_star"]
+        # The option states the error differently; the fitted poles are the same.
+        assert (star_a["re"], star_a["im"]) == (star_b["re"], star_b["im"])
+        assert [(p["re"], p["im"]) for p in a["poles"]] == [(p["re"], p["im"]) for p in b["poles"]]
+        # One rival at the peak: 'free' spans the distance to it, 'proportional' the rms
+        # distance over omega* and the rival (a cluster's mode may lie anywhere between).
+        assert star_b["re_std"] != pytest.approx(star_a["re_std"], rel=0.05)
+        assert any("residues model-dependent" in note for note in b["notes"])
+        # Checked against the simulator's omega*: within 3 of the std stated for a packing
+        # (0.98 of the held-out packing fits are, docs/bench/packing.md).
+        truth = read_truth(run)["omega_star"]
+        assert abs(star_b["re"] - truth.real) < 3 * star_b["re_std"]
+        assert abs(star_b["im"] - truth.imag) < 3 * star_b["im_std"]
+    # 'effmass figures --damping' analyses the campaign through this entry point.
+    assert Campaign.open(campaign).analysis({"proportional_damping": True}).damping_model == "proportional"
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--damping", "viscous"], ["invalid choice: 'viscous'", "'proportional'"]),
+    (["--damping", "proportional", "--method", "reference"], ["--damping proportional", "--method default"]),
+])
+def test_a_bad_damping_is_refused_in_one_line(tmp_path, capsys, argv, words):
+    text = tmp_path / "x.csv"
+    text.write_text("# stress_pa: 1e5\n# static_mass_kg: 0.1\nf_hz,M1_kg,M2_kg\n100,0.1,0.0\n")
+    refused(capsys, ["analyze", str(text), *argv], {}, words)
