@@ -18,8 +18,7 @@ import logging
 import math
 import sys
 
-from effmass.app.commands.arguments import (PLAUSIBLE_MAX, damping_argument, gui_argument, mode_arguments,
-                                           plan_arguments)
+from effmass.app.commands.arguments import PLAUSIBLE_MAX, damping_argument, gui_argument, mode_arguments, plan_arguments
 
 EXIT_OPERATOR_ERROR = 2
 EXIT_INTERRUPTED = 130
