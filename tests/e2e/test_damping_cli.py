@@ -38,10 +38,11 @@ def test_proportional_damping_changes_the_std_of_a_packing_and_is_recorded(tmp_p
         # The option states the error differently; the fitted poles are the same.
         assert (star_a["re"], star_a["im"]) == (star_b["re"], star_b["im"])
         assert [(p["re"], p["im"]) for p in a["poles"]] == [(p["re"], p["im"]) for p in b["poles"]]
-        # One rival at the peak: 'free' spans the distance to it, 'proportional' the rms
-        # distance over omega* and the rival (a cluster's mode may lie anywhere between).
+        # Rivals at the peak: 'free' spans the distance to the farthest, 'proportional' the rms
+        # distance over omega* and every comparable pole (a cluster's mode may lie anywhere
+        # among them) and the width beyond the damping parabola: wider or narrower, not equal.
         assert star_b["re_std"] != pytest.approx(star_a["re_std"], rel=0.05)
-        assert any("residues model-dependent" in note for note in b["notes"])
+        assert any("other pole(s) at the main peak" in note for note in b["notes"])
         # Checked against the simulator's omega*: within 3 of the std stated for a packing
         # (0.98 of the held-out packing fits are, docs/bench/packing.md).
         truth = read_truth(run)["omega_star"]
