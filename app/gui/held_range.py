@@ -30,11 +30,15 @@ class HeldRange:
         The axis is logarithmic: values are given as they are, the range is in decades.
     shrink_below : float
         Narrow the range when the values held span less than this share of it (0: never).
+    floor : float, optional
+        Lowest value the range starts at when the values do not go below it (a record's
+        time: its margin would otherwise show negative times nothing is at).
     """
 
     def __init__(self, plot: pg.PlotItem, axis: str = "y", *, log: bool = False,
-                 shrink_below: float = 0.0):
+                 shrink_below: float = 0.0, floor: float | None = None):
         self.plot, self.axis, self.log, self.shrink_below = plot, axis, log, shrink_below
+        self.floor = floor
         self._held: tuple[float, float] | None = None
 
     def reset(self) -> None:
@@ -68,7 +72,10 @@ class HeldRange:
         magnitude = max(abs(low), abs(high))
         margin = MARGIN * max(high - low, MIN_RELATIVE_SPAN * magnitude, 1e-12)
         setter = self.plot.setXRange if self.axis == "x" else self.plot.setYRange
-        setter(low - margin, high + margin, padding=0)
+        start = low - margin
+        if self.floor is not None and low >= self.floor:
+            start = max(start, self.floor)
+        setter(start, high + margin, padding=0)
         # The new transform now, not in the coming paint: items changed during a paint are
         # painted again, in a second paint.
         self.plot.getViewBox().updateMatrix()

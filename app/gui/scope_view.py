@@ -35,7 +35,9 @@ class ScopeView(pg.GraphicsLayoutWidget):
         self.plot = self.addPlot(row=0, col=0)
         plain_axes(self.plot, "scope input (V)", "time in the record (s)")
         self.plot.disableAutoRange()
-        self._ranges = [HeldRange(self.plot, axis, shrink_below=0.25) for axis in ("x", "y")]
+        # The time axis starts at the record's start (0 s), not half a record before it.
+        self._ranges = [HeldRange(self.plot, "x", shrink_below=0.25, floor=0.0),
+                        HeldRange(self.plot, "y", shrink_below=0.25)]
         self.caption = pg.TextItem("no record yet", color="#d0d0d0", anchor=(0, 0))
         self.caption.setParentItem(self.plot.getViewBox())
         legend = pg.LegendItem(colCount=4)

@@ -1,5 +1,6 @@
-"""What makes the sweep plots readable: round, uncrowded ticks on the log M std axis, and
-earlier runs in colours no other meaning in the plots uses."""
+"""What makes the sweep plots readable: round, uncrowded ticks on the log M std axis,
+earlier runs in colours no other meaning in the plots uses, and a scope time axis that
+starts at the record's start."""
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ from PySide6.QtWidgets import QApplication
 
 from effmass.app.gui.live_panel import EVENT_UNITS
 from effmass.app.gui.log_axis import log_ticks, value_text
+from effmass.app.gui.scope_view import ScopeView
 from effmass.app.gui.sweep_plots import _CURRENT, CHANNEL_PENS, MARKS, SweepPlots, stress_colour
 
 
@@ -74,3 +76,16 @@ def test_earlier_runs_have_hues_no_other_meaning_uses():
             for other in coloured:
                 apart = abs(_hue_degrees(run) - _hue_degrees(other))
                 assert min(apart, 360 - apart) >= 30, (k, n, other.name())
+
+
+def test_the_scope_time_axis_starts_at_the_records_start(qtbot):
+    """Not half a record before it (negative times where no sample is), with the margin
+    kept after its end; the voltage axis keeps its margin on both sides."""
+    scope = ScopeView()
+    qtbot.addWidget(scope)
+    for points in (1000, 3000, 500):      # wider, then narrower records
+        scope.show_record(1e-4, {"force": np.sin(np.arange(points) / 50.0)}, "record")
+        (x0, x1), (y0, y1) = scope.plot.viewRange()
+        duration = 1e-4 * (points - 1)
+        assert x0 == 0.0 and duration < x1 <= 4 * duration
+        assert y0 < -0.99 and y1 > 0.99
