@@ -42,6 +42,7 @@ from effmass.app.spectra import spectrum_of
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.runfile import RunFileWriter
 from effmass.app.storage.sample import LoadState, Sample
+from effmass.drivers.errors import InstrumentError
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
 
@@ -51,6 +52,7 @@ SOFTENING = 0.02
 
 def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
              softening: float = 0.0) -> dict:
+    folder.mkdir(parents=True, exist_ok=True)
     with simulated_session(folder / f"rig-{mode}-{softening:g}", preset=plant, fast=True,
                            seed=seed, timing="realistic", softening=softening) as (sim, _, rig):
         truth = abs(sim.plant.sample.omega_star(sim.plant.sample_stress_pa))
@@ -110,6 +112,20 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
 MODES = ("adaptive", "multisine", "combined")
 
 
+def _retried(progress, plant, seed, mode, folder: Path, **options) -> dict:
+    """:func:`_measure`, once more in a fresh folder if an emulated instrument timed out (the
+    emulated scope synthesises a multisine record in the bench's interpreter: on a loaded
+    machine it can miss its reply deadline); the row counts its attempts."""
+    for attempt in (1, 2):
+        try:
+            return {**_measure(plant, seed, mode, folder / f"try{attempt}", **options),
+                    "attempts": attempt}
+        except InstrumentError as exc:
+            if attempt == 2:
+                raise
+            progress(f"{plant} seed {seed} {mode}: measured again ({exc})", flush=True)
+
+
 def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print,
         stored=lambda rows: None) -> list[dict]:
     """Every measurement (see the module docstring); ``stored(rows)`` after each plant and
@@ -118,7 +134,7 @@ def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print,
     for plant in plants:
         for seed in range(repeats):
             with tempfile.TemporaryDirectory() as d:
-                std = _measure(plant, seed, "standard", Path(d))
+                std = _retried(progress, plant, seed, "standard", Path(d))
                 done = [std]
                 for mode in modes:
                     target = std["rel_std"] if mode == "adaptive" else None
@@ -126,9 +142,10 @@ def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print,
                         progress(f"{plant} seed {seed}: no adaptive run (the standard run's fit "
                                  "vouched for no resonance: no uncertainty to reach)")
                         continue
-                    done.append(_measure(plant, seed, mode, Path(d), target=target))
+                    done.append(_retried(progress, plant, seed, mode, Path(d), target=target))
                     if seed < softening_repeats and mode != "adaptive":
-                        done.append(_measure(plant, seed, mode, Path(d), softening=SOFTENING))
+                        done.append(_retried(progress, plant, seed, mode, Path(d),
+                                             softening=SOFTENING))
             for r in done:
                 progress(f"{plant} seed {seed} {r['mode']}: {r['sweep_s']:.1f} s "
                          f"({r['sweep_s'] / std['sweep_s']:.2f} of standard), rel std "
