@@ -292,11 +292,17 @@ NOTES = """
 - Adaptive: the standard plan's std of omega* is mostly model-order error
   (analysis.poles._order_spread), which moves by factors between runs of one plant (the
   target the adaptive plan is given varies with it) and does not fall monotonically as
-  points are added: after a design stage the fit's std can rise again. The design stages
-  (Fisher information scaled to the fit's std) are needed only where the standard run's std
-  happened to be small; they then cost 4-8 s, which is where the adaptive plan exceeds a
-  third of the standard's time. Predicted costs are scaled by the coarse pass's clock time
-  over its prediction (3-5x: the timing model leaves out the level control).
+  points are added: after a design stage the fit's std can rise again. On the presets the
+  coarse and peak stages reach the standard's std without a design stage; on the packing
+  the design stages (Fisher information scaled to the fit's std) cost 4-15 s, which is where
+  the adaptive plan exceeds a third of the standard's time. Predicted costs are scaled by the
+  coarse pass's clock time over its prediction (3-5x: the timing model leaves out the level
+  control).
+- Adaptive coverage: its std of omega* is often several times below the standard plan's
+  (fewer points off the peak: the model-order spread sees less structure), and on glass two
+  of five runs fell outside 2 std (errors 0.55 and 0.90 Hz at 2371 Hz against stated 0.19 and
+  0.23 Hz; the standard runs' errors are of that size too, with std near 2 Hz). The target
+  (true error within the reported uncertainty) is not met there.
 - The packing (100 tungsten grains, a physical packing from simulators/plant/packing): its
   standard plan is shorter (about 20 s: a flatter response, long frequency lists) and its
   std of omega* large (0.04-0.4 relative: the many modes of so few grains, the model-order
@@ -310,9 +316,14 @@ NOTES = """
   predicted one (the stepped noise predicted from the lines' at the stepped level); within
   25 % the multisine is the result. Otherwise design_stage picks the standard-grid points and
   measure cycles inside the distorted bands that restore it at the least predicted time, and
-  the stepped sine measures them (where the lines show no resonance to weigh: the whole
-  standard grid of those bands). On the linear plant no band is distorted, so combined is the
-  multisine.
+  the stepped sine measures them, with the grid across omega*'s peak (where the lines show no
+  resonance to weigh: the whole standard grid of those bands). On the linear plant no band is
+  distorted, so combined is the multisine. On the amplitude-dependent plant it now takes
+  0.10-0.41 of the standard's time (before: every grid point of every distorted band, 0.67-1.21
+  in this file's previous reading); but where every band is distorted (tungsten, the packing)
+  the run file holds only the designed and peak points, and the fit can take another mode
+  for omega* (tungsten seed 1: -1330 Hz, steel seed 0: +2120 Hz): a minimum point density in
+  the distorted bands (the adaptive plan's coarse pass) would be the guard rail, not built.
 - The amplitude-dependent plant (softening 0.02) at the multisine's level (the drive at the
   shaker's 50 % limits: far above the stepped sine's 10 m/s^2 per line) distorts omega*'s band
   most and biases the multisine's omega* (the best linear approximation at that level). Its
