@@ -55,10 +55,9 @@ def test_operator_workflow_calibrations_campaign_and_analysis(simulated_rig, sim
     assert set(doc["scaling"]) >= {"omega_prime", "omega_prime_std", "r2"}
 
 
-def test_sweep_runfile_has_units_and_resume_refuses_a_completed_run(simulated_rig_config,
+def test_sweep_runfile_has_units_and_resume_refuses_a_completed_run(simulated_rig_config, cup,
                                                                      tmp_path, capsys):
-    rig, cup = simulated_rig_config, tmp_path / "cup.json"
-    assert effmass(capsys, "calibrate-cup", "--rig", rig, "--out", cup, *COARSE)[0] == 0
+    rig = simulated_rig_config
     run = tmp_path / "run.h5"
     code, out, _ = effmass(capsys, "sweep", "--rig", rig, "--cup-mass", cup, "--out", run,
                            "--stress-pa", 1e5, "--static-mass-kg", 0.1, *COARSE)
@@ -85,11 +84,8 @@ def test_sweep_runfile_has_units_and_resume_refuses_a_completed_run(simulated_ri
      "none.toml"),
     (["analyze", "{tmp}/nothing.csv"], "nothing.csv"),
 ])
-def test_operator_mistakes_give_a_clear_message_and_exit_2(simulated_rig_config, tmp_path, capsys,
-                                                    argv, words):
-    cup = tmp_path / "cup.json"
-    assert effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
-                   "--step-hz", "1000")[0] == 0
+def test_operator_mistakes_give_a_clear_message_and_exit_2(simulated_rig_config, cup, tmp_path,
+                                                           capsys, argv, words):
     argv = [a.format(rig=simulated_rig_config, cup=cup, tmp=tmp_path) for a in argv]
     code, _, err = effmass(capsys, *argv)
     assert code == EXIT_OPERATOR_ERROR
@@ -99,10 +95,7 @@ def test_operator_mistakes_give_a_clear_message_and_exit_2(simulated_rig_config,
 
 
 def test_unreachable_instrument_is_named_and_nothing_is_written(simulated_rig, simulated_rig_config,
-                                                               tmp_path, capsys):
-    cup = tmp_path / "cup.json"
-    assert effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
-                   "--step-hz", "1000")[0] == 0
+                                                               cup, tmp_path, capsys):
     simulated_rig.servers["digitizer"].stop()
     code, _, err = effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
                            "--out", tmp_path / "r.h5")
@@ -147,11 +140,8 @@ def test_demo_writes_calibrations_runs_and_analysis(tmp_path, capsys):
     assert code == EXIT_OPERATOR_ERROR and "already" in err
 
 
-def test_replay_measures_a_recording_again_with_fresh_noise(simulated_rig_config, tmp_path,
+def test_replay_measures_a_recording_again_with_fresh_noise(simulated_rig_config, cup, tmp_path,
                                                             capsys):
-    cup = tmp_path / "cup.json"
-    assert effmass(capsys, "calibrate-cup", "--rig", simulated_rig_config, "--out", cup,
-                   *COARSE)[0] == 0
     recorded = tmp_path / "recorded.h5"
     assert effmass(capsys, "sweep", "--rig", simulated_rig_config, "--cup-mass", cup,
                    "--out", recorded, "--stress-pa", 2e5, "--static-mass-kg", 0.1019,
