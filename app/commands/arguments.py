@@ -121,31 +121,25 @@ def mode_options_from_args(args):
                             if all(n in o for n in refused))
         raise UsageError(f"{options}: not used by --mode {mode}, only with {modes}; leave "
                          "it out or choose such a mode")
-    # Imported here: the parser and the standard sweep start without these modes' design (and
-    # the analysis it loads).
-    if mode == "adaptive":
-        from effmass.app.adaptive_sweep import AdaptiveOptions
-
-        return AdaptiveOptions(target_rel_std=args.target_uncertainty or 0.0,
-                               time_budget_s=args.time_budget_s)
     if mode == "standard":
         return None
-    from effmass.app.multisine_sweep import MultisineOptions
+    target, budget = args.target_uncertainty, getattr(args, "time_budget_s", None)
+    if mode != "adaptive" and target is not None and not 0 < target < 1:
+        raise PlanError(f"--target-uncertainty {target:g}: a relative std of |omega*| between "
+                        "0 and 1 (e.g. 0.001)")
+    # Imported here: the parser and the standard sweep start without these modes' design (and
+    # the analysis it loads).
+    from effmass.app.mode_options import mode_options
 
-    if args.target_uncertainty is not None and not 0 < args.target_uncertainty < 1:
-        raise PlanError(f"--target-uncertainty {args.target_uncertainty:g}: a relative std of "
-                        "|omega*| between 0 and 1 (e.g. 0.001)")
-    return MultisineOptions(target_rel_std=args.target_uncertainty or 0.0,
-                            time_budget_s=getattr(args, "time_budget_s", None))
+    return mode_options(mode, target, budget)
 
 
 def turn_options(args) -> dict:
     """The mode and its options (:func:`mode_options_from_args`) as the keywords of
     ``Campaign.run_turn``."""
-    options = mode_options_from_args(args)
-    if options is None:
-        return {"mode": args.mode}
-    return {"mode": args.mode, ("adaptive" if args.mode == "adaptive" else "multisine"): options}
+    from effmass.app.mode_options import turn_keywords
+
+    return turn_keywords(args.mode, mode_options_from_args(args))
 
 
 def gui_argument(parser: argparse.ArgumentParser) -> None:

@@ -21,7 +21,6 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from effmass.app.adaptive_sweep import AdaptiveOptions
 from effmass.app.calibration.cup_mass import CupMassCalibration
 from effmass.app.calibration.press import PressCalibration
 from effmass.app.campaign import Campaign
@@ -33,7 +32,8 @@ from effmass.app.gui.fields import (
     positive_number,
     reveal_on_press,
 )
-from effmass.app.plan import MODES, FrequencyPlan, SweepSettings
+from effmass.app.mode_options import mode_options, turn_keywords
+from effmass.app.plan import MODE_OPTIONS, MODES, FrequencyPlan, SweepSettings
 from effmass.app.records import CalibrationRecord
 from effmass.app.storage.sample import Sample
 
@@ -131,14 +131,15 @@ class CampaignPanel(QWidget):
         self.budget = CheckedField("time budget (s)",
                                    optional(positive_number("s"), "none: the standard plan's time"),
                                    placeholder="e.g. 600")
-        self.adaptive_fields = (self.target, self.budget)
+        #: The mode option fields by the option each enters (``MODE_OPTIONS``' names).
+        self.option_fields = {"target_uncertainty": self.target, "time_budget_s": self.budget}
         self.mode.currentTextChanged.connect(self._mode_changed)
-        for field in self.adaptive_fields:
+        for field in self.option_fields.values():
             field.changed.connect(self.turns_changed)
         mode_caption = QLabel("sweep mode")
         align_captions([f.caption for f in self.create_fields])
         align_captions([self.turns.caption, mode_caption,
-                        *(f.caption for f in self.adaptive_fields)])
+                        *(f.caption for f in self.option_fields.values())])
         mode_row = QHBoxLayout()
         mode_row.addWidget(mode_caption)
         mode_row.addWidget(self.mode)
@@ -151,7 +152,7 @@ class CampaignPanel(QWidget):
         layout.addWidget(self.runs_table, stretch=1)
         layout.addWidget(self.turns)
         layout.addLayout(mode_row)
-        for field in self.adaptive_fields:
+        for field in self.option_fields.values():
             layout.addWidget(field)
         self._mode_changed(self.mode.currentText())
         self._update_create()
@@ -180,30 +181,31 @@ class CampaignPanel(QWidget):
 
     def _mode_changed(self, mode: str) -> None:
         self.mode_note.setText(MODES[mode])
-        for field in self.adaptive_fields:
-            field.setEnabled(mode == "adaptive")
+        for name, field in self.option_fields.items():
+            field.setEnabled(name in MODE_OPTIONS[mode])
         self.turns_changed.emit()
 
-    def sweep_mode(self) -> tuple[str, AdaptiveOptions | None]:
-        """The mode chosen for the next run, with its adaptive options (None unless the
-        adaptive mode).
+    def _mode_fields(self) -> dict[str, CheckedField]:
+        """The option fields the chosen mode takes (``MODE_OPTIONS``), by option name."""
+        takes = MODE_OPTIONS[self.mode.currentText()]
+        return {name: f for name, f in self.option_fields.items() if name in takes}
+
+    def sweep_mode(self) -> dict:
+        """The mode chosen for the next run with its options, as the keywords of
+        ``Campaign.run_turn`` (built as ``campaign turn --mode`` builds them).
 
         Raises
         ------
         ValueError
-            The adaptive mode without a target uncertainty or a time budget, or an option's
-            text not acceptable (the field says why).
+            An option's text not acceptable (the field says why), or options the mode cannot
+            use (e.g. the adaptive mode without a target uncertainty or a time budget).
         """
-        mode = self.mode.currentText()
-        if mode != "adaptive":
-            return mode, None
-        for field in self.adaptive_fields:
+        mode, fields = self.mode.currentText(), self._mode_fields()
+        for field in fields.values():
             if field.problem:
                 raise ValueError(f"{field.label}: {field.problem}")
-        if self.target.value is None and self.budget.value is None:
-            raise ValueError("enter a target uncertainty or a time budget (or both)")
-        return mode, AdaptiveOptions(target_rel_std=self.target.value or 0.0,
-                                     time_budget_s=self.budget.value)
+        options = mode_options(mode, **{name: f.value for name, f in fields.items()})
+        return turn_keywords(mode, options)
 
     def next_run_problem(self) -> str:
         """Why the next run cannot start with what is typed ("" if it can)."""
@@ -217,8 +219,7 @@ class CampaignPanel(QWidget):
 
     def next_run_fields(self) -> tuple[CheckedField, ...]:
         """The fields the next run needs (their problems shown when Start is pressed)."""
-        return (self.turns, *(self.adaptive_fields if self.mode.currentText() == "adaptive"
-                              else ()))
+        return (self.turns, *self._mode_fields().values())
 
     def _update_create(self) -> None:
         problems = [f"{f.label}: {f.problem}" for f in self.create_fields if f.problem]

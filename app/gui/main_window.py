@@ -173,7 +173,7 @@ class OperatorWindow(QMainWindow):
             return
         campaign = self.campaign_panel.campaign
         turns = self.campaign_panel.turns.value
-        mode, adaptive = self.campaign_panel.sweep_mode()
+        sweep_mode = self.campaign_panel.sweep_mode()
         progress, hands, rig = self.bridge.subscriber, self.hands, self.rig
         if campaign.incomplete_run() is not None:
             def job(execute):
@@ -183,7 +183,7 @@ class OperatorWindow(QMainWindow):
                 if hands is not None:
                     hands.cap_turns = turns
                 return campaign.run_turn(rig, turns, progress=progress, execute=execute,
-                                         adaptive=adaptive, mode=mode)
+                                         **sweep_mode)
         self.run_job(job, None, self._campaign_run_done)
 
     def run_job(self, job, context: str | None, on_done) -> None:

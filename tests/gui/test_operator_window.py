@@ -17,6 +17,7 @@ from effmass.app.campaign import Campaign
 from effmass.app.gui.analysis_views import FIGURES, plus_minus
 from effmass.app.gui.main_window import OperatorWindow
 from effmass.app.gui.stop_signals import window_stops_on_signals
+from effmass.app.multisine_sweep import MultisineOptions
 from effmass.app.plan import MODES
 from effmass.app.records import CalibrationRecord
 from effmass.app.storage.reader import read_run
@@ -375,8 +376,9 @@ def test_the_campaign_tab_measures_the_next_run_in_the_mode_chosen(qtbot, operat
     panel.mode.setCurrentText("adaptive")
     assert panel.target.isEnabled() and panel.budget.isEnabled()
     assert not window.start_button.isEnabled()
-    assert window.why_label.text() == ("cannot start: adaptive mode: enter a target uncertainty "
-                                       "or a time budget (or both)")
+    assert window.why_label.text() == ("cannot start: adaptive mode: an adaptive sweep needs a "
+                                       "target uncertainty (--target-uncertainty) or a time "
+                                       "budget (--time-budget-s)")
     _type(qtbot, panel.target, "2")
     assert panel.target.message.text() == ("2: a relative std of |omega*| is between 0 and 1 "
                                            "(0.002: 0.2 %)")
@@ -385,9 +387,20 @@ def test_the_campaign_tab_measures_the_next_run_in_the_mode_chosen(qtbot, operat
     assert panel.target.message.text() == "0.20% of |f*|"
     assert window.start_button.isEnabled()
     save_screenshot(window, "campaign_adaptive")
+    _type(qtbot, panel.budget, "20")
 
+    # The fields each mode takes are MODE_OPTIONS'; a disabled field's text is not used.
+    panel.mode.setCurrentText("combined")
+    assert panel.target.isEnabled() and not panel.budget.isEnabled()
+    assert panel.sweep_mode() == {"mode": "combined",
+                                  "multisine": MultisineOptions(target_rel_std=0.002)}
+    assert panel.next_run_fields() == (panel.turns, panel.target)
     panel.mode.setCurrentText("multisine")
-    assert not panel.target.isEnabled() and window.start_button.isEnabled()
+    assert panel.target.isEnabled() and panel.budget.isEnabled()
+    _type(qtbot, panel.target, "0.5")
+    assert panel.sweep_mode() == {"mode": "multisine", "multisine": MultisineOptions(
+        target_rel_std=0.5, time_budget_s=20.0)}
+    assert window.start_button.isEnabled()
     # A multisine cannot pause: Pause is refused (and said so) during its records.
     with qtbot.waitSignal(window.worker.finished, timeout=FINISH_MS):
         _click(qtbot, window.start_button)
@@ -399,12 +412,17 @@ def test_the_campaign_tab_measures_the_next_run_in_the_mode_chosen(qtbot, operat
     entry = window.last_result
     assert entry.mode == "multisine" and entry.status == "completed"
     assert Campaign.open(folder).runs[0].mode == "multisine"
-    assert read_run(folder / entry.file).plan["mode"] == "multisine"
+    stored = read_run(folder / entry.file)
+    assert stored.plan["mode"] == "multisine"
+    # The target and budget typed are the multisine's, in the run file beside the std reached.
+    meta = stored.run["metadata"]
+    assert (meta["target_rel_std"], meta["time_budget_s"]) == (0.5, 20.0)
+    assert 0 < meta["achieved_rel_std"] <= 0.5 and meta["target_stop"] == "target reached"
     assert _cell(panel.runs_table, 0, 6) == "multisine"
     assert not simulated.generator.output_on
 
     panel.mode.setCurrentText("adaptive")      # the options typed before are kept
-    _type(qtbot, panel.budget, "20")
+    _type(qtbot, panel.target, "0.002")
     _type(qtbot, panel.turns, "2")
     entry = _finish(qtbot, window, lambda: _click(qtbot, window.start_button))
     assert entry.mode == "adaptive" and entry.status == "completed" and entry.index == 2
