@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 
+from effmass.analysis.damping_models import DAMPING_MODELS, damping_fit_options
 from effmass.app.errors import PlanError, UsageError
 from effmass.app.plan import MODE_OPTIONS, MODES, FrequencyPlan, SweepSettings, check_workload
 
@@ -212,18 +213,11 @@ def settings_from_args(args) -> SweepSettings:
                          keep_raw_records=args.raw_records, **level)
 
 
-#: ``--damping`` values: the damping model of the pole fit's uncertainty (README, "What the
-#: ``_std`` fields mean"); ``free`` is the fit without the option.
-DAMPING_MODELS = ("free", "proportional")
-
-
 def damping_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--damping", choices=DAMPING_MODELS, default="free",
-                        help="'proportional': damping proportional to stiffness (B = xi K, every mode "
-                             "on one parabola, as in granular packings): the std of omega* also "
-                             "spans the modes each pole merged and every comparable pole at the "
-                             "main peak; 'free' (default): no such model, for samples whose modes "
-                             "scatter about the parabola")
+                        help="the damping model of the std of omega*: "
+                             + "; ".join(f"'{name}': {what}" for name, what in DAMPING_MODELS.items())
+                             + " (default: %(default)s)")
 
 
 def fit_options_from_args(args) -> dict:
@@ -233,4 +227,4 @@ def fit_options_from_args(args) -> dict:
     if getattr(args, "method", "default") != "default":
         raise UsageError(f"--damping {args.damping} is an option of --method default; "
                          f"leave it out with --method {args.method}")
-    return {"proportional_damping": True}
+    return damping_fit_options(args.damping)

@@ -1,9 +1,12 @@
-"""The Analysis panel: the campaign's stored runs analysed as ``effmass analyze`` does, drawn
-as the paper's figures; clicking a run shows its fit, poles, parabola and circle."""
+"""The Analysis panel: the campaign's stored runs analysed as ``effmass analyze`` does (with
+the damping model ``--damping`` chooses), drawn as the paper's figures; clicking a run shows
+its fit, poles, parabola and circle."""
 
 from __future__ import annotations
 
+from PySide6.QtCore import Qt
 from PySide6.QtWidgets import (
+    QComboBox,
     QHBoxLayout,
     QLabel,
     QListWidget,
@@ -14,6 +17,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from effmass.analysis.damping_models import DAMPING_MODELS, damping_fit_options
 from effmass.analysis.errors import AnalysisError
 from effmass.app.errors import EffmassError
 from effmass.app.gui.analysis_views import FIGURES, by_stress, run_label
@@ -28,14 +32,17 @@ class AnalysisPanel(QWidget):
     Parameters
     ----------
     analyse : callable
-        ``analyse() -> CampaignAnalysis`` of the open campaign (raises an operator error if
-        there is nothing to analyse).
+        ``analyse(fit_options) -> CampaignAnalysis`` of the open campaign, ``fit_options`` as
+        ``analysis.command.analyze`` takes them (raises an operator error if there is nothing
+        to analyse).
 
     Attributes
     ----------
     analysis : CampaignAnalysis or None
     runs : list of RunAnalysis
         In the list's order (by stress).
+    damping : QComboBox
+        The damping model of the stated std (``DAMPING_MODELS``); a change analyses again.
     views : dict of name -> GraphicsLayoutWidget
     """
 
@@ -47,6 +54,14 @@ class AnalysisPanel(QWidget):
         self.views = {}
         self.analyse_button = QPushButton("Analyse the stored runs")
         self.analyse_button.clicked.connect(self.refresh)
+        self.damping = QComboBox()
+        for name, what in DAMPING_MODELS.items():
+            self.damping.addItem(name)
+            self.damping.setItemData(self.damping.count() - 1, what, Qt.ItemDataRole.ToolTipRole)
+        self.damping.setToolTip("damping model of the stated std: proportional for "
+                                "stiffness-proportional damping B = xi K, such as granular "
+                                "packings; free for the pole-model presets")
+        self.damping.currentTextChanged.connect(self._damping_changed)
         self.message = QLabel("press the button to analyse the campaign's completed runs")
         self.message.setWordWrap(True)
         self.run_list = QListWidget()
@@ -58,6 +73,8 @@ class AnalysisPanel(QWidget):
         splitter.setSizes([200, 1100])
         top = QHBoxLayout()
         top.addWidget(self.analyse_button)
+        top.addWidget(QLabel("damping model"))
+        top.addWidget(self.damping)
         top.addWidget(self.message, stretch=1)
         layout = QVBoxLayout(self)
         layout.addLayout(top)
@@ -66,13 +83,14 @@ class AnalysisPanel(QWidget):
     def refresh(self) -> None:
         """Analyse the campaign's completed runs again and redraw every view."""
         try:
-            self.analysis = self._analyse()
+            self.analysis = self._analyse(damping_fit_options(self.damping.currentText()))
         except (EffmassError, AnalysisError) as exc:
             self.message.setText(f"cannot analyse: {exc}")
             return
         self.runs = list(by_stress(self.analysis))
         failed = "; ".join(f"{src}: {why}" for src, why in self.analysis.failed)
-        self.message.setText(f"{len(self.runs)} runs analysed" +
+        self.message.setText(f"{len(self.runs)} runs analysed, std with the "
+                             f"{self.analysis.damping_model} damping model" +
                              (f"; failed: {failed}" if failed else ""))
         self.run_list.blockSignals(True)
         self.run_list.clear()
@@ -89,6 +107,10 @@ class AnalysisPanel(QWidget):
         self.tabs.setCurrentIndex(max(current, 0))
         if self.runs:
             self.run_list.setCurrentRow(0)
+
+    def _damping_changed(self) -> None:
+        if self.analysis is not None:       # the views shown: analyse them with the new model
+            self.refresh()
 
     def select(self, row: int) -> None:
         """Show run ``row``'s fit and poles (a click in the runs list)."""

@@ -137,11 +137,11 @@ class OperatorWindow(QMainWindow):
         self.campaign_panel.campaign_changed.connect(self._update_controls)
         self._update_controls()
 
-    def _campaign_analysis(self):
+    def _campaign_analysis(self, fit_options):
         campaign = self.campaign_panel.campaign
         if campaign is None:
             raise StorageError("no campaign is open; open one on the Campaign tab")
-        return campaign.analysis()
+        return campaign.analysis(fit_options)
 
     # -- controls -------------------------------------------------------------------------------
     def start_blocker(self) -> str:

@@ -201,7 +201,7 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     window.tabs.setCurrentWidget(window.analysis)
     _click(qtbot, window.analysis.analyse_button)
     analysis = window.analysis.analysis
-    assert window.analysis.message.text() == "2 runs analysed"
+    assert window.analysis.message.text() == "2 runs analysed, std with the free damping model"
     assert window.analysis.run_list.count() == 2
     assert set(window.analysis.views) == {"spectra", "fit", "poles", "scaling", "collapse", "paths"}
     window.analysis.run_list.setCurrentRow(1)

@@ -1,0 +1,21 @@
+"""The damping models the pole fit's uncertainty can assume (README, "What the ``_std`` fields
+mean"), with what each is for: the choices of ``--damping`` and of the Analysis tab. Kept apart
+from the fit so the command-line parser names them without loading the analysis."""
+
+from __future__ import annotations
+
+#: Model name -> what it assumes and which samples it is for.
+DAMPING_MODELS = {
+    "free": "no damping model, for samples whose modes scatter about the parabola (the "
+            "pole-model presets)",
+    "proportional": "damping proportional to stiffness (B = xi K, every mode on one parabola, "
+                    "as in granular packings): the std of omega* also spans the modes each "
+                    "pole merged and every comparable pole at the main peak",
+}
+
+
+def damping_fit_options(model: str) -> dict:
+    """The pole fit's options (``analysis.command.analyze``'s ``fit_options``) of ``model``."""
+    if model not in DAMPING_MODELS:
+        raise ValueError(f"damping model {model!r}: one of {', '.join(DAMPING_MODELS)}")
+    return {"proportional_damping": True} if model == "proportional" else {}
