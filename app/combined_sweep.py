@@ -13,7 +13,8 @@ information about ``omega*`` is lost to nonlinear distortion.
    standard-grid points inside the distorted bands, and their measure cycles, that restore
    that uncertainty at the least predicted sweep time (the noise of a stepped point predicted
    from the lines' noise at the stepped sine's level, :func:`stepped_noise`), with the grid
-   across ``omega*``'s peak where that is distorted (``app.adaptive_sweep.peak_window``),
+   across ``omega*``'s peak where that is distorted (``app.adaptive_sweep.peak_window``) and
+   the adaptive plan's minimum density in the distorted bands (their lines are left out),
    measured by the
    stepped sine (a :class:`~app.point_plan.PointPlan` run by the same runner into
    ``<out>.stages/stepped.h5``, resumable as any sweep). Without a fit of the lines (no
@@ -46,7 +47,7 @@ from effmass.analysis.design import (
 )
 from effmass.analysis.errors import AnalysisError
 from effmass.analysis.pole_fit import fit_poles
-from effmass.app.adaptive_sweep import peak_window, point_cost_s
+from effmass.app.adaptive_sweep import AdaptiveOptions, coarse_frequencies, peak_window, point_cost_s
 from effmass.app.errors import StorageError
 from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
@@ -66,6 +67,8 @@ the stepped sine."""
 INFORMATION_LOSS = 0.25
 """Relative rise of the predicted std of ``|omega*|`` that the distorted bands' lines may cost
 before the stepped sine measures there."""
+COARSE_EVERY = AdaptiveOptions.coarse_every
+"""Stride of the minimum density in the distorted bands (the adaptive plan's coarse pass)."""
 PRIOR_REL = 1.0
 """Vague prior of the information criterion (``analysis.design.predicted_covariance``): every
 pole and residue known to within its own size, so a band whose lines cannot be used leaves the
@@ -171,10 +174,14 @@ def choose_stepped(lines, bands, grid_hz, settings: SweepSettings,
     # peak stage: a few points of high information alone let the model-order check miss
     # the structure under the peak (a std of omega* far too small).
     peak = np.intersect1d(peak_window(grid_hz, fit.omega_star / (2 * np.pi)), inside)
-    return np.union1d(design.f_hz, peak), design.measure_cycles, {
+    # The distorted bands' lines are left out of the run file: the adaptive plan's minimum
+    # density takes their place there, so no mode in them is missed entirely (a fit of the
+    # designed points alone took another mode for omega* where every band was distorted).
+    floor = np.intersect1d(coarse_frequencies(grid_hz, COARSE_EVERY), inside)
+    return np.union1d(np.union1d(design.f_hz, peak), floor), design.measure_cycles, {
         **figures, "predicted_rel_std_after": design.rel_std_after,
         "predicted_stepped_s": design.cost_s, "designed_points": int(design.f_hz.size),
-        "peak_points": int(peak.size),
+        "peak_points": int(peak.size), "minimum_density_points": int(floor.size),
         "rule": "stepped sine where the information about omega* is lost"}
 
 

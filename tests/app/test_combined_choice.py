@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from effmass.app.adaptive_sweep import coarse_frequencies
 from effmass.app.combined_sweep import choose_stepped, confirm_bands
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.simulators.plant.sample import SampleModel
@@ -62,6 +63,9 @@ def test_a_distortion_at_omega_star_is_measured_by_the_stepped_sine_under_its_pe
     assert np.median(np.abs(f - star.real)) <= 2 * abs(star.imag)
     # ... the grid across the peak among them (as the adaptive plan's peak stage).
     assert decision["peak_points"] >= 10 and f.size >= decision["peak_points"]
+    # ... and the adaptive plan's minimum density in the band, whose lines are left out.
+    floor = np.intersect1d(coarse_frequencies(GRID, 8), inside)
+    assert floor.size == decision["minimum_density_points"] > 0 and np.all(np.isin(floor, f))
     assert cycles in (10.0, 20.0, 40.0)
 
 
