@@ -293,20 +293,24 @@ NOTES = """
   (analysis.poles._order_spread), which moves by factors between runs of one plant (the
   target the adaptive plan is given varies with it) and does not fall monotonically as
   points are added: after a design stage the fit's std can rise again. On the presets the
-  coarse and peak stages reach the standard's std without a design stage; on the packing
-  the design stages (Fisher information scaled to the fit's std) cost 4-15 s, which is where
-  the adaptive plan exceeds a third of the standard's time. Predicted costs are scaled by the
-  coarse pass's clock time over its prediction (3-5x: the timing model leaves out the level
-  control).
+  coarse and peak stages mostly reach the standard's std without a design stage (0.17-0.27 of
+  its time); where one is needed it costs 4-8 s (tungsten seed 3: 76 points of 80 cycles,
+  7.3 s: 0.52). On the packing the standard's std of one seed can be 100x that of another
+  (2e-4 to 1e-1); where it is small the design stages (Fisher information scaled to the fit's
+  std) spend up to the budget (the standard plan's predicted time) without reaching it: the
+  adaptive plan then takes longer than the standard (1.18 median, 1.38 max), a target missed.
+  Predicted costs are scaled by the coarse pass's clock time over its prediction (3-5x: the
+  timing model leaves out the level control).
 - Adaptive coverage: its std of omega* is often several times below the standard plan's
-  (fewer points off the peak: the model-order spread sees less structure), and on glass two
-  of five runs fell outside 2 std (errors 0.55 and 0.90 Hz at 2371 Hz against stated 0.19 and
-  0.23 Hz; the standard runs' errors are of that size too, with std near 2 Hz). The target
-  (true error within the reported uncertainty) is not met there.
+  (fewer points off the peak: the model-order spread sees less structure). In this reading
+  every preset run is within 2 std; in the reading just before it (02:49 UTC, the same
+  adaptive code, modes_results.json of that run not kept) two of five glass runs were not
+  (errors 0.55 and 0.90 Hz at 2371 Hz against stated 0.19 and 0.23 Hz), and a packing run was
+  6 std off: five repeats do not pin the coverage down.
 - The packing (100 tungsten grains, a physical packing from simulators/plant/packing): its
   standard plan is shorter (about 20 s: a flatter response, long frequency lists) and its
-  std of omega* large (0.04-0.4 relative: the many modes of so few grains, the model-order
-  spread), so the same coarse pass is a larger share of it; where the coarse and peak fit
+  std of omega* erratic (2e-4 to 0.12 relative across seeds: the many modes of so few grains,
+  the model-order spread), so the same coarse pass is a larger share of it; where the coarse and peak fit
   finds no resonance it vouches for, the adaptive plan fills in the whole grid (the standard
   plan's view), then more than the standard's time.
 - Combined: the multisine, then an information criterion (app/combined_sweep.py,
@@ -318,12 +322,13 @@ NOTES = """
   measure cycles inside the distorted bands that restore it at the least predicted time, and
   the stepped sine measures them, with the grid across omega*'s peak (where the lines show no
   resonance to weigh: the whole standard grid of those bands). On the linear plant no band is
-  distorted, so combined is the multisine. On the amplitude-dependent plant it now takes
-  0.10-0.41 of the standard's time (before: every grid point of every distorted band, 0.67-1.21
-  in this file's previous reading); but where every band is distorted (tungsten, the packing)
-  the run file holds only the designed and peak points, and the fit can take another mode
-  for omega* (tungsten seed 1: -1330 Hz, steel seed 0: +2120 Hz): a minimum point density in
-  the distorted bands (the adaptive plan's coarse pass) would be the guard rail, not built.
+  distorted, so combined is the multisine. On the amplitude-dependent plant it takes 0.11-0.50
+  of the standard's time (before: every grid point of every distorted band, 0.67-1.21 in this
+  file's previous reading). The distorted bands' lines are left out of the run file, and the
+  adaptive plan's minimum density (its coarse pass) measured there: without it (the reading
+  of 02:49 UTC), where every band was distorted (tungsten, the packing) the fit of the
+  designed and peak points alone took another mode for omega* (tungsten seed 1: -1330 Hz,
+  steel seed 0: +2120 Hz).
 - The amplitude-dependent plant (softening 0.02) at the multisine's level (the drive at the
   shaker's 50 % limits: far above the stepped sine's 10 m/s^2 per line) distorts omega*'s band
   most and biases the multisine's omega* (the best linear approximation at that level). Its
