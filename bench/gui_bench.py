@@ -73,6 +73,7 @@ REALTIME_PLAN = FrequencyPlan(start_hz=100.0, stop_hz=14900.0, step_hz=100.0)
 #: The line after which docs/bench/gui.md holds readings written by hand (kept).
 READINGS = "<!-- Readings below are written by hand; bench/gui_bench.py keeps them. -->"
 WINDOW_SIZE = (1400, 950)
+TURNS_SPAN = 2.0              # cap turns the sweeps share, from 0.2 (press calibrated to 2.4)
 
 
 class PaintCounter(QObject):
@@ -249,15 +250,16 @@ def _sweeps(pairs: int, profile: bool, *, fast: bool = True, plan: FrequencyPlan
             counter = PaintCounter()
             window.live.plots.viewport().installEventFilter(counter)
             window.campaign_panel.open_campaign(campaign.folder)
+            step = min(0.1, TURNS_SPAN / (2 * pairs + 1))
             turns = 0.2
             for _ in range(pairs):
-                turns += 0.1
+                turns += step
                 cli.append(_sweep_cli(window.campaign_panel.campaign, rig, hands, turns))
-                turns += 0.1
+                turns += step
                 gui.append(_sweep_window(window, counter, turns))
             if profile:
                 stats = cProfile.Profile()
-                turns += 0.1
+                turns += step
                 _sweep_window(window, counter, turns, stats)
             redraw_hz = 1.0 / window._pacer.min_interval_s
             window.close()
