@@ -40,6 +40,7 @@ def test_the_damping_model_chosen_states_the_std_the_views_show(qtbot, capsys, t
     free = panel.analysis
     assert panel.message.text() == "2 runs analysed, std with the free damping model"
     free_note = _note(panel)
+    assert free_note.endswith("(damping: free)")      # as the status line, and in 'effmass figures'
 
     panel.damping.setCurrentText("proportional")      # analysed again with the model chosen
     proportional = panel.analysis
@@ -54,4 +55,4 @@ def test_the_damping_model_chosen_states_the_std_the_views_show(qtbot, capsys, t
     first = by_stress(proportional)[0].fit
     star, std = first.omega_star / _TWO_PI, first.omega_star_std / _TWO_PI
     assert f"Re f* = {plus_minus(star.real, std.real)} Hz" in _note(panel)
-    assert _note(panel) != free_note
+    assert _note(panel) != free_note and _note(panel).endswith("(damping: proportional)")

@@ -236,6 +236,7 @@ def test_an_operator_runs_a_campaign_from_the_window(qtbot, operator):
     assert names == {f"{n}.{s}" for n in window.analysis.views for s in ("png", "svg")}
     assert all((out / n).stat().st_size > 1000 for n in names)
     assert (out / "poles.svg").read_text().lstrip().startswith("<?xml")
+    assert "(damping: free)" in (out / "fit.svg").read_text()     # the model the std is of
 
 
 def test_closing_mid_sweep_asks_then_stops_safely_with_every_point_kept(qtbot, operator):
