@@ -68,8 +68,10 @@ def _target(options, result) -> str:
         return ""
     achieved = ("no fit" if result.achieved_rel_std is None
                 else f"{result.achieved_rel_std:.3g}")
-    return (f"; std(|omega*|)/|omega*| {achieved} for target {options.target_rel_std:g} "
-            f"with {result.periods} periods ({result.target_stop})")
+    # An aborted run stopped before the target could say why no more periods were taken.
+    ended = (f"with {result.periods} periods ({result.target_stop})" if result.target_stop
+             else f"{result.status} after {result.periods} periods")
+    return f"; std(|omega*|)/|omega*| {achieved} for target {options.target_rel_std:g} {ended}"
 
 
 def run_combined(args, cup, plan, settings, options) -> int:

@@ -105,3 +105,33 @@ def test_combined_measures_by_the_stepped_sine_where_the_distortion_costs_inform
     assert not sim.generator.output_on
     code, out_text, err = effmass(capsys, "analyze", out)
     assert code in (0, 1) and "c.h5" in out_text, err
+
+
+def test_an_aborted_multisine_with_a_target_says_when_it_stopped(start_simulated_rig, open_rig_on,
+                                                                 tmp_path):
+    """Aborted at its first record, the run stopped before the target said why: the
+    closing line of ``effmass sweep --mode multisine`` says it was aborted, not "(None)"."""
+    from effmass.app.commands.adaptive import _target
+    from effmass.app.events import LogMessage
+    from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
+    from effmass.app.plan import FrequencyPlan, SweepSettings
+    from effmass.app.storage.sample import Sample
+
+    simulated = start_simulated_rig(preset="tungsten", fast=True, seed=0)
+    options = MultisineOptions(target_rel_std=1e-3)
+
+    def abort_at_first_record(run, start_index, metadata):
+        run.subscribers.append(lambda event: isinstance(event, LogMessage) and run.abort("test"))
+        return run.run(start_index, metadata)
+
+    result = measure_multisine(open_rig_on(simulated), tmp_path / "ms.h5",
+                               FrequencyPlan(start_hz=2000.0, stop_hz=6000.0), SweepSettings(),
+                               options, sample=Sample(material="tungsten",
+                                                 static_mass_kg=simulated.plant.sample.static_mass_kg),
+                               cup_mass=simulated.plant.cup_mass_kg,
+                               execute=abort_at_first_record)
+    assert result.status == "aborted" and result.target_stop is None
+    line = _target(options, result)
+    assert line.endswith(f"for target 0.001 aborted after {result.periods} periods"), line
+    assert "None" not in line
+    assert not simulated.generator.output_on
