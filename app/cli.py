@@ -263,11 +263,13 @@ def main(argv: list[str] | None = None) -> int:
     journal = CommandLog(args.command)
     # Run as the program (no argv given), a signal while exiting is ignored.
     with journal.capturing(), stopping_on_signals(restore=argv is not None):
+        module = None
         try:
             module = importlib.import_module(f"effmass.app.commands.{name}")
             return int(module.run(args) or 0)
         except _operator_errors() as error:
-            print(f"{prefix} error: {error}{_output()}{journal.where()}", file=sys.stderr)
+            print(f"{prefix} error: {error}{_resume_hint(module, args, error)}{_output()}"
+                  f"{journal.where()}", file=sys.stderr)
             return EXIT_OPERATOR_ERROR
         except KeyboardInterrupt as interrupt:
             by = getattr(interrupt, "name", "SIGINT")
@@ -279,6 +281,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{prefix} internal error ({type(error).__name__}: {error}); please report it."
                   f"{_output()}{journal.where()}", file=sys.stderr)
             return EXIT_INTERNAL_ERROR
+
+
+def _resume_hint(module, args, error: BaseException) -> str:
+    """After an instrument dropped out: the command that goes on with the points kept, as the
+    command module's ``resume_command`` gives it ('' if it has none or nothing is kept)."""
+    from effmass.drivers.errors import InstrumentError
+    command = getattr(module, "resume_command", None)
+    again = command(args) if isinstance(error, InstrumentError) and command is not None else None
+    return f" The measured points are kept; once fixed, go on with '{again}'." if again else ""
 
 
 def _output() -> str:

@@ -103,7 +103,7 @@ class _Link:
             self.instrument,
             f"lost the connection to the {self.instrument} at {self.resource_name} "
             f"during {command!r}: {reason}. Check the cable or network and that the "
-            "instrument is on, then restart the run.")
+            "instrument is on.")
 
     def _unreachable(self, command: str, reason: object) -> ConnectionFailed:
         return ConnectionFailed(

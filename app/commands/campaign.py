@@ -76,6 +76,13 @@ def _resume(args) -> None:
     print(f"run {entry.index}: {entry.file} {entry.status} ({entry.completed_points} points)")
 
 
+def resume_command(args) -> str | None:
+    """The command that finishes the run an instrument that dropped out left incomplete."""
+    if args.action not in ("turn", "resume") or Campaign.open(args.folder).incomplete_run() is None:
+        return None
+    return f"effmass campaign resume {args.folder} --rig {args.rig}"
+
+
 def run(args) -> int:
     {"new": _new, "turn": _turn, "status": _status, "resume": _resume}[args.action](args)
     return 0

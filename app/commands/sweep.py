@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from effmass.app.commands.arguments import (
     mode_options_from_args,
     plan_option_names,
@@ -51,6 +53,19 @@ def _other_mode(args, cup, options) -> int:
                      "stages")
         return adaptive.run(args, cup, None, None, None)
     return adaptive.run(args, cup, *sweep_from_args(args), options)
+
+
+def resume_command(args) -> str | None:
+    """The command that goes on with the points kept after an instrument dropped out
+    mid-sweep (None for a multisine, measured again whole, and before anything was stored)."""
+    from effmass.app.adaptive_sweep import stage_folder
+
+    kept = {"standard": Path(args.out), "adaptive": stage_folder(args.out)}.get(args.mode)
+    if kept is None or not kept.exists():
+        return None
+    mode = "" if args.mode == "standard" else f" --mode {args.mode}"
+    return (f"effmass sweep --resume --rig {args.rig} --cup-mass {args.cup_mass} "
+            f"--out {args.out}{mode}")
 
 
 def run(args) -> int:

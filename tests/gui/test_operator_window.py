@@ -440,6 +440,7 @@ def test_an_instrument_that_drops_out_pauses_the_sweep_with_its_points_kept(qtbo
     failed = _finish(qtbot, window, lambda: _click(qtbot, window.start_button))
     assert "digitizer" in str(failed)
     assert window.status_label.text().startswith("paused: an instrument stopped answering")
+    assert "restart" not in window.status_label.text()     # it says 'Continue run 1' below
     assert not simulated.generator.output_on
     run = Campaign.open(folder).runs[0]
     kept = read_run(folder / run.file)
