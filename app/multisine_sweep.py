@@ -528,7 +528,7 @@ def _measure(rig, out, grid, settings, options, sample, load, cup_mass, calibrat
         return aborted
     if spectra is None:
         raise PlanError(f"the multisine found no level within the shaker's limits in "
-                        f"{LEVEL_ROUNDS} records (last {vpp:.3g} Vpp; a channel clipping or a "
+                        f"{LEVEL_ROUNDS} records (last {drive.vpp:.3g} Vpp; a channel clipping or a "
                         "response far from linear); lower peak_fraction")
     return _write(out, grid, settings, options, sample, load, cup, calibrations, metadata, rig,
                   ms, arb_points, drive, spectra, achieved, rig.clock.now() - t0, stopped, None)

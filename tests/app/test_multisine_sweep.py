@@ -11,7 +11,8 @@ import pytest
 
 from effmass.analysis.model import oscillator_pole, pole_expansion
 from effmass.analysis.spectrum import Spectrum
-from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
+from effmass.app.errors import PlanError
+from effmass.app.multisine_sweep import LEVEL_ROUNDS, MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.storage import layout
 from effmass.app.storage.reader import read_run
@@ -70,6 +71,24 @@ def test_a_late_digitizer_reply_costs_its_record_which_is_measured_again(
     assert len(fault.fired) == 1 and "measured again" in caplog.text
     record_s = MultisineOptions().periods * 0.2
     assert times[True] > times[False] + record_s
+
+
+def test_a_scope_clipping_in_every_record_ends_in_a_clear_error_with_the_output_off(
+        start_simulated_rig, open_rig_on, tmp_path):
+    """Every record clipped (the emulator's overload fault on every waveform fetch): no level
+    is found within the rounds, which the error says with the last drive, the drive off."""
+    from effmass.simulators.faults import Fault
+
+    simulated = start_simulated_rig(preset="tungsten", fast=True, seed=0)
+    simulated.faults["digitizer"].add(Fault("overload", match=r"DATA\?", probability=1.0,
+                                            count=10_000))
+    sample = Sample(material="tungsten", static_mass_kg=simulated.plant.sample.static_mass_kg)
+    # From the smallest range, the rounds run out before the largest range is reached.
+    settings = SweepSettings(initial_range_v=8e-3)
+    with pytest.raises(PlanError, match=rf"no level .* in {LEVEL_ROUNDS} records \(last [0-9.]+ Vpp"):
+        measure_multisine(open_rig_on(simulated), tmp_path / "ms.h5", BAND, settings,
+                          MultisineOptions(), sample=sample, cup_mass=simulated.plant.cup_mass_kg)
+    assert not simulated.generator.output_on
 
 
 def _metadata(path):
