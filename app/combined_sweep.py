@@ -203,10 +203,12 @@ def measure_combined(rig, out, grid: FrequencyPlan, settings: SweepSettings, *,
     folder.mkdir(parents=True, exist_ok=True)
     ms_path, st_path, timing = folder / "multisine.h5", folder / "stepped.h5", folder / "time.json"
     spent = json.loads(timing.read_text()) if timing.is_file() else {}
-    if ms_path.exists() and read_run(ms_path).status != "completed":
+    ms = read_run(ms_path) if ms_path.exists() else None
+    if ms is not None and ms.status != "completed":
         # An aborted multisine is kept aside, not taken for the stage: measured again.
         ms_path.replace(folder / "multisine.aborted.h5")
-    if not ms_path.exists():
+        ms = None
+    if ms is None:
         t0 = rig.clock.now()
         result = measure_multisine(rig, ms_path, grid, settings, options or MultisineOptions(),
                                    sample=sample, load=load, cup_mass=cup_mass,
@@ -218,7 +220,7 @@ def measure_combined(rig, out, grid: FrequencyPlan, settings: SweepSettings, *,
                                   (), {})
         spent["multisine_s"] = rig.clock.now() - t0
         timing.write_text(json.dumps(spent))
-    ms = read_run(ms_path)
+        ms = read_run(ms_path)
     meta = ms.run["metadata"]
     bands = confirm_bands(meta["distortion_band_edges_hz"], meta["distortion_to_noise"])
     grid_hz = np.sort(grid.frequencies())
