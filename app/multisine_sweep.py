@@ -238,7 +238,7 @@ def _spectra(si, n: int, ms):
     return period_spectra(si["force"], 0.5 * (si["accel1"] + si["accel2"]), n, ms)
 
 
-def _settled(drive: _Drive, si, ms, options: MultisineOptions):
+def _settled(drive: _Drive, si, ms):
     """The record's period spectra without the leading periods that still carry a
     transient (`transient_periods`), those recorded again (at least 2, for the clock's
     drift) and joined; None if that record clipped."""
@@ -492,7 +492,7 @@ def _measure(rig, out, grid, settings, options, sample, load, cup_mass, calibrat
                 target = min(target, LEVEL_STEP * vpp, math.sqrt(vpp * ceiling))
                 if target <= (1 + LEVEL_TOLERANCE) * vpp:
                     if full:
-                        spectra = _settled(drive, si, ms, options)
+                        spectra = _settled(drive, si, ms)
                         if spectra is not None:
                             if options.target_rel_std > 0:
                                 spectra, achieved, stopped = _more_periods(
