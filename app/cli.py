@@ -288,7 +288,12 @@ def _resume_hint(module, args, error: BaseException) -> str:
     command module's ``resume_command`` gives it ('' if it has none or nothing is kept)."""
     from effmass.drivers.errors import InstrumentError
     command = getattr(module, "resume_command", None)
-    again = command(args) if isinstance(error, InstrumentError) and command is not None else None
+    if not isinstance(error, InstrumentError) or command is None:
+        return ""
+    try:
+        again = command(args)
+    except _operator_errors():
+        return ""  # the campaign or file that would say what is kept cannot be read: no hint
     return f" The measured points are kept; once fixed, go on with '{again}'." if again else ""
 
 
