@@ -233,6 +233,14 @@ def _phasors(periods: np.ndarray, lines: np.ndarray, clock_error: float) -> np.n
     return np.conj(2.0 * spectra * drift / n)
 
 
+
+def _locked_phasors(periods: np.ndarray, *line_sets: np.ndarray) -> tuple[np.ndarray, ...]:
+    """`_phasors` of ``periods`` on the generator's grid (clock error 0) at each of
+    ``line_sets``, from one DFT of the periods."""
+    spectrum = np.conj(2.0 * np.fft.rfft(periods, axis=1) / periods.shape[1])
+    return tuple(spectrum[:, lines] for lines in line_sets)
+
+
 def _on_generator_grid(periods: np.ndarray, lines: np.ndarray, clock_error: float) -> np.ndarray:
     """``periods`` (shape (P, n), the scope's samples) with their excited lines moved onto the
     generator's sample grid: the record exactly periodic in its lines again.
@@ -332,8 +340,9 @@ def period_spectra(force, accel, n_per_period: int, ms: Multisine, *,
     fp, ap = f.reshape(-1, n), a.reshape(-1, n)
     if e != 0.0:
         fp, ap = _on_generator_grid(fp, lines, e), _on_generator_grid(ap, lines, e)
-    return PeriodSpectra(_phasors(fp, lines, 0.0), _phasors(ap, lines, 0.0),
-                         _phasors(fp, det, 0.0), _phasors(ap, det, 0.0), det, e, e_std)
+    force_lines, force_det = _locked_phasors(fp, lines, det)
+    accel_lines, accel_det = _locked_phasors(ap, lines, det)
+    return PeriodSpectra(force_lines, accel_lines, force_det, accel_det, det, e, e_std)
 
 
 def join(parts) -> PeriodSpectra:
