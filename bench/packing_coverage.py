@@ -49,15 +49,16 @@ VARIANTS = {"default": {}, "proportional damping": {"proportional_damping": True
 
 def _coverage(scored, n_fits=None, misses=0) -> dict:
     """Coverage of ``scored`` errors; ``misses`` refused fits count as errors beyond any std."""
-    if not scored:
+    if not scored and not misses:
         return {"n": 0}
     errors = np.array([[s["re_error"], s["im_error"]] for s in scored]).ravel()
     stds = np.array([[s["re_std"], s["im_std"]] for s in scored]).ravel()
     ok = np.isfinite(stds) & (stds > 0)
     z = np.abs(errors[ok] / stds[ok])
     n_fits = (len(scored) if n_fits is None else n_fits) + misses
-    out = {"n": int(z.size), "fits": n_fits, "misses": misses, "max_z": float(z.max()), "no_std": int((~ok).sum()),
-           "rms_error_over_rms_std": float(np.sqrt(np.mean(errors[ok] ** 2)) / np.sqrt(np.mean(stds[ok] ** 2)))}
+    out = {"n": int(z.size), "fits": n_fits, "misses": misses, "max_z": float(z.max(initial=0.0)), "no_std": int((~ok).sum()),
+           "rms_error_over_rms_std": float(np.sqrt(np.mean(errors[ok] ** 2)) / np.sqrt(np.mean(stds[ok] ** 2)))
+           if z.size else None}
     for k in (1, 2, 3):
         p = float(np.sum(z <= k)) / (z.size + 2 * misses)
         out[f"within_{k}"] = p
@@ -131,7 +132,7 @@ def summarise(cases, results, task_errors, spec) -> dict:
         by_noise[str(noise)] = {"star": _coverage([r["star"] for r in rows], misses=misses),
                                 "secondary": _coverage([s for r in rows for s in r["secondary"]], len(rows)),
                                 "identified": float(np.mean([r["star_identified"] for r in rows])) if rows else None}
-    return {**spec, "cases": len(cases), "finished": len(results), "failed_fits": [r for r in results if "error" in r],
+    return {**spec, "cases": len(cases), "finished": len(results), "failed_fits": refused,
             "task_errors": task_errors, "unfinished": len(cases) - len(results) - len(task_errors),
             "identified": float(np.mean([r["star_identified"] for r in fits])) if fits else None,
             "identified_star": _coverage([r["star"] for r in fits if r["star_identified"]]),
@@ -168,11 +169,12 @@ def markdown(s: dict) -> str:
                 c = group[kind]
                 ident = f"{identified:.0%}" if kind == "star" and identified is not None else ""
                 head = f"| {t['set']} | {t['variant']} | {noise} | {kind} |"
-                if not c["n"]:
+                if not c.get("fits"):
                     lines.append(f"{head} 0 | | | | | | {ident} |")
                     continue
+                rms = c["rms_error_over_rms_std"]
                 lines.append(f"{head} {c['fits']} | {_cell(c, 1)} | {_cell(c, 2)} | "
-                             f"{_cell(c, 3)} | {c['max_z']:.1f} | {c['rms_error_over_rms_std']:.2f} | {ident} |")
+                             f"{_cell(c, 3)} | {c['max_z']:.1f} | {'-' if rms is None else f'{rms:.2f}'} | {ident} |")
     lines.append("")
     for key, t in s["sets"].items():
         c, b = t["identified_star"], t["bound"]
