@@ -255,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     name = _MODULES.get(args.command, args.command.replace("-", "_"))
     from effmass.app.fault_report import CommandLog
-    from effmass.app.stop_signals import stopping_on_signals
+    from effmass.app.stop_signals import interrupted_by, stopping_on_signals
 
     if "effmass.app.rig" in sys.modules:  # a rig of an earlier call in this process
         sys.modules["effmass.app.rig"].Rig.last_output_off_verified = None
@@ -272,9 +272,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{journal.where()}", file=sys.stderr)
             return EXIT_OPERATOR_ERROR
         except KeyboardInterrupt as interrupt:
-            by = getattr(interrupt, "name", "SIGINT")
-            print(f"{prefix} interrupted ({'Ctrl-C' if by == 'SIGINT' else by}); measured points "
-                  f"kept.{_output()}{journal.where()}", file=sys.stderr)
+            print(f"{prefix} {interrupted_by(interrupt)}; measured points kept."
+                  f"{_output()}{journal.where()}", file=sys.stderr)
             return getattr(interrupt, "exit_code", EXIT_INTERRUPTED)
         except Exception as error:
             logging.getLogger("effmass").exception("unexpected error in effmass %s", args.command)

@@ -54,7 +54,7 @@ from effmass.app.events import EventBus, LogMessage, RunStop
 from effmass.app.plan import FrequencyPlan, SweepSettings
 from effmass.app.run_state import END_REQUESTS, Request, RunControl, RunState
 from effmass.app.runner import LATE_REPLIES
-from effmass.app.stop_signals import shielded
+from effmass.app.stop_signals import interrupted_by, shielded
 from effmass.app.storage import layout
 from effmass.app.storage.builder import RunHeader, as_record, write_complete_run
 from effmass.app.storage.sample import LoadState, Sample
@@ -389,18 +389,13 @@ class MultisineRun:
                 stop = RunStop(result.status, result.reason, result.n_lines)
             except BaseException as exc:
                 stop = RunStop("aborted" if isinstance(exc, KeyboardInterrupt) else "failed",
-                               _interrupted(exc) if isinstance(exc, KeyboardInterrupt)
+                               interrupted_by(exc) if isinstance(exc, KeyboardInterrupt)
                                else f"{type(exc).__name__}: {exc}", 0)
                 raise
             finally:
                 self._control.request(END_REQUESTS[stop.status])
                 bus.publish(stop)
         return result
-
-
-def _interrupted(exc: KeyboardInterrupt) -> str:
-    by = getattr(exc, "name", "SIGINT")
-    return f"interrupted ({'Ctrl-C' if by == 'SIGINT' else by})"
 
 
 def measure_multisine(rig, out, grid: FrequencyPlan, settings: SweepSettings,
@@ -511,7 +506,7 @@ def _measure(rig, out, grid, settings, options, sample, load, cup_mass, calibrat
             raise
         aborted_by = control.reason  # the abort cut the drive during a setting's exchange
     except KeyboardInterrupt as exc:
-        aborted_by = _interrupted(exc)
+        aborted_by = interrupted_by(exc)
         raise
     finally:
         # No stop signal may cut the safe path or the aborted run's file short.

@@ -81,7 +81,7 @@ from effmass.app.step_policy import (
     settle,
     steady_after,
 )
-from effmass.app.stop_signals import shielded
+from effmass.app.stop_signals import interrupted_by, shielded
 from effmass.drivers.reply_guard import ReplyOverdue
 
 _perf = time.perf_counter
@@ -320,9 +320,7 @@ class SweepRunner:
             except SweepAborted as exc:
                 stop = RunStop("aborted", exc.reason, count.n)
             except KeyboardInterrupt as exc:
-                by = getattr(exc, "name", "SIGINT")
-                stop = RunStop("aborted", f"interrupted ({'Ctrl-C' if by == 'SIGINT' else by})",
-                               count.n)
+                stop = RunStop("aborted", interrupted_by(exc), count.n)
                 raise
             except Exception as exc:
                 stop = RunStop("failed", f"{type(exc).__name__}: {exc}", count.n)

@@ -31,6 +31,14 @@ class Interrupted(KeyboardInterrupt):
         self.exit_code = 128 + signum
 
 
+
+def interrupted_by(exc: KeyboardInterrupt) -> str:
+    """How a run or command that ``exc`` stopped says so: "interrupted (Ctrl-C)", or the
+    signal's name for SIGTERM and SIGHUP."""
+    by = getattr(exc, "name", "SIGINT")
+    return f"interrupted ({'Ctrl-C' if by == 'SIGINT' else by})"
+
+
 _NOTE = (b"effmass: already stopping - the output is being switched off and the measured "
          b"points saved; wait for the final line\n")
 
