@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from effmass.analysis.damping import circle_fit, parabola_fit
+from effmass.analysis.damping_models import damping_model_of
 from effmass.analysis.errors import AnalysisError, FitError, InputFormatError
 from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
@@ -332,7 +333,7 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
         press_alpha=None if press_alpha is None else float(press_alpha),
         press_alpha_std=None if press_alpha_std is None else float(press_alpha_std),
         notes=tuple(notes),
-        damping_model="proportional" if (fit_options or {}).get("proportional_damping") else "free",
+        damping_model=damping_model_of(fit_options),
     )
 
 

@@ -19,3 +19,8 @@ def damping_fit_options(model: str) -> dict:
     if model not in DAMPING_MODELS:
         raise ValueError(f"damping model {model!r}: one of {', '.join(DAMPING_MODELS)}")
     return {"proportional_damping": True} if model == "proportional" else {}
+
+
+def damping_model_of(fit_options: dict | None) -> str:
+    """The damping model whose options (`damping_fit_options`) ``fit_options`` holds."""
+    return "proportional" if (fit_options or {}).get("proportional_damping") else "free"

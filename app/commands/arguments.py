@@ -222,9 +222,8 @@ def damping_argument(parser: argparse.ArgumentParser) -> None:
 
 def fit_options_from_args(args) -> dict:
     """The pole fit's options ``--damping`` and ``--method`` mean (``analysis.command.analyze``)."""
-    if args.damping == "free":
-        return {}
-    if getattr(args, "method", "default") != "default":
+    options = damping_fit_options(args.damping)
+    if options and getattr(args, "method", "default") != "default":
         raise UsageError(f"--damping {args.damping} is an option of --method default; "
                          f"leave it out with --method {args.method}")
-    return damping_fit_options(args.damping)
+    return options
