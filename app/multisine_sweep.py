@@ -537,16 +537,20 @@ def _write(out, grid, settings, options, sample, load, cup, calibrations, metada
     why the run was aborted (None: completed)."""
     vpp = drive.vpp
     status = "completed" if aborted_by is None else "aborted"
+
+    def header(frequencies_hz, design) -> RunHeader:
+        return RunHeader(
+            run_id=uuid.uuid4().hex, frequencies_hz=frequencies_hz,
+            plan={**dataclasses.asdict(grid), "mode": MODE}, settings=dataclasses.asdict(settings),
+            level_kind=settings.level_kind, instruments=dict(rig.identities()),
+            metadata={**dict(metadata or {}), **design},
+            records=[as_record(c) for c in calibrations])
+
     if spectra is None:
         design = {"mode": MODE, "f0_hz": ms.f0_hz, "drive_vpp": vpp, "sweep_time_s": sweep_s,
                   "late_replies": drive.late_replies, "stop_reason": aborted_by}
-        header = RunHeader(
-            run_id=uuid.uuid4().hex, frequencies_hz=ms.frequencies_hz,
-            plan={**dataclasses.asdict(grid), "mode": MODE},
-            settings=dataclasses.asdict(settings), level_kind=settings.level_kind,
-            instruments=dict(rig.identities()), metadata={**dict(metadata or {}), **design},
-            records=[as_record(c) for c in calibrations])
-        path = write_complete_run(out, header, sample, load, {}, status)
+        path = write_complete_run(out, header(ms.frequencies_hz, design), sample, load, {},
+                                  status)
         return MultisineResult(path, 0, sweep_s, vpp, ms.crest_factor(arb_points), (), (), (),
                                0, None, None, status, aborted_by)
     est = lines_from_spectra(spectra, ms, cup_mass_kg=cup)
@@ -574,13 +578,7 @@ def _write(out, grid, settings, options, sample, load, cup, calibrations, metada
         "distortion_rel": [None if not np.isfinite(x) else float(x) for x in est.distortion_rel],
         **({} if aborted_by is None else {"stop_reason": aborted_by}),
     }
-    header = RunHeader(
-        run_id=uuid.uuid4().hex, frequencies_hz=lines,
-        plan={**dataclasses.asdict(grid), "mode": MODE}, settings=dataclasses.asdict(settings),
-        level_kind=settings.level_kind, instruments=dict(rig.identities()),
-        metadata={**dict(metadata or {}), **design},
-        records=[as_record(c) for c in calibrations])
-    path = write_complete_run(out, header, sample, load, points, status)
+    path = write_complete_run(out, header(lines, design), sample, load, points, status)
     return MultisineResult(path, int(lines.size), sweep_s, vpp, design["crest_factor"],
                            tuple(est.band_edges_hz), tuple(est.distortion_ratio),
                            tuple(est.distortion_flagged), int(est.periods),
