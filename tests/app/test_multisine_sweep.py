@@ -2,10 +2,8 @@
 the generator's) with its converter's noise: a linear plant raises no distortion flag, the
 clock's offset is found, M per line keeps the plant's truth within its std."""
 
-import json
 import logging
 
-import h5py
 import numpy as np
 import pytest
 
@@ -14,7 +12,6 @@ from effmass.analysis.spectrum import Spectrum
 from effmass.app.errors import PlanError
 from effmass.app.multisine_sweep import LEVEL_ROUNDS, MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
-from effmass.app.storage import layout
 from effmass.app.storage.reader import read_run
 from effmass.app.storage.sample import Sample
 
@@ -35,10 +32,9 @@ def test_a_linear_plant_seen_by_a_scope_on_its_own_clock_shows_no_distortion(
     assert 1e-7 < abs(truth_e) < 3e-6 and simulated.digitizer.frontend.adc_noise_lsb > 0
     result = _measure(simulated, open_rig_on(simulated), tmp_path / "ms.h5")
     assert not any(result.distortion_flagged)
-    with h5py.File(tmp_path / "ms.h5", "r") as f:
-        meta = json.loads(f[layout.RUN].attrs["metadata_json"])
-    assert abs(meta["clock_error"] - truth_e) < 4 * meta["clock_error_std"] < 1e-8
     run = read_run(tmp_path / "ms.h5")
+    meta = run.run["metadata"]
+    assert abs(meta["clock_error"] - truth_e) < 4 * meta["clock_error_std"] < 1e-8
     z = np.abs(run.mass - simulated.plant.true_mass(run.f_hz)) / run.mass_std
     assert np.median(z) < 1.2 and np.quantile(z, 0.99) < 4.5
     assert not simulated.generator.output_on
@@ -60,12 +56,11 @@ def test_a_late_digitizer_reply_costs_its_record_which_is_measured_again(
                                                             duration_s=1.5))
         out = tmp_path / f"ms-{late}.h5"
         result = _measure(simulated, open_rig_on(simulated), out)
-        with h5py.File(out, "r") as f:
-            meta = json.loads(f[layout.RUN].attrs["metadata_json"])
+        run = read_run(out)
+        meta = run.run["metadata"]
         times[late] = result.sweep_s
         assert meta["late_replies"] == int(late)
         assert not any(result.distortion_flagged) and not simulated.generator.output_on
-        run = read_run(out)
         z = np.abs(run.mass - simulated.plant.true_mass(run.f_hz)) / run.mass_std
         assert np.median(z) < 1.2
     assert len(fault.fired) == 1 and "measured again" in caplog.text
@@ -92,8 +87,7 @@ def test_a_scope_clipping_in_every_record_ends_in_a_clear_error_with_the_output_
 
 
 def _metadata(path):
-    with h5py.File(path, "r") as f:
-        return json.loads(f[layout.RUN].attrs["metadata_json"])
+    return read_run(path).run["metadata"]
 
 
 def test_a_target_uncertainty_adds_the_periods_the_noise_part_of_the_std_asks_for(
