@@ -35,13 +35,19 @@ def start_sweep(rig_config, cup, out, tmp_path):
         [sys.executable, "-m", "effmass.app.cli", "sweep", "--rig", str(rig_config),
          "--cup-mass", str(cup), "--out", str(out), *LONG],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
+    return _once(proc, lambda: stored_points(out) > 0, "the sweep did not start")
+
+
+def _once(proc, started, what: str):
+    """``proc`` once ``started()`` holds; killed, and the test failed saying ``what``, if it
+    exits or hangs before."""
     deadline = time.monotonic() + DEADLINE_S  # fails only on a hang, times nothing
-    while stored_points(out) == 0:
+    while not started():
         if proc.poll() is not None or time.monotonic() > deadline:
             proc.kill()
             _, err = proc.communicate(timeout=DEADLINE_S)
-            pytest.fail(f"the sweep did not start (exit {proc.returncode}): {err!r}")
-        time.sleep(0.05)
+            pytest.fail(f"{what} (exit {proc.returncode}): {err!r}")
+        time.sleep(0.01)
     return proc
 
 
@@ -151,13 +157,7 @@ def test_ctrl_c_during_a_multisine_switches_the_output_off_and_keeps_an_aborted_
          "--cup-mass", str(cup), "--out", str(out), "--mode", "multisine",
          "--start-hz", "2000", "--stop-hz", "6000"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
-    deadline = time.monotonic() + DEADLINE_S  # fails only on a hang, times nothing
-    while not simulated_rig.generator.output_on:
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            _, err = proc.communicate(timeout=DEADLINE_S)
-            pytest.fail(f"the multisine did not start driving (exit {proc.returncode}): {err!r}")
-        time.sleep(0.01)
+    _once(proc, lambda: simulated_rig.generator.output_on, "the multisine did not start driving")
     os.kill(proc.pid, signal.SIGINT)
     returncode, err = finish(proc)
     assert returncode == 130, err
