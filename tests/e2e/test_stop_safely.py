@@ -47,7 +47,7 @@ def _once(proc, started, what: str):
             proc.kill()
             _, err = proc.communicate(timeout=DEADLINE_S)
             pytest.fail(f"{what} (exit {proc.returncode}): {err!r}")
-        time.sleep(0.01)
+        time.sleep(0.05)
     return proc
 
 
