@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import threading
 import warnings
 
 import numpy as np
@@ -146,10 +147,17 @@ DEFAULTS = {
 """Default options of the default method (see the module docstring and docs/bench/analysis.md)."""
 
 
+_WARNING_FILTERS = threading.Lock()
+"""Held while AAA runs with its warning silenced: ``warnings.catch_warnings`` swaps the
+process-wide filters, so two threads fitting at once (a Dask worker's threads) would restore
+each other's filters mid-fit, and the silenced warning would reach a caller that turns
+warnings into errors."""
+
+
 def _aaa_poles(omega, values, scale_w, rtol, terms, points):
     """Poles and residues (rad/s, kg rad/s) of AAA on at most ``points`` samples of ``values``."""
     step = max(1, int(np.ceil(omega.size / points)))
-    with warnings.catch_warnings():
+    with _WARNING_FILTERS, warnings.catch_warnings():
         # Stopping at the term budget before rtol is expected on noisy data.
         warnings.simplefilter("ignore", RuntimeWarning)
         approx = AAA(omega[::step] / scale_w, values[::step], rtol=rtol, max_terms=terms, clean_up=False)

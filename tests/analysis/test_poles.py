@@ -1,10 +1,13 @@
 """Building blocks of the default extractor: Jacobian, refinement, CRB, PoleFit, dispatch."""
 
 import dataclasses
+import threading
+import time
 
 import numpy as np
 import pytest
 
+from effmass.analysis import poles as poles_module
 from effmass.analysis.crb import cramer_rao
 from effmass.analysis.errors import AnalysisError, DegenerateModelError, FitError
 from effmass.analysis.model import oscillator_pole, pole_expansion
@@ -184,3 +187,44 @@ def test_a_fit_the_default_start_cannot_vouch_for_is_made_again_from_fewer_aaa_t
     assert fit.omega_star == fit_poles(spectrum, aaa_terms=12).omega_star
     # The pair at 5.95 kHz, the largest residue, is within the std.
     assert abs(fit.omega_star - modes[1][0]) < 3 * abs(fit.omega_star_std)
+
+
+def test_aaa_warning_stays_silenced_when_two_threads_fit_at_once(monkeypatch):
+    """Thread B enters the silenced block while A is in it; A leaves before B's AAA warns.
+
+    Without the lock A's exit restores the strict filters under B, and B's fit fails.
+    """
+    real_aaa = poles_module.AAA
+    a_inside, a_done = threading.Event(), threading.Event()
+
+    def paced_aaa(*args, **kwargs):
+        if threading.current_thread().name == "A":
+            a_inside.set()
+            time.sleep(0.3)  # B, unless held back, is now inside the block too
+        else:
+            a_done.wait(timeout=5)
+        return real_aaa(*args, **kwargs)
+
+    monkeypatch.setattr(poles_module, "AAA", paced_aaa)
+    rng = np.random.default_rng(0)
+    omega = np.linspace(600.0, 9e4, 300)
+    noise = 0.1 + 1e-3 * (rng.standard_normal(omega.size) + 1j * rng.standard_normal(omega.size))
+    errors = []
+
+    def fit(then=None):
+        try:
+            poles_module._aaa_poles(omega, noise, 1e4, 1e-13, 20, 300)  # warns: rtol not reached
+        except Exception as exc:  # the failure under test
+            errors.append(exc)
+        if then is not None:
+            then.set()
+
+    a = threading.Thread(target=fit, args=(a_done,), name="A")
+    b = threading.Thread(target=fit, name="B")
+    a.start()
+    assert a_inside.wait(timeout=5)
+    b.start()
+    a.join(timeout=10)
+    b.join(timeout=10)
+    assert not a.is_alive() and not b.is_alive()
+    assert errors == []
