@@ -34,6 +34,11 @@ def mode_options(mode: str, target_uncertainty: float | None = None,
                if value is not None and name not in MODE_OPTIONS[mode]]
     if refused:
         raise PlanError(f"{', '.join(refused)}: not taken by the {mode} mode")
+    if target_uncertainty is not None and not 0 < target_uncertainty < 1:
+        # Checked for every mode here, so 0 is refused alike by the CLI and the tab, not
+        # taken as "no target" by the adaptive options.
+        raise PlanError(f"target uncertainty {target_uncertainty:g}: a relative std of |omega*| "
+                        "between 0 and 1 (e.g. 0.001); leave it out for none")
     if mode == "standard":
         return None
     options = AdaptiveOptions if mode == "adaptive" else MultisineOptions

@@ -124,15 +124,11 @@ def mode_options_from_args(args):
                          "it out or choose such a mode")
     if mode == "standard":
         return None
-    target, budget = args.target_uncertainty, getattr(args, "time_budget_s", None)
-    if mode != "adaptive" and target is not None and not 0 < target < 1:
-        raise PlanError(f"--target-uncertainty {target:g}: a relative std of |omega*| between "
-                        "0 and 1 (e.g. 0.001)")
     # Imported here: the parser and the standard sweep start without these modes' design (and
     # the analysis it loads).
     from effmass.app.mode_options import mode_options
 
-    return mode_options(mode, target, budget)
+    return mode_options(mode, args.target_uncertainty, getattr(args, "time_budget_s", None))
 
 
 def turn_options(args) -> dict:
