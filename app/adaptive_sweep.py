@@ -21,7 +21,8 @@ Stages (``metadata["stage"]`` of each stage file):
    peak only at that density, and without it the fit's std of ``omega*`` can be too small
    (docs/bench/modes.md);
 3. ``design``: :func:`analysis.design.design_stage` on the fit of everything measured
-   (the same ``fit_poles`` as ``effmass analyze``), with the per-point cost of
+   (the same ``fit_poles`` as ``effmass analyze``), its secondary modes' weights bounded
+   against ``omega*``'s (:func:`star_led`), with the per-point cost of
    :func:`point_cost_s` (the instrument timing of ``app.blocks``), until the fit's own
    ``std|omega*| / |omega*|`` reaches the target or the budget is spent;
 4. ``fill``: the final check: every measured point must be explained by the fitted model
@@ -40,7 +41,15 @@ from pathlib import Path
 
 import numpy as np
 
-from effmass.analysis.design import Design, design_stage, pole_model
+from effmass.analysis.design import (
+    SECONDARY_WEIGHT,
+    Design,
+    PoleModel,
+    design_stage,
+    pole_model,
+    predicted_covariance,
+    relative_std,
+)
 from effmass.analysis.errors import AnalysisError
 from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.spectrum import Spectrum
@@ -72,6 +81,9 @@ SHARPEST_XI_S = 1.2e-5
 """Damping parameter of the least damped of the paper's materials (steel), s."""
 COARSE_RATIO = 1.5
 """Frequency ratio of neighbouring coarse points where the coarse stride resolves no mode."""
+SECONDARY_SHARE = SECONDARY_WEIGHT
+"""Largest share of the design objective the secondary modes together may hold against
+``omega*``'s, at the points measured (:func:`star_led`)."""
 
 
 @dataclass(frozen=True)
@@ -256,6 +268,29 @@ def point_cost_s(f_hz, measure_cycles: float, settings: SweepSettings, grid_step
         shared = np.clip((MAX_SPAN - 1) * f / grid_step_hz, 1, MAX_BLOCK_POINTS)
         return physics + BLOCK_OVERHEAD_S / shared
     return physics + STEP_OVERHEAD_S
+
+
+def star_led(model: PoleModel, covariance, share: float = SECONDARY_SHARE) -> PoleModel:
+    """The design model with the secondary modes' weights scaled down, all by one factor,
+    until their weighted relative variances at ``covariance`` sum to at most ``share`` times
+    ``omega*``'s.
+
+    The target of the adaptive plan is ``omega*``'s std. A fixed weight per secondary mode
+    lets the worst determined of them hold the objective: a broad mode near the band's top,
+    or one of the many modes of a packing, known to within 50-180 % against ``omega*``'s
+    0.05 % (a packing of 1000 grains, docs/bench/modes.md) outweighs it a hundred thousand
+    times, and the design then spends its stage there and predicts 1 % off ``omega*``'s std.
+    """
+    weights = np.array(model.weights, float)
+    star = model.star_index
+    var = np.array([relative_std(model, covariance, n) ** 2 if w > 0 else 0.0
+                    for n, w in enumerate(weights)])
+    others = np.arange(weights.size) != star
+    held = float(np.sum(weights[others] * var[others]))
+    limit = share * weights[star] * var[star]
+    if held > limit:
+        weights[others] *= limit / held
+    return replace(model, weights=weights)
 
 
 def z_limit(n_points: int, false_alarm: float = FALSE_ALARM) -> float:
@@ -556,11 +591,13 @@ class AdaptiveSweep:
 
     def _design(self, fit, measured: Measured, candidates, left_s: float):
         opts = self.options
-        model = pole_model(fit, (self.grid_hz[0], self.grid_hz[-1]))
         share = opts.stage_share * left_s
         sigma0 = (float(np.median(measured.mass_std)) if self.sample.static_mass_kg is not None
                   else None)
         try:
+            model = pole_model(fit, (self.grid_hz[0], self.grid_hz[-1]))
+            model = star_led(model, predicted_covariance(
+                model, 2 * np.pi * measured.f_hz, measured.mass_std, sigma0))
             return design_stage(
                 model, measured.f_hz, measured.mass_std, measured.record_s, candidates,
                 lambda f, m: self.cost_scale * point_cost_s(f, m, self.settings,

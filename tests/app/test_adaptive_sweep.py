@@ -3,13 +3,17 @@
 import numpy as np
 import pytest
 
+from effmass.analysis.design import PoleModel, design_stage, predicted_covariance, relative_std
+from effmass.analysis.synthetic import parabola_mode
 from effmass.app.adaptive_sweep import (
     BROADEST_XI_S,
     COARSE_RATIO,
+    SECONDARY_SHARE,
     AdaptiveOptions,
     coarse_frequencies,
     fill_frequencies,
     point_cost_s,
+    star_led,
     z_limit,
 )
 from effmass.app.blocks import BLOCK_OVERHEAD_S, DWELL_MARGIN, MAX_BLOCK_POINTS, MAX_SPAN, plan_blocks
@@ -86,3 +90,35 @@ def test_the_fill_in_measures_the_grid_around_an_unexplained_point():
 def test_bad_adaptive_options_are_refused(options, words):
     with pytest.raises(PlanError, match=words):
         AdaptiveOptions(**options)
+
+
+def _two_modes(f1_hz, weak_ratio):
+    """omega* at 3 kHz and a secondary mode at ``f1_hz`` ``weak_ratio`` times weaker, measured
+    at every 8th grid point with 1e-4 kg of noise."""
+    (p0, a0), (p1, a1) = parabola_mode(3000.0, 1.0), parabola_mode(f1_hz, weak_ratio)
+    model = PoleModel(np.array([p0, p1]), np.array([a0, a1]), np.array([1.0, 0.05]), 0)
+    f = GRID[::8]
+    sigma = np.full(f.size, 1e-4)
+    return model, f, sigma, predicted_covariance(model, 2 * np.pi * f, sigma)
+
+
+def test_an_ill_determined_secondary_mode_does_not_hold_the_design():
+    model, f, sigma, cov = _two_modes(11000.0, 3000.0)
+    var = [relative_std(model, cov, n) ** 2 for n in (0, 1)]
+    assert 0.05 * var[1] > 100 * var[0]          # as given, the secondary holds the objective
+    led = star_led(model, cov)
+    assert led.weights[0] == 1.0
+    assert led.weights[1] * var[1] == pytest.approx(SECONDARY_SHARE * var[0], rel=1e-9)
+    # The same budget buys more of omega*'s std with the led model.
+    candidates = GRID[~np.isin(GRID, f)]
+    after = [design_stage(m, f, sigma, 10.0 / f, candidates,
+                          lambda x, c: point_cost_s(x, c, SweepSettings(), 10.0),
+                          cycle_options=(10.0, 40.0), budget_s=1.0,
+                          target_rel_std=0.0).rel_std_after for m in (model, led)]
+    assert after[1] < 0.8 * after[0]
+
+
+def test_well_determined_secondary_modes_keep_their_weight():
+    model, _, _, cov = _two_modes(1500.0, 0.3)      # sharper and stronger than omega*
+    assert relative_std(model, cov, 1) < relative_std(model, cov, 0)
+    assert np.array_equal(star_led(model, cov).weights, model.weights)
