@@ -25,6 +25,10 @@ control port.
 simulated rig (its config written under ``tmp_path``, opened by the composition root
 ``app.commands.wiring.open_rig``); closed after the test, before the simulated rig stops.
 ``sim``: ``(simulated_rig, open_rig_on(simulated_rig))``.
+
+``packing_demo_campaign`` (session): the campaign folder of ``effmass demo --sample
+packing:tungsten:100 --stresses 2 --step-hz 200``, its packings in a cache of its own, made once
+for the tests that only read it (a demo on 100 grains takes seconds).
 """
 
 import contextlib
@@ -42,6 +46,18 @@ from tests.leaks import leaks_since, snapshot
 # Threads that are finishing (a server's accept loop noticing its stop flag, a worker after
 # its last event) get this long to end; a thread still alive then is a leak, not a slow exit.
 LEAK_GRACE_S = 2.0
+
+
+@pytest.fixture(scope="session")
+def packing_demo_campaign(tmp_path_factory):
+    from effmass.app.cli import main
+
+    root = tmp_path_factory.mktemp("packing_demo")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("EFFMASS_PACKING_CACHE", str(root / "packings"))
+        assert main(["demo", "--out", str(root / "demo"), "--sample", "packing:tungsten:100",
+                     "--stresses", "2", "--step-hz", "200"]) == 0
+    return root / "demo" / "campaign"
 
 
 @pytest.fixture(autouse=True)

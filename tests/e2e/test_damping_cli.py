@@ -19,14 +19,11 @@ def _analysis(capsys, tmp_path, campaign, damping):
     return json.loads(out.read_text())
 
 
-def test_proportional_damping_changes_the_std_of_a_packing_and_is_recorded(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("EFFMASS_PACKING_CACHE", str(tmp_path / "packings"))
-    demo = tmp_path / "demo"
+def test_proportional_damping_changes_the_std_of_a_packing_and_is_recorded(tmp_path, capsys,
+                                                                         packing_demo_campaign):
     # N = 100: the main peak holds several comparable modes (docs/bench/packing.md), the case
     # the option is for; at N = 20 omega* has no rival and both models give the same std.
-    assert effmass(capsys, "demo", "--out", demo, "--sample", "packing:tungsten:100",
-                   "--stresses", 2, "--step-hz", 200)[0] == 0
-    campaign = demo / "campaign"
+    campaign = packing_demo_campaign
     free, proportional = (_analysis(capsys, tmp_path, campaign, d) for d in ("free", "proportional"))
     assert free["damping_model"] == "free" and proportional["damping_model"] == "proportional"
     assert free["version"] == proportional["version"] == 2

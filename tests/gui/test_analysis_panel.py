@@ -10,7 +10,6 @@ from effmass.analysis.damping_models import DAMPING_MODELS
 from effmass.app.campaign import Campaign
 from effmass.app.gui.analysis_panel import AnalysisPanel
 from effmass.app.gui.analysis_views import by_stress, plus_minus
-from tests.e2e.cli import effmass
 
 _TWO_PI = 6.283185307179586
 
@@ -19,15 +18,10 @@ def _note(panel) -> str:
     return panel.views["fit"].ci.getItem(0, 0).text
 
 
-def test_the_damping_model_chosen_states_the_std_the_views_show(qtbot, capsys, tmp_path,
-                                                                 monkeypatch):
-    monkeypatch.setenv("EFFMASS_PACKING_CACHE", str(tmp_path / "packings"))
-    demo = tmp_path / "demo"
+def test_the_damping_model_chosen_states_the_std_the_views_show(qtbot, packing_demo_campaign):
     # N = 100: comparable modes at the main peak, where the two models state different stds
     # (tests/e2e/test_damping_cli.py).
-    assert effmass(capsys, "demo", "--out", demo, "--sample", "packing:tungsten:100",
-                   "--stresses", 2, "--step-hz", 200)[0] == 0
-    campaign = Campaign.open(demo / "campaign")
+    campaign = Campaign.open(packing_demo_campaign)
     panel = AnalysisPanel(campaign.analysis)
     qtbot.addWidget(panel)
     assert [panel.damping.itemText(i) for i in range(panel.damping.count())] == list(DAMPING_MODELS)
@@ -46,7 +40,7 @@ def test_the_damping_model_chosen_states_the_std_the_views_show(qtbot, capsys, t
     proportional = panel.analysis
     assert proportional is not free and proportional.damping_model == "proportional"
     assert panel.message.text() == "2 runs analysed, std with the proportional damping model"
-    expected = Campaign.open(demo / "campaign").analysis({"proportional_damping": True})
+    expected = Campaign.open(packing_demo_campaign).analysis({"proportional_damping": True})
     for shown, cli, before in zip(by_stress(proportional), by_stress(expected), by_stress(free)):
         assert shown.fit.omega_star_std == cli.fit.omega_star_std
         assert shown.fit.omega_star == before.fit.omega_star     # same poles, other std
