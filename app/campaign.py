@@ -253,9 +253,8 @@ class Campaign:
         return None
 
     def run_turn(self, rig, turns: float, progress: Callable | None = None,
-                 execute: Callable | None = None,
-                 adaptive: AdaptiveOptions | None = None, mode: str | None = None,
-                 multisine: MultisineOptions | None = None) -> RunEntry:
+                 execute: Callable | None = None, mode: str = "standard",
+                 options: AdaptiveOptions | MultisineOptions | None = None) -> RunEntry:
         """Measure one sweep at ``turns`` cap rotations and store ``run_XX_<stress>Pa.h5``.
 
         Parameters
@@ -268,17 +267,16 @@ class Campaign:
             Extra event subscriber (progress bar, live view).
         execute : callable, optional
             How the sweep runs (see :func:`app.recording.sweep_to_file`).
-        adaptive : AdaptiveOptions, optional
-            Measure the run with the adaptive plan (``app.adaptive_sweep``) on the campaign's
-            plan as its grid, instead of the standard plan.
         mode : {"standard", "adaptive", "multisine", "combined"}, optional
-            How the run is measured (default: "adaptive" with ``adaptive``, else "standard"):
-            "multisine" one multisine over the plan's band (``app.multisine_sweep``),
-            "combined" the multisine and the stepped sine in its distorted bands
-            (``app.combined_sweep``). ``campaign.json`` records it with the run.
-        multisine : MultisineOptions, optional
-            The multisine's options (a target uncertainty: ``app.multisine_sweep``) in the
-            multisine and combined modes; ``campaign.json`` records them with the run.
+            How the run is measured: the standard plan (default); "adaptive" the adaptive
+            plan (``app.adaptive_sweep``) on the campaign's plan as its grid; "multisine" one
+            multisine over the plan's band (``app.multisine_sweep``); "combined" the multisine
+            and the stepped sine in its distorted bands (``app.combined_sweep``).
+            ``campaign.json`` records it with the run.
+        options : AdaptiveOptions or MultisineOptions, optional
+            The mode's options (``app.mode_options.mode_options``): required by the adaptive
+            mode; the multisine's (a target uncertainty) in the multisine and combined modes,
+            recorded with the run in ``campaign.json``; none for the standard plan.
 
         Returns
         -------
@@ -289,12 +287,13 @@ class Campaign:
             run = self.incomplete_run()
             raise StorageError(f"run {run.index} ({run.file}) is {run.status}; continue it with "
                                "resume_incomplete before measuring a new cap setting")
-        mode = mode or ("adaptive" if adaptive is not None else "standard")
-        if (mode not in MODES or (mode == "adaptive") != (adaptive is not None)
-                or (multisine is not None and mode not in ("multisine", "combined"))):
-            raise ValueError(f"mode {mode!r} with adaptive options {adaptive!r} and multisine "
-                             f"options {multisine!r}: the adaptive mode takes the first, the "
-                             "multisine and combined modes may take the second")
+        takes = {"standard": type(None), "adaptive": AdaptiveOptions,
+                 "multisine": MultisineOptions | None, "combined": MultisineOptions | None}
+        if mode not in MODES or not isinstance(options, takes[mode]):
+            raise ValueError(f"mode {mode!r} with options {options!r}: the adaptive mode takes "
+                             "AdaptiveOptions, the multisine and combined modes MultisineOptions "
+                             "or none, the standard mode none")
+        multisine = options if mode in ("multisine", "combined") else None
         load = self.load_for_turns(turns)
         index = len(self.runs) + 1
         entry = RunEntry(index=index, file=f"run_{index:02d}_{load.stress_pa:.0f}Pa.h5",
@@ -310,7 +309,7 @@ class Campaign:
             progress(LogMessage("info", f"cap at {turns:g} turns: {load.stress_pa / 1e3:.1f} kPa "
                                         f"on the {load.branch.value} branch -> {entry.file}"))
         if mode == "adaptive":
-            return self._adaptive(rig, entry, load, adaptive, progress, execute)
+            return self._adaptive(rig, entry, load, options, progress, execute)
         if mode != "standard":
             return self._multisine(rig, entry, load, progress, execute)
         return self._sweep(rig, entry, writer, 0, progress, execute)

@@ -43,10 +43,3 @@ def mode_options(mode: str, target_uncertainty: float | None = None,
         return None
     options = AdaptiveOptions if mode == "adaptive" else MultisineOptions
     return options(target_rel_std=target_uncertainty or 0.0, time_budget_s=time_budget_s)
-
-
-def turn_keywords(mode: str, options: AdaptiveOptions | MultisineOptions | None) -> dict:
-    """``mode`` and its options (:func:`mode_options`) as the keywords of ``Campaign.run_turn``."""
-    if options is None:
-        return {"mode": mode}
-    return {"mode": mode, ("adaptive" if mode == "adaptive" else "multisine"): options}

@@ -134,9 +134,7 @@ def mode_options_from_args(args):
 def turn_options(args) -> dict:
     """The mode and its options (:func:`mode_options_from_args`) as the keywords of
     ``Campaign.run_turn``."""
-    from effmass.app.mode_options import turn_keywords
-
-    return turn_keywords(args.mode, mode_options_from_args(args))
+    return {"mode": args.mode, "options": mode_options_from_args(args)}
 
 
 def gui_argument(parser: argparse.ArgumentParser) -> None:

@@ -32,7 +32,7 @@ from effmass.app.gui.fields import (
     positive_number,
     reveal_on_press,
 )
-from effmass.app.mode_options import mode_options, turn_keywords
+from effmass.app.mode_options import mode_options
 from effmass.app.plan import MODE_OPTIONS, MODES, FrequencyPlan, SweepSettings
 from effmass.app.records import CalibrationRecord
 from effmass.app.storage.sample import Sample
@@ -205,7 +205,7 @@ class CampaignPanel(QWidget):
             if field.problem:
                 raise ValueError(f"{field.label}: {field.problem}")
         options = mode_options(mode, **{name: f.value for name, f in fields.items()})
-        return turn_keywords(mode, options)
+        return {"mode": mode, "options": options}
 
     def next_run_problem(self) -> str:
         """Why the next run cannot start with what is typed ("" if it can)."""

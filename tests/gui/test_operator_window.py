@@ -394,12 +394,12 @@ def test_the_campaign_tab_measures_the_next_run_in_the_mode_chosen(qtbot, operat
     panel.mode.setCurrentText("combined")
     assert panel.target.isEnabled() and not panel.budget.isEnabled()
     assert panel.sweep_mode() == {"mode": "combined",
-                                  "multisine": MultisineOptions(target_rel_std=0.002)}
+                                  "options": MultisineOptions(target_rel_std=0.002)}
     assert panel.next_run_fields() == (panel.turns, panel.target)
     panel.mode.setCurrentText("multisine")
     assert panel.target.isEnabled() and panel.budget.isEnabled()
     _type(qtbot, panel.target, "0.5")
-    assert panel.sweep_mode() == {"mode": "multisine", "multisine": MultisineOptions(
+    assert panel.sweep_mode() == {"mode": "multisine", "options": MultisineOptions(
         target_rel_std=0.5, time_budget_s=20.0)}
     assert window.start_button.isEnabled()
     # A multisine cannot pause: Pause is refused (and said so) during its records.
