@@ -1,7 +1,7 @@
 """Sweep modes side by side on the simulated rig (fast mode, realistic instrument timing):
 sweep time against the achieved uncertainty and the true error of omega*.
 
-    python -m bench.modes_bench [--plants tungsten glass steel packing:tungsten:100] [--repeats 5]
+    python -m bench.modes_bench [--plants tungsten glass steel packing:tungsten:1000 ...] [--repeats 5]
     python -m bench.modes_bench --render     # rewrite modes.md from modes_results.json
 
 For each plant and repeat (plant seed: the noise, and the sample's remainder modes or the
@@ -286,62 +286,88 @@ NOTES = """
   damping laws, and every point was a lone record): median 9.7 -> 7.7 s; and sweeping it from
   the top down (the level found first where a record lasts a millisecond): 6.7 s. (One glass
   adaptive run of a trial that also had a 6 ms settle floor ended with a run file whose fit
-  vouched for no resonance; four more top-down glass and steel runs did not.) The
-  earlier try's split at sqrt(2 stride / xi) = 2.7 kHz (log spacing below) missed glass's
-  omega* at 2.37 kHz (half-width 39 Hz): error 800 std; the split is now 1.9 kHz.
-- Adaptive: the standard plan's std of omega* is mostly model-order error
-  (analysis.poles._order_spread), which moves by factors between runs of one plant (the
-  target the adaptive plan is given varies with it) and does not fall monotonically as
-  points are added: after a design stage the fit's std can rise again. On the presets the
-  coarse and peak stages mostly reach the standard's std without a design stage (0.17-0.27 of
-  its time); where one is needed it costs 4-8 s (tungsten seed 3: 76 points of 80 cycles,
-  7.3 s: 0.52). On the packing the standard's std of one seed can be 100x that of another
-  (2e-4 to 1e-1); where it is small the design stages (Fisher information scaled to the fit's
-  std) spend up to the budget (the standard plan's predicted time) without reaching it: the
-  adaptive plan then takes longer than the standard (1.18 median, 1.38 max), a target missed.
-  Predicted costs are scaled by the coarse pass's clock time over its prediction (3-5x: the
-  timing model leaves out the level control).
-- Adaptive coverage: its std of omega* is often several times below the standard plan's
-  (fewer points off the peak: the model-order spread sees less structure). In this reading
-  every preset run is within 2 std; in the reading just before it (02:49 UTC, the same
-  adaptive code, modes_results.json of that run not kept) two of five glass runs were not
-  (errors 0.55 and 0.90 Hz at 2371 Hz against stated 0.19 and 0.23 Hz), and a packing run was
-  6 std off: five repeats do not pin the coverage down.
-- The packing (100 tungsten grains, a physical packing from simulators/plant/packing): its
-  standard plan is shorter (about 20 s: a flatter response, long frequency lists) and its
-  std of omega* erratic (2e-4 to 0.12 relative across seeds: the many modes of so few grains,
-  the model-order spread), so the same coarse pass is a larger share of it; where the coarse and peak fit
-  finds no resonance it vouches for, the adaptive plan fills in the whole grid (the standard
-  plan's view), then more than the standard's time.
+  vouched for no resonance; four more top-down glass and steel runs did not.) The earlier
+  try's split at sqrt(2 stride / xi) = 2.7 kHz (log spacing below) missed glass's omega* at
+  2.37 kHz (half-width 39 Hz): error 800 std; the split is now 1.9 kHz.
+- Adaptive, its design: the objective weighs each secondary in-band mode's relative variance
+  at 0.05 of omega*'s (analysis.design.SECONDARY_WEIGHT). On the 1000-grain packing the fit
+  holds ten modes, the broad ones near the band's top known to within 50-180 % against
+  omega*'s 0.05 %: they held the objective 1e5 times omega*'s, and a design stage (123 points
+  of 80 cycles at 6.3-15 kHz, 5.3 s) was predicted to move omega*'s std by 1 % (4.85e-4 ->
+  4.80e-4). The secondary modes together now hold at most 0.05 of omega*'s term at the points
+  measured (app.adaptive_sweep.star_led); the same state then gets 11 points of 40 cycles,
+  predicted to reach the target. The reading before that change (03:03 UTC, 5 repeats):
+  packing:tungsten:100 adaptive 1.18 median, 1.38 max, standard's std reached 2 of 5; now
+  0.33, 1.16, 9 of 10.
+- Adaptive, its time: the standard plan's std of omega* is mostly model-order error
+  (analysis.poles._order_spread), which moves by factors between runs of one plant (the target
+  the adaptive plan is given varies with it: 4.6e-4 to 2.0e-3 on the presets, 2e-5 to 4e-3 on
+  the 1000-grain packing, 2e-3 to 0.3 on the 100-grain one) and does not fall as the Fisher
+  information says: after coarse and peak on the 1000-grain packing (a trial, seeds 6 and 8 in
+  sessions of their own), 70 further grid points across the peak took the fit's std from
+  7.9e-4 to 6.4e-4 at 10 cycles and to 8.3e-4 at 40 cycles; the designed 59 points of 80
+  cycles to 4.5e-4 (predicted 3.1e-4); on seed 8 the same variants gave 6.0e-5, 1.2e-4 and
+  1.5e-5 from 5.8e-5. The coarse and peak stages take 0.16-0.29 of the standard's time on the
+  presets (7.5-11 s) and 0.29-0.35 on the packings (5.7-6.7 s: their standard plan is short,
+  19-20 s), and mostly reach the standard's std without a design stage; where one is needed
+  the plan passes a third of the standard's time (tungsten seed 6: 0.49; glass seed 5: 6
+  stages, 0.69, not reached; packing:tungsten:100: 0.47, 0.78, 1.16; packing:tungsten:1000:
+  2-6 design stages of 1.7-4.2 s in 4 of 10 runs, 0.63, 0.64, 1.23, 1.23, seed 8 not reached
+  after 6; 4 of 10 runs there within 1/3, two more at 0.337 and 0.338). A designed point
+  stands apart from its neighbours (a list or a lone record each, 70 ms for 80 cycles at 5-15
+  kHz) where the grid across the peak shares lists (22 ms at 40 cycles); the per-point cost of
+  the design cannot see that. The budget when none is given (the standard plan's predicted
+  time) is scaled by the coarse pass's clock over its prediction (3.9-4.7x): that scale fits
+  the designed stages (their clock over prediction 2.3-6x) but overstates the standard plan
+  (1.5-2.3x), so the budget is 2-2.6x the standard's clock time; no run of this reading
+  stopped on it (the 6 designed stages did).
+- Adaptive coverage: its std of omega* is often several times below the standard plan's (fewer
+  points off the peak: the model-order spread sees less structure); in this reading 70-80 % of
+  the preset runs are within 1 std, 90-100 % within 2, all within 3; on the 1000-grain packing
+  80/90/100 %. On the 100-grain packing two runs are off: seed 8 at 16.7 std (3 design stages;
+  error -17 Hz against a stated 2.4e-4, 1 Hz, where the standard's std was 1.8e-2), seed 2 at
+  3.0.
+- The packings (simulators/plant/packing): 1000 tungsten grains have a main mode the fits
+  agree on (on the linear plant every run of every mode within 3 std of it); 100 grains hold
+  8-45 exact modes under the main peak, and which of them is omega* is decided by a few
+  percent of residue (errors of up to 150 Hz there are within the stated std of 3-30 %). Both
+  have a flatter response than the presets, so their standard plan is short (19-20 s: long
+  frequency lists) and the multisine's fixed 1.8-2.4 s (a probe record of 1 settle and 1
+  period of 0.2 s, the measurement of 1 settle and 4 periods, each waiting for the period's
+  sync, the level and the transfers) is 0.096 median and 0.106 max of it: the multisine's
+  target (1/10, linear plant) is missed on the packings by up to 6 %; on the presets it takes
+  0.035-0.066. Fewer periods would raise its std, which reaches the standard's in only 3-7 of
+  10 preset runs and 4-6 of 10 on the packings as it is.
 - Combined: the multisine, then an information criterion (app/combined_sweep.py,
   analysis/design.py): the Fisher-predicted std of |omega*| of the pole model fitted to every
   line, with each distorted band's lines (D/N > 10) counted at the noise sigma sqrt(D/N),
   against the larger of the same with every line at its noise and the standard plan's
-  predicted one (the stepped noise predicted from the lines' at the stepped level); within
-  25 % the multisine is the result. Otherwise design_stage picks the standard-grid points and
+  predicted one (the stepped noise predicted from the lines' at the stepped level); within 25
+  % the multisine is the result. Otherwise design_stage picks the standard-grid points and
   measure cycles inside the distorted bands that restore it at the least predicted time, and
   the stepped sine measures them, with the grid across omega*'s peak (where the lines show no
   resonance to weigh: the whole standard grid of those bands). On the linear plant no band is
-  distorted, so combined is the multisine. On the amplitude-dependent plant it takes 0.11-0.50
-  of the standard's time (before: every grid point of every distorted band, 0.67-1.21 in this
-  file's previous reading). The distorted bands' lines are left out of the run file, and the
-  adaptive plan's minimum density (its coarse pass) measured there: without it (the reading
-  of 02:49 UTC), where every band was distorted (tungsten, the packing) the fit of the
-  designed and peak points alone took another mode for omega* (tungsten seed 1: -1330 Hz,
-  steel seed 0: +2120 Hz).
+  distorted, so combined is the multisine. On the amplitude-dependent plant it takes 0.13-0.50
+  of the standard's time on the presets and the 100-grain packing, 0.77-0.84 on the 1000-grain
+  one (before this design: every grid point of every distorted band, 0.67-1.21). The distorted
+  bands' lines are left out of the run file, and the adaptive plan's minimum density (its
+  coarse pass) measured there: without it (the reading of 02:49 UTC), where every band was
+  distorted (tungsten, the packing) the fit of the designed and peak points alone took another
+  mode for omega* (tungsten seed 1: -1330 Hz, steel seed 0: +2120 Hz).
 - The amplitude-dependent plant (softening 0.02) at the multisine's level (the drive at the
   shaker's 50 % limits: far above the stepped sine's 10 m/s^2 per line) distorts omega*'s band
   most and biases the multisine's omega* (the best linear approximation at that level). Its
   "error" is against the small-amplitude pole, while at the stepped sine's 10 m/s^2 the
-  resonance has moved down already (the amplitude dependence itself), so the stepped points
-  of the combined runs sit below that truth too; coverage there is not meaningful.
+  resonance has moved down already (the amplitude dependence itself), so the stepped points of
+  the combined runs sit below that truth too; coverage there is not meaningful.
 """
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plants", nargs="+",
-                        default=["tungsten", "glass", "steel", "packing:tungsten:100"])
+                        default=["tungsten", "glass", "steel", "packing:tungsten:1000",
+                                 "packing:tungsten:100"])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
     parser.add_argument("--softening-repeats", type=int, default=2,
