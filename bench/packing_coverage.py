@@ -17,11 +17,15 @@ units of the stated std. Results are gathered into one table per set: the fracti
 Re and Im errors of one fit are not independent; a case whose fit was refused counts as a
 miss, strict scoring), rms(error) / rms(std) over the fits, how often the fit's
 omega* is the simulator's mode, and the stated std against the Cramer-Rao bound. Writes the
-"coverage" section of ``docs/bench/packing.md`` and ``docs/bench/packing_coverage.json``.
+"coverage" section of ``docs/bench/packing.md`` and ``docs/bench/packing_coverage.json`` at
+N = 100; at any other N its own, "coverage-N" and ``packing_coverage_N.json``, so one size's
+table does not replace another's.
 
 Run: ``python -m bench.packing_coverage [--scheduler ADDRESS] [--grains 100]``.
 Without ``--scheduler`` a LocalCluster of 2 single-threaded worker processes runs the tasks
-and is closed at the end; the whole run is bounded by ``--timeout-s``.
+and is closed at the end; the whole run is bounded by ``--timeout-s``. Each packing's stresses
+are prepared first, one task per packing, and its cases wait for it (two workers taking two
+cases of a new packing at once would both compress it).
 """
 
 from __future__ import annotations
@@ -34,17 +38,42 @@ import argparse
 import itertools
 import json
 import pathlib
+import sys
 import time
 
 import numpy as np
 from dask.distributed import Client, LocalCluster, wait
 
 from bench.packing_bench import DOCS, _write_section
+from effmass.simulators.plant.packing.cache import PackingCache
 from effmass.simulators.plant.packing.ensemble import coverage_case
+from effmass.simulators.plant.packing.geometry import PackingSpec
+from effmass.simulators.plant.packing.sample import PackingSample
 
 SETS = ("train", "test", "holdout")
 VARIANTS = {"default": {}, "proportional damping": {"proportional_damping": True}}
 """Fit options of each variant of the analysis (``analysis.poles.DEFAULTS``)."""
+FIRST_TABLE_GRAINS = 100      # the size whose table is the "coverage" section (the first one made)
+
+
+def outputs(grains: int) -> tuple[str, str]:
+    """The docs section and json file name of the table at ``grains`` grains."""
+    if grains == FIRST_TABLE_GRAINS:
+        return "coverage", "packing_coverage.json"
+    return f"coverage-{grains}", f"packing_coverage_{grains}.json"
+
+
+def prepare_packing(n_grains, material, seed, stresses, cache_folder) -> int:
+    """Compress one packing to every stress into the cache (the cases then load it)."""
+    sample = PackingSample(PackingSpec(n_grains, material, seed=seed), cache=PackingCache(cache_folder))
+    for stress in sorted(stresses):
+        sample.packing(stress)
+    return seed
+
+
+def case_after(prepared, *args):
+    """``coverage_case(*args)`` once its packing is ``prepared`` (a future's result)."""
+    return coverage_case(*args)
 
 
 def _coverage(scored, n_fits=None, misses=0) -> dict:
@@ -96,8 +125,11 @@ def run(args) -> dict:
                                dashboard_address="127.0.0.1:0")
         client = Client(cluster)
     try:
-        futures = {(name, variant): [client.submit(coverage_case, args.grains, args.material, seed, stress, noise,
-                                                   nseed, args.cache, options, pure=False)
+        seeds = sorted({case[0] for cases in sets.values() for case in cases})
+        packings = {seed: client.submit(prepare_packing, args.grains, args.material, seed, args.stresses, args.cache,
+                                        pure=False) for seed in seeds}
+        futures = {(name, variant): [client.submit(case_after, packings[seed], args.grains, args.material, seed,
+                                                   stress, noise, nseed, args.cache, options, pure=False)
                                      for seed, stress, noise, nseed in cases]
                    for name, cases in sets.items() for variant, options in VARIANTS.items()}
         everything = [f for fs in futures.values() for f in fs]
@@ -113,7 +145,7 @@ def run(args) -> dict:
         if cluster is not None:
             cluster.close()
     elapsed = time.perf_counter() - started
-    return {"elapsed_s": elapsed, "grains": args.grains, "material": args.material, "stresses": args.stresses,
+    return {"elapsed_s": elapsed, "command": args.command, "grains": args.grains, "material": args.material, "stresses": args.stresses,
             "noise": args.noise, "variants": VARIANTS,
             "sets": {f"{name}/{variant}": summarise(sets[name], *gathered[name, variant], {
                 "set": name, "variant": variant, "seeds": getattr(args, f"{name}_seeds"),
@@ -121,24 +153,34 @@ def run(args) -> dict:
                 for name in SETS for variant in VARIANTS}}
 
 
+def _group(rows, refused) -> dict:
+    """Coverage of omega* and of the secondaries over the fits ``rows`` and the ``refused`` ones."""
+    return {"star": _coverage([r["star"] for r in rows], misses=len(refused)),
+            "secondary": _coverage([s for r in rows for s in r["secondary"]], len(rows)),
+            "identified": float(np.mean([r["star_identified"] for r in rows])) if rows else None}
+
+
+def _z(scored) -> float:
+    return max(abs(scored["re_error"] / scored["re_std"]), abs(scored["im_error"] / scored["im_std"]))
+
+
 def summarise(cases, results, task_errors, spec) -> dict:
     """The table's numbers of one set from its gathered case results."""
     fits = [r for r in results if "star" in r]
     refused = [r for r in results if "error" in r]
-    by_noise = {}
-    for noise in sorted({r["noise_rel"] for r in results}):
-        rows = [r for r in fits if r["noise_rel"] == noise]
-        misses = sum(r["noise_rel"] == noise for r in refused)
-        by_noise[str(noise)] = {"star": _coverage([r["star"] for r in rows], misses=misses),
-                                "secondary": _coverage([s for r in rows for s in r["secondary"]], len(rows)),
-                                "identified": float(np.mean([r["star_identified"] for r in rows])) if rows else None}
+    by = {key: {str(value): _group([r for r in fits if r[key] == value], [r for r in refused if r[key] == value])
+                for value in sorted({r[key] for r in results})}
+          for key in ("noise_rel", "stress_pa")}
     return {**spec, "cases": len(cases), "finished": len(results), "failed_fits": refused,
             "task_errors": task_errors, "unfinished": len(cases) - len(results) - len(task_errors),
             "identified": float(np.mean([r["star_identified"] for r in fits])) if fits else None,
             "identified_star": _coverage([r["star"] for r in fits if r["star_identified"]]),
             "all": {"star": _coverage([r["star"] for r in fits], misses=len(refused)),
                     "secondary": _coverage([s for r in fits for s in r["secondary"]], len(fits))},
-            "bound": _against_bound(fits), "by_noise": by_noise, "results": results}
+            "bound": _against_bound(fits), "by_noise": by["noise_rel"], "by_stress": by["stress_pa"],
+            "star_misses": sorted(([r["seed"], r["stress_pa"], r["noise_rel"], r["noise_seed"], r["star"]]
+                                   for r in fits if _z(r["star"]) > 3), key=lambda m: -_z(m[-1])),
+            "results": results}
 
 
 def _cell(c, k):
@@ -146,8 +188,12 @@ def _cell(c, k):
 
 
 def markdown(s: dict) -> str:
-    lines = ["## Coverage of the stated std on packing ensembles (Dask)", "",
-             f"Command: `python -m bench.packing_coverage --grains {s['grains']}` ({s['material']}, N = {s['grains']}, "
+    command = s.get("command", f"python -m bench.packing_coverage --grains {s['grains']}")
+    title = "## Coverage of the stated std on packing ensembles (Dask)"
+    if s["grains"] != FIRST_TABLE_GRAINS:
+        title += f", N = {s['grains']}"
+    lines = [title, "",
+             f"Command: `{command}` ({s['material']}, N = {s['grains']}, "
              f"stresses {', '.join(f'{x / 1e3:g} kPa' for x in s['stresses'])}, noise {s['noise']} of max |M|, "
              f"on a 2-worker LocalCluster, {s['elapsed_s']:.0f} s; each set fitted with the default method "
              f"and with the option `proportional_damping=True`).", ""]
@@ -159,11 +205,13 @@ def markdown(s: dict) -> str:
               "counts as a miss (strict scoring); ± is the binomial std of the fraction over the cases (n). A "
               "Gaussian error gives 0.68 / 0.95 / 0.997. Targets: >= 0.90 within 2, >= 0.99 within 3, std no more "
               "than 2x the rms error (rms err / rms std >= 0.5, over the fits).", "",
-              "| set | variant | noise | poles | n | within 1 | within 2 | within 3 | max |err|/std "
+              "| set | variant | cases | poles | n | within 1 | within 2 | within 3 | max |err|/std "
               "| rms err / rms std | fit's omega* is the simulator's mode |",
               "|---|---|---|---|---|---|---|---|---|---|---|"]
     for t in s["sets"].values():
-        groups = [("all", t["all"], t["identified"])] + [(k, v, v["identified"]) for k, v in t["by_noise"].items()]
+        groups = ([("all", t["all"], t["identified"])]
+                  + [(f"noise {k}", v, v["identified"]) for k, v in t["by_noise"].items()]
+                  + [(f"{float(k) / 1e3:g} kPa", v, v["identified"]) for k, v in t.get("by_stress", {}).items()])
         for noise, group, identified in groups:
             for kind in ("star", "secondary"):
                 c = group[kind]
@@ -188,6 +236,13 @@ def markdown(s: dict) -> str:
                          f"of {b['cases']} cases (modes closer than the data separate); with omega* alone free (the "
                          f"floor), the stated std is {b['median_std_over_crb']:.3g} times it and the error "
                          f"{b['median_error_over_crb']:.3g} times it (medians over the {b['n']} identified fits).")
+    for key, t in s["sets"].items():
+        if t.get("star_misses"):
+            lines.append(f"- {key}: omega* beyond 3 std (packing seed, stress, noise, noise seed: error Re, Im / "
+                         "std Re, Im, rad/s): " + "; ".join(
+                             f"{seed}, {stress / 1e3:g} kPa, {noise:g}, {nseed}: {m['re_error']:+.1f}, "
+                             f"{m['im_error']:+.1f} / {m['re_std']:.1f}, {m['im_std']:.1f}"
+                             for seed, stress, noise, nseed, m in t["star_misses"]) + ".")
     return "\n".join(lines) + "\n"
 
 
@@ -209,13 +264,15 @@ def main(argv=None) -> None:
     parser.add_argument("--render", action="store_true",
                         help="only rewrite the table from docs/bench/packing_coverage.json")
     args = parser.parse_args(argv)
-    out = pathlib.Path(DOCS)
+    args.command = " ".join(["python -m bench.packing_coverage", *(sys.argv[1:] if argv is None else argv)])
+    section, name = outputs(args.grains)
+    path = pathlib.Path(DOCS) / name
     if args.render:
-        s = json.loads((out / "packing_coverage.json").read_text())
+        s = json.loads(path.read_text())
     else:
         s = run(args)
-        (out / "packing_coverage.json").write_text(json.dumps(s, indent=1) + "\n")
-    _write_section("coverage", markdown(s))
+        path.write_text(json.dumps(s, indent=1) + "\n")
+    _write_section(section, markdown(s))
 
 
 if __name__ == "__main__":
