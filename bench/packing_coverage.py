@@ -54,6 +54,7 @@ SETS = ("train", "test", "holdout")
 VARIANTS = {"default": {}, "proportional damping": {"proportional_damping": True}}
 """Fit options of each variant of the analysis (``analysis.poles.DEFAULTS``)."""
 FIRST_TABLE_GRAINS = 100      # the size whose table is the "coverage" section (the first one made)
+LISTED_MISSES = 8             # omega*'s misses beyond 3 std listed per set in the docs (all in the json)
 
 
 def outputs(grains: int) -> tuple[str, str]:
@@ -238,11 +239,13 @@ def markdown(s: dict) -> str:
                          f"{b['median_error_over_crb']:.3g} times it (medians over the {b['n']} identified fits).")
     for key, t in s["sets"].items():
         if t.get("star_misses"):
-            lines.append(f"- {key}: omega* beyond 3 std (packing seed, stress, noise, noise seed: error Re, Im / "
-                         "std Re, Im, rad/s): " + "; ".join(
+            misses = t["star_misses"]
+            lines.append(f"- {key}: omega* beyond 3 std in {len(misses)} fits; the worst "
+                         f"{min(len(misses), LISTED_MISSES)} (packing seed, stress, noise, noise seed: error Re, Im / "
+                         "std Re, Im, rad/s; all in the json): " + "; ".join(
                              f"{seed}, {stress / 1e3:g} kPa, {noise:g}, {nseed}: {m['re_error']:+.1f}, "
                              f"{m['im_error']:+.1f} / {m['re_std']:.1f}, {m['im_std']:.1f}"
-                             for seed, stress, noise, nseed, m in t["star_misses"]) + ".")
+                             for seed, stress, noise, nseed, m in misses[:LISTED_MISSES]) + ".")
     return "\n".join(lines) + "\n"
 
 
