@@ -73,7 +73,8 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
                      "decision": result.decision.get("rule", "")}
         elif mode == "multisine":
             result = measure_multisine(rig, out, FrequencyPlan(), SweepSettings(),
-                                       MultisineOptions(), sample=sample, cup_mass=cup)
+                                       MultisineOptions(target_rel_std=target or 0.0),
+                                       sample=sample, cup_mass=cup)
             star_hz = truth / (2 * np.pi)
             edges = result.band_edges_hz
             extra = {"softening": softening, "drive_vpp": result.drive_vpp,
@@ -86,6 +87,10 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
             run = read_run(out)
             line_z = np.abs(run.mass - sim.plant.true_mass(run.f_hz)) / run.mass_std
             extra["median_line_z"] = float(np.median(line_z))
+            meta = run.run["metadata"]
+            extra.update({key: meta[key] for key in ("periods", "late_replies", "clock_error",
+                                                     "clock_error_std")},
+                         clock_error_true=sim.digitizer.frontend.clock_error)
         else:
             result = AdaptiveSweep(rig, out, FrequencyPlan(), SweepSettings(),
                                    AdaptiveOptions(target_rel_std=target), sample=sample,

@@ -30,44 +30,10 @@ import numpy as np
 
 from bench.modes_bench import SOFTENING, _measure
 from effmass.analysis.multisine import minimise_crest_factor, odd_multisine
-from effmass.analysis.pole_fit import fit_poles
 from effmass.app.commands.wiring import simulated_session
-from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
-from effmass.app.plan import FrequencyPlan, SweepSettings
-from effmass.app.spectra import spectrum_of
-from effmass.app.storage.reader import read_run
-from effmass.app.storage.sample import Sample
+from effmass.app.multisine_sweep import MultisineOptions
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
-
-
-def _multisine(plant: str, seed: int, folder: Path, softening: float, target: float) -> dict:
-    """One multisine asked for ``target`` (the standard run's std), measured and fitted as
-    bench/modes_bench.py does, with the clock offset found and the one the emulator drew."""
-    out = folder / f"multisine-{softening:g}.h5"
-    with simulated_session(folder / f"rig-ms-{softening:g}", preset=plant, fast=True, seed=seed,
-                           timing="realistic", softening=softening) as (sim, _, rig):
-        truth = abs(sim.plant.sample.omega_star(sim.plant.sample_stress_pa))
-        sample = Sample(material=plant, static_mass_kg=sim.plant.sample.static_mass_kg)
-        t0, wall = sim.clock.now(), time.perf_counter()
-        result = measure_multisine(rig, out, FrequencyPlan(), SweepSettings(),
-                                   MultisineOptions(target_rel_std=target), sample=sample,
-                                   cup_mass=sim.plant.cup_mass_kg)
-        sweep_s, wall = sim.clock.now() - t0, time.perf_counter() - wall
-        drawn = sim.digitizer.frontend.clock_error
-    run = read_run(out)
-    meta = run.run["metadata"]
-    fit = fit_poles(spectrum_of(run))
-    edges = result.band_edges_hz
-    return {"plant": plant, "seed": seed, "softening": softening, "sweep_s": sweep_s,
-            "wall_s": wall, "rel_std": fit.abs_omega_star_std / fit.abs_omega_star,
-            "z": (fit.abs_omega_star - truth) / fit.abs_omega_star_std,
-            "periods": meta["periods"], "late_replies": meta["late_replies"],
-            "clock_error": meta["clock_error"], "clock_error_std": meta["clock_error_std"],
-            "clock_error_true": drawn,
-            "flagged_bands": [f"{lo:.0f}-{hi:.0f}" for lo, hi, bad in
-                              zip(edges[:-1], edges[1:], result.distortion_flagged) if bad],
-            "distortion_to_noise": [round(float(x), 2) for x in result.distortion_ratio]}
 
 
 def modes(plants, repeats) -> list[dict]:
@@ -78,7 +44,8 @@ def modes(plants, repeats) -> list[dict]:
                 std = _measure(plant, seed, "standard", Path(d))
                 rows.append({**std, "softening": 0.0})
                 for softening in (0.0, SOFTENING):
-                    ms = _multisine(plant, seed, Path(d), softening, std["rel_std"])
+                    ms = _measure(plant, seed, "multisine", Path(d), target=std["rel_std"],
+                                  softening=softening)
                     rows.append({**ms, "mode": "multisine", "ratio": ms["sweep_s"] / std["sweep_s"],
                                  "reached": bool(ms["rel_std"] <= std["rel_std"])})
                     print(f"{plant} {seed} softening {softening:g}: {ms['sweep_s']:.2f} s "
