@@ -43,7 +43,9 @@ weighted least-squares sense instead of interpolating them:
    farthest rival at the main peak (``_which_pole_spread``). For samples whose damping is
    proportional to their stiffness (option ``proportional_damping``, packings:
    docs/bench/packing.md) each pole's width beyond the damping parabola (the modes it merged,
-   ``_broadening``) joins too, and the rivals become every comparable pole at the peak.
+   ``_broadening``) joins too, and the rivals become every comparable pole at the peak. For
+   samples that hide modes closer than the data separate (option ``hidden_modes``) a
+   resolution floor joins every pole's (``analysis.resolution_floor``).
 6. **Vouching** - the characteristic pole must stand ``min_snr`` times above the noise, have a
    residue ``min_z`` std from zero and lift more than its nearest points; otherwise FitError
    ("no resonance"), never a confident pole fitted to noise. Before refusing, the fit starts
@@ -64,6 +66,7 @@ from effmass.analysis.errors import DegenerateModelError, FitError
 from effmass.analysis.model import pole_expansion
 from effmass.analysis.prepare import noise_level
 from effmass.analysis.refine import degenerate_pole, refine
+from effmass.analysis.resolution_floor import with_resolution_floor
 from effmass.analysis.result import PARAMS_PER_POLE, assemble_fit, characteristic_index, peak_candidates
 
 FAR = 4.0
@@ -143,6 +146,7 @@ DEFAULTS = {
     "max_iter": 30,
     "constant": False,
     "proportional_damping": False,
+    "hidden_modes": False,
 }
 """Default options of the default method (see the module docstring and docs/bench/analysis.md)."""
 
@@ -384,7 +388,7 @@ def _robust_refine(fit, prepared, poles, max_drops=None):
 
 
 def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_background, max_rounds, max_iter, constant,
-                proportional_damping):
+                proportional_damping, hidden_modes):
     """The default extractor on prepared data (see the module docstring for the steps).
 
     Parameters
@@ -417,6 +421,12 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
         the pole-model presets scatter their modes' damping about the parabola, and the
         terms would take that scatter for merged modes (their std of omega* 5-40 times
         larger, docs/bench/packing.md).
+    hidden_modes : bool
+        Whether the sample hides modes closer than the data separate (packings of many
+        grains): every pole's std then gains a resolution floor
+        (``analysis.resolution_floor``), which lifted the coverage of omega* on held-out
+        packings of 1000 grains from 0.67-0.69 to 0.98-0.99 within 3 std. Off by default: on
+        a clean mode it makes the std 30-540 times the Cramer-Rao bound (docs/bench/packing.md).
 
     Returns
     -------
@@ -429,7 +439,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
     """
     options = dict(aaa_points=aaa_points, min_snr=min_snr, min_z=min_z, max_background=max_background,
                    max_rounds=max_rounds, max_iter=max_iter, constant=constant,
-                   proportional_damping=proportional_damping)
+                   proportional_damping=proportional_damping, hidden_modes=hidden_modes)
     first = None
     for terms in [aaa_terms] + [t for t in RETRY_TERMS if t < aaa_terms]:
         try:
@@ -446,7 +456,7 @@ def fit_default(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_backgrou
 
 
 def _fit_from_start(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_background, max_rounds, max_iter,
-                    constant, proportional_damping):
+                    constant, proportional_damping, hidden_modes):
     """``fit_default`` from one AAA start of at most ``aaa_terms`` terms."""
     sigma = noise_level(prepared)
     notes = []
@@ -534,7 +544,8 @@ def _fit_from_start(prepared, *, aaa_points, aaa_terms, min_snr, min_z, max_back
     # Whether noise can make the main residue is judged on the statistical std, before the
     # model-order term (which measures the model, not the noise) joins it.
     _vouch(prepared, finished, sigma, min_snr, min_z, ratio)
-    return _order_spread(finished, accepted, proportional_damping)
+    spread = _order_spread(finished, accepted, proportional_damping)
+    return with_resolution_floor(spread) if hidden_modes else spread
 
 
 def _misfit(prepared, refined, sigma, notes):
