@@ -21,7 +21,15 @@ omega* is the simulator's mode, and the stated std against the Cramer-Rao bound.
 N = 100; at any other N its own, "coverage-N" and ``packing_coverage_N.json``, so one size's
 table does not replace another's.
 
-Run: ``python -m bench.packing_coverage [--scheduler ADDRESS] [--grains 100]``.
+A second scoring of omega* (``--rescore``, also done after each run) measures what the fit
+tracks where the simulator's mode has near-degenerate neighbours: the same fitted omega* and
+stated std scored against the first moment of omega*'s cluster of exact modes
+(``cluster_centroid``), with the cluster's spread in stated std; from the stored json and the
+cached packings (the exact modes are recomputed, nothing is refitted), into the json's
+``"centroid"`` and the section "coverage[-N]-centroid". A diagnostic of the fit, not a truth
+the analysis is held to.
+
+Run: ``python -m bench.packing_coverage [--scheduler ADDRESS] [--grains 100] [--rescore]``.
 Without ``--scheduler`` a LocalCluster of 2 single-threaded worker processes runs the tasks
 and is closed at the end; the whole run is bounded by ``--timeout-s``. Each packing's stresses
 are prepared first, one task per packing, and its cases wait for it (two workers taking two
@@ -35,6 +43,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
+import datetime
 import itertools
 import json
 import pathlib
@@ -55,6 +64,8 @@ VARIANTS = {"default": {}, "proportional damping": {"proportional_damping": True
 """Fit options of each variant of the analysis (``analysis.poles.DEFAULTS``)."""
 FIRST_TABLE_GRAINS = 100      # the size whose table is the "coverage" section (the first one made)
 LISTED_MISSES = 8             # omega*'s misses beyond 3 std listed per set in the docs (all in the json)
+CLUSTER_SHARE = 0.1           # exact modes near omega* holding this share of its residue join its cluster
+SPREAD_PERCENTILE = 90        # the cluster's spread is reported by its median and this percentile
 
 
 def outputs(grains: int) -> tuple[str, str]:
@@ -249,6 +260,128 @@ def markdown(s: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def cluster_centroid(poles, residues, star) -> tuple[complex, int]:
+    """The first moment of omega*'s cluster of exact modes, rad/s, and how many modes it holds.
+
+    The cluster: the resonant modes (``Re >= 2 |Im|``, the analysis' rule) with
+    ``|Re p_n - Re p*| <= |Im p*|`` and ``|A_n| >= CLUSTER_SHARE |A*|``, omega* (``star``, one
+    of ``poles``) included. Its centroid ``sum A_n p_n / sum A_n`` (complex residues) is the
+    pole of the one-pole model that matches the cluster's first two moments far from it:
+    ``sum A_n / (w - p_n) = S / w + S p_c / w^2 + O(w^-3)`` with ``S = sum A_n``, which is what
+    a fit that cannot separate the modes is left to find. A lone mode's centroid is itself.
+    """
+    poles, residues = np.asarray(poles, dtype=complex), np.asarray(residues, dtype=complex)
+    i = int(np.argmin(np.abs(poles - star)))
+    member = ((poles.real >= 2.0 * np.abs(poles.imag)) & (np.abs(poles.real - poles[i].real) <= abs(poles[i].imag))
+              & (np.abs(residues) >= CLUSTER_SHARE * abs(residues[i])))
+    member[i] = True
+    return complex(np.sum(residues[member] * poles[member]) / np.sum(residues[member])), int(member.sum())
+
+
+def star_clusters(s: dict, cache_folder=None) -> dict:
+    """``{(seed, stress): (p*, p_c, modes)}`` over the cases of ``s`` (a run's json), from the
+    packings' exact modes (cached packings load in a fraction of a second each; a missing one
+    is compressed, deterministically)."""
+    keys = sorted({(r["seed"], r["stress_pa"]) for t in s["sets"].values() for r in t["results"]})
+    clusters = {}
+    for seed, group in itertools.groupby(keys, key=lambda k: k[0]):
+        sample = PackingSample(PackingSpec(s["grains"], s["material"], seed=seed), cache=PackingCache(cache_folder))
+        for _, stress in group:
+            star = sample.omega_star(stress)
+            clusters[seed, stress] = (star, *cluster_centroid(*sample.exact_poles_residues(stress), star))
+    return clusters
+
+
+def _against_centroid(star: dict, cluster) -> dict:
+    """The fit's omega* (the simulator's p* plus its error) scored against the centroid p_c."""
+    shift = cluster[0] - cluster[1]
+    return {**star, "re_error": star["re_error"] + shift.real, "im_error": star["im_error"] + shift.imag}
+
+
+def _centroid_group(rows, refused, clusters) -> dict:
+    """omega* against p* and against p_c over the fits ``rows`` (``refused`` ones count as misses),
+    the share of cases whose cluster holds more than one mode, and |p_c - p*| / |std|."""
+    cases = [clusters[r["seed"], r["stress_pa"]] for r in [*rows, *refused]]
+    spread = np.array([abs(c[1] - c[0]) / np.hypot(r["star"]["re_std"], r["star"]["im_std"])
+                       for r, c in zip(rows, cases)])
+    spread = spread[np.isfinite(spread)]
+    moved = [_against_centroid(r["star"], c) for r, c in zip(rows, cases)]
+    # The misses against p* whose cluster holds several modes, and what is left of their error.
+    clustered = [(r["star"], m) for r, m, c in zip(rows, moved, cases) if _z(r["star"]) > 3 and c[2] > 1]
+    left = [np.hypot(m["re_error"], m["im_error"]) / np.hypot(e["re_error"], e["im_error"]) for e, m in clustered]
+    return {"exact": _coverage([r["star"] for r in rows], misses=len(refused)),
+            "centroid": _coverage(moved, misses=len(refused)),
+            "multi_mode": float(np.mean([c[2] > 1 for c in cases])) if cases else None,
+            "spread_median": float(np.median(spread)) if spread.size else None,
+            "spread_high": float(np.percentile(spread, SPREAD_PERCENTILE)) if spread.size else None,
+            "misses": sum(_z(r["star"]) > 3 for r in rows), "clustered_misses": len(clustered),
+            "clustered_misses_within_3": sum(_z(m) <= 3 for _, m in clustered),
+            "clustered_error_left_median": float(np.median(left)) if left else None}
+
+
+def centroid_scoring(s: dict, clusters: dict, command: str) -> dict:
+    """The json's ``"centroid"``: per set, omega* scored against p* and p_c, overall and by stress."""
+    sets = {}
+    for key, t in s["sets"].items():
+        fits = [r for r in t["results"] if "star" in r]
+        refused = [r for r in t["results"] if "error" in r]
+        sets[key] = {"all": _centroid_group(fits, refused, clusters),
+                     "by_stress": {str(x): _centroid_group([r for r in fits if r["stress_pa"] == x],
+                                                           [r for r in refused if r["stress_pa"] == x], clusters)
+                                   for x in sorted({r["stress_pa"] for r in t["results"]})}}
+    return {"command": command, "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
+            "share": CLUSTER_SHARE, "sets": sets,
+            "clusters": [[seed, stress, star.real, star.imag, centroid.real, centroid.imag, modes]
+                         for (seed, stress), (star, centroid, modes) in sorted(clusters.items())]}
+
+
+def _triple(c) -> str:
+    if not c.get("fits"):
+        return "| | |"
+    return (f"{c['within_1']:.2f} / {c['within_2']:.2f} / {c['within_3']:.2f} | {c['max_z']:.1f} | "
+            f"{c['rms_error_over_rms_std']:.2f}")
+
+
+def centroid_markdown(s: dict) -> str:
+    """The section "coverage[-N]-centroid" from the json's ``"centroid"``."""
+    c = s["centroid"]
+    lines = [f"## Coverage at N = {s['grains']}: omega* scored against its cluster's centroid (a diagnostic)", "",
+             f"Command: `{c['command']}` ({c['date']}; rescored from `docs/bench/{outputs(s['grains'])[1]}` "
+             f"and the cached packings, exact modes recomputed, nothing refitted; the fits are those of section "
+             f"{outputs(s['grains'])[0]}).", "",
+             f"The cluster of the simulator's omega* = p*: the resonant exact modes with |Re p_n − Re p*| ≤ γ = "
+             f"|Im p*| holding ≥ {c['share']:g} of |A*| (p* included); its centroid p_c = Σ A_n p_n / Σ A_n "
+             "(complex residues) is the one pole matching the cluster's first two moments far from it. The fit's "
+             "omega* (p* + its error) is scored against p* (as in section coverage) and against p_c with the same "
+             "stated std: Re and Im pooled, strict scoring. Spread: |p_c − p*| / |std| (|std| = hypot of the std of "
+             f"Re and Im), median and {SPREAD_PERCENTILE}th percentile; clustered: the share of cases whose cluster "
+             "holds more than one mode. This says what the fit measures where modes lie closer than the data "
+             "separate; it is not the issue's target, which stays scored against p*.", "",
+             "| set | variant | cases | n | clustered | spread median | spread p"
+             f"{SPREAD_PERCENTILE} | vs p*: within 1 / 2 / 3 | max | rms err / rms std "
+             "| vs p_c: within 1 / 2 / 3 | max | rms err / rms std |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for key, t in c["sets"].items():
+        name, variant = key.split("/")
+        groups = [("all", t["all"])] + [(f"{float(k) / 1e3:g} kPa", v) for k, v in t["by_stress"].items()]
+        for label, g in groups:
+            if not g["exact"].get("fits"):
+                continue
+            lines.append(f"| {name} | {variant} | {label} | {g['exact']['fits']} | {g['multi_mode']:.2f} | "
+                         f"{g['spread_median']:.2f} | {g['spread_high']:.1f} | {_triple(g['exact'])} | "
+                         f"{_triple(g['centroid'])} |")
+    lines.append("")
+    for key, t in c["sets"].items():
+        g = t["all"]
+        if g["clustered_misses"]:
+            lines.append(f"- {key}: of the {g['misses']} fits beyond 3 std of p*, {g['clustered_misses']} have a "
+                         f"cluster of several modes; p_c leaves a median {g['clustered_error_left_median']:.2f} of "
+                         f"their error |fit − p*| as |fit − p_c|, and {g['clustered_misses_within_3']} of them are "
+                         f"within 3 std of p_c; the other {g['misses'] - g['clustered_misses']} (a lone mode by this "
+                         "rule) score the same against both.")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
@@ -264,18 +397,25 @@ def main(argv=None) -> None:
     parser.add_argument("--noise", type=float, nargs="+", default=[1e-4, 1e-3, 3e-3])
     parser.add_argument("--cache", default=None, help="packing cache folder (default: the user cache)")
     parser.add_argument("--timeout-s", type=float, default=3600.0)
-    parser.add_argument("--render", action="store_true",
-                        help="only rewrite the table from docs/bench/packing_coverage.json")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--render", action="store_true",
+                      help="only rewrite the tables from docs/bench/packing_coverage[_N].json")
+    mode.add_argument("--rescore", action="store_true",
+                      help="only score the stored fits against omega*'s cluster centroid (no refitting)")
     args = parser.parse_args(argv)
     args.command = " ".join(["python -m bench.packing_coverage", *(sys.argv[1:] if argv is None else argv)])
     section, name = outputs(args.grains)
     path = pathlib.Path(DOCS) / name
-    if args.render:
+    if args.render or args.rescore:
         s = json.loads(path.read_text())
     else:
         s = run(args)
+    if not args.render:
+        s["centroid"] = centroid_scoring(s, star_clusters(s, args.cache), args.command)
         path.write_text(json.dumps(s, indent=1) + "\n")
     _write_section(section, markdown(s))
+    if "centroid" in s:
+        _write_section(f"{section}-centroid", centroid_markdown(s))
 
 
 if __name__ == "__main__":
