@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from effmass.analysis.damping import circle_fit, parabola_fit
-from effmass.analysis.damping_models import damping_model_of
+from effmass.analysis.damping_models import damping_model_of, hidden_modes_of
 from effmass.analysis.errors import AnalysisError, FitError, InputFormatError
 from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.scaling import collapse_quality, exponents, power_law_fit, reversibility
@@ -157,6 +157,9 @@ class CampaignAnalysis:
     damping_model : {"free", "proportional"}
         ``"proportional"`` when the fit took the damping to be proportional to the stiffness
         (``fit_options`` ``proportional_damping=True``, ``B = xi K``), else ``"free"``.
+    hidden_modes : bool
+        Whether the fit took the sample to hide modes closer than the data separate
+        (``fit_options`` ``hidden_modes=True``: a resolution floor on every pole's std).
     """
 
     runs: tuple
@@ -167,6 +170,7 @@ class CampaignAnalysis:
     press_alpha_std: float | None
     notes: tuple
     damping_model: str = "free"
+    hidden_modes: bool = False
 
 
 def load_inputs(paths, reader_for_h5=None, overrides=None):
@@ -334,6 +338,7 @@ def analyze(spectra, *, press_alpha=None, press_alpha_std=None, method="default"
         press_alpha_std=None if press_alpha_std is None else float(press_alpha_std),
         notes=tuple(notes),
         damping_model=damping_model_of(fit_options),
+        hidden_modes=hidden_modes_of(fit_options),
     )
 
 

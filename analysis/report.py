@@ -3,7 +3,7 @@
 The JSON object (``to_json``) is a public contract::
 
     {"format": "effmass-analysis", "version": 2, "method": ...,
-     "damping_model": "free" | "proportional", "units": {...},
+     "damping_model": "free" | "proportional", "hidden_modes": bool, "units": {...},
      "runs": [{"source", "stress_pa", "static_mass_kg", "branch",      # "load" | "unload" | null
                "omega_star": {"re", "im", "re_std", "im_std"},           # rad/s
                "poles": [{"re", "im", "re_std", "im_std",                # rad/s
@@ -187,6 +187,7 @@ def to_json(analysis):
         "version": VERSION,
         "method": analysis.method,
         "damping_model": analysis.damping_model,
+        "hidden_modes": analysis.hidden_modes,
         "press_alpha": analysis.press_alpha,
         "press_alpha_std": analysis.press_alpha_std,
         "units": UNITS,

@@ -77,7 +77,7 @@ def with_resolution_floor(fit):
         arr.setflags(write=False)
     floor_star = np.sqrt(floor2[fit.star_index])
     note = (f"resolution floor for hidden modes: {floor_star / (2 * np.pi):.3g} Hz added in quadrature "
-            "to the std of omega*'s Re and Im, c |Im p| (noise |Im p| / |A|)^1/2 to every pole's "
-            "(option hidden_modes: modes closer than the data separate)")
+            f"to the std of omega*'s Re and Im, {FLOOR_FACTOR:g} |Im p| (noise |Im p| / |A|)^1/2 to "
+            "every pole's")
     return dataclasses.replace(fit, covariance=cov, pole_std=pole_std,
                                omega_star_std=complex(pole_std[fit.star_index]), notes=fit.notes + (note,))

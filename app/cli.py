@@ -18,7 +18,13 @@ import logging
 import math
 import sys
 
-from effmass.app.commands.arguments import PLAUSIBLE_MAX, damping_argument, gui_argument, mode_arguments, plan_arguments
+from effmass.app.commands.arguments import (
+    PLAUSIBLE_MAX,
+    gui_argument,
+    mode_arguments,
+    plan_arguments,
+    uncertainty_arguments,
+)
 
 EXIT_OPERATOR_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -180,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("figures", help="a campaign's analysis views as PNG and SVG files")
     p.add_argument("campaign", help="campaign folder")
     p.add_argument("--out", required=True, help="folder for the figure files")
-    damping_argument(p)
+    uncertainty_arguments(p)
 
     p = sub.add_parser("view", help="show a run file (M1, M2 and quality against f)")
     p.add_argument("run", help="run file (HDF5)")
@@ -206,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("inputs", nargs="+", metavar="INPUT")
     p.add_argument("--json", default=None, metavar="OUT", help="write the JSON document here")
     p.add_argument("--method", default="default", choices=["default", "reference"])
-    damping_argument(p)
+    uncertainty_arguments(p)
     p.add_argument("--stress-pa", type=float, default=None, help="override the stress (Pa)")
     p.add_argument("--static-mass-kg", type=float, default=None, help="override M0 (kg)")
     p.add_argument("--press", default=None,

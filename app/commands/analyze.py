@@ -3,8 +3,10 @@
 alpha (for Omega and delta) comes from ``--press``, else from the press calibration the run
 files carry when they all carry the same one. ``--damping proportional`` states the std for a
 sample whose damping is proportional to its stiffness (a packing: the fit option
-``proportional_damping``). ``--scheduler ADDRESS|local`` fits the runs as tasks on a Dask
-cluster (``app.task_map``); the output is the same as without it.
+``proportional_damping``); ``--hidden-modes`` states that it hides modes closer than the data
+separate (the fit option ``hidden_modes``: a resolution floor on every pole's std).
+``--scheduler ADDRESS|local`` fits the runs as tasks on a Dask cluster (``app.task_map``); the
+output is the same as without it.
 """
 
 from __future__ import annotations

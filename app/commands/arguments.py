@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import argparse
 
-from effmass.analysis.damping_models import DAMPING_MODELS, damping_fit_options
+from effmass.analysis.damping_models import (
+    DAMPING_MODELS,
+    HIDDEN_MODES,
+    damping_fit_options,
+    hidden_modes_fit_options,
+)
 from effmass.app.errors import PlanError, UsageError
 from effmass.app.plan import MODE_OPTIONS, MODES, FrequencyPlan, SweepSettings, check_workload
 
@@ -207,17 +212,23 @@ def settings_from_args(args) -> SweepSettings:
                          keep_raw_records=args.raw_records, **level)
 
 
-def damping_argument(parser: argparse.ArgumentParser) -> None:
+def uncertainty_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--damping`` and ``--hidden-modes``: what the sample is, as the stated std assumes it."""
     parser.add_argument("--damping", choices=DAMPING_MODELS, default="free",
                         help="the damping model of the std of omega*: "
                              + "; ".join(f"'{name}': {what}" for name, what in DAMPING_MODELS.items())
                              + " (default: %(default)s)")
+    parser.add_argument("--hidden-modes", action="store_true",
+                        help=f"state that {HIDDEN_MODES} (README, 'What the _std fields mean')")
 
 
 def fit_options_from_args(args) -> dict:
-    """The pole fit's options ``--damping`` and ``--method`` mean (``analysis.command.analyze``)."""
-    options = damping_fit_options(args.damping)
-    if options and getattr(args, "method", "default") != "default":
-        raise UsageError(f"--damping {args.damping} is an option of --method default; "
-                         f"leave it out with --method {args.method}")
-    return options
+    """The pole fit's options ``--damping``, ``--hidden-modes`` and ``--method`` mean
+    (``analysis.command.analyze``)."""
+    method = getattr(args, "method", "default")
+    if method != "default":
+        for given, flag in ((damping_fit_options(args.damping), f"--damping {args.damping}"),
+                            (args.hidden_modes, "--hidden-modes")):
+            if given:
+                raise UsageError(f"{flag} is an option of --method default; leave it out with --method {method}")
+    return {**damping_fit_options(args.damping), **hidden_modes_fit_options(args.hidden_modes)}

@@ -1,5 +1,6 @@
-"""``effmass figures CAMPAIGN --out DIR [--damping free|proportional]``: the analysis views of a
-campaign as PNG and SVG files, analysed as ``effmass analyze`` would with the same ``--damping``."""
+"""``effmass figures CAMPAIGN --out DIR [--damping free|proportional] [--hidden-modes]``: the
+analysis views of a campaign as PNG and SVG files, analysed as ``effmass analyze`` would with the
+same ``--damping`` and ``--hidden-modes``."""
 
 from __future__ import annotations
 
