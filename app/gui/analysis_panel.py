@@ -1,11 +1,12 @@
 """The Analysis panel: the campaign's stored runs analysed as ``effmass analyze`` does (with
-the damping model ``--damping`` chooses), drawn as the paper's figures; clicking a run shows
-its fit, poles, parabola and circle."""
+the damping model ``--damping`` chooses and ``--hidden-modes``), drawn as the paper's figures;
+clicking a run shows its fit, poles, parabola and circle."""
 
 from __future__ import annotations
 
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import (
+    QCheckBox,
     QComboBox,
     QHBoxLayout,
     QLabel,
@@ -17,7 +18,12 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from effmass.analysis.damping_models import DAMPING_MODELS, damping_fit_options
+from effmass.analysis.damping_models import (
+    DAMPING_MODELS,
+    HIDDEN_MODES,
+    damping_fit_options,
+    hidden_modes_fit_options,
+)
 from effmass.analysis.errors import AnalysisError
 from effmass.app.errors import EffmassError
 from effmass.app.gui.analysis_views import FIGURES, by_stress, run_label
@@ -43,6 +49,9 @@ class AnalysisPanel(QWidget):
         In the list's order (by stress).
     damping : QComboBox
         The damping model of the stated std (``DAMPING_MODELS``); a change analyses again.
+    hidden_modes : QCheckBox
+        Whether the sample hides modes closer than the data separate (``--hidden-modes``: a
+        resolution floor on every pole's std); a change analyses again.
     views : dict of name -> GraphicsLayoutWidget
     """
 
@@ -61,7 +70,10 @@ class AnalysisPanel(QWidget):
         self.damping.setToolTip("damping model of the stated std: proportional for "
                                 "stiffness-proportional damping B = xi K, such as granular "
                                 "packings; free for the pole-model presets")
-        self.damping.currentTextChanged.connect(self._damping_changed)
+        self.damping.currentTextChanged.connect(self._model_changed)
+        self.hidden_modes = QCheckBox("hidden modes")
+        self.hidden_modes.setToolTip(f"tick when {HIDDEN_MODES}; analyses again with it")
+        self.hidden_modes.toggled.connect(self._model_changed)
         self.message = QLabel("press the button to analyse the campaign's completed runs")
         self.message.setWordWrap(True)
         self.run_list = QListWidget()
@@ -75,6 +87,7 @@ class AnalysisPanel(QWidget):
         top.addWidget(self.analyse_button)
         top.addWidget(QLabel("damping model"))
         top.addWidget(self.damping)
+        top.addWidget(self.hidden_modes)
         top.addWidget(self.message, stretch=1)
         layout = QVBoxLayout(self)
         layout.addLayout(top)
@@ -83,7 +96,8 @@ class AnalysisPanel(QWidget):
     def refresh(self) -> None:
         """Analyse the campaign's completed runs again and redraw every view."""
         try:
-            self.analysis = self._analyse(damping_fit_options(self.damping.currentText()))
+            self.analysis = self._analyse({**damping_fit_options(self.damping.currentText()),
+                                           **hidden_modes_fit_options(self.hidden_modes.isChecked())})
         except (EffmassError, AnalysisError) as exc:
             self.message.setText(f"cannot analyse: {exc}")
             return
@@ -91,6 +105,7 @@ class AnalysisPanel(QWidget):
         failed = "; ".join(f"{src}: {why}" for src, why in self.analysis.failed)
         self.message.setText(f"{len(self.runs)} runs analysed, std with the "
                              f"{self.analysis.damping_model} damping model" +
+                             (" and a resolution floor for hidden modes" if self.analysis.hidden_modes else "") +
                              (f"; failed: {failed}" if failed else ""))
         self.run_list.blockSignals(True)
         self.run_list.clear()
@@ -108,7 +123,7 @@ class AnalysisPanel(QWidget):
         if self.runs:
             self.run_list.setCurrentRow(0)
 
-    def _damping_changed(self) -> None:
+    def _model_changed(self) -> None:
         if self.analysis is not None:       # the views shown: analyse them with the new model
             self.refresh()
 

@@ -102,7 +102,8 @@ def fit_figure(analysis, selected=None) -> pg.GraphicsLayoutWidget:
     star, star_std = fit.omega_star / _TWO_PI, fit.omega_star_std / _TWO_PI
     _note(widget, f"{run_label(run)}: Re f* = {plus_minus(star.real, star_std.real)} Hz, "
                   f"Im f* = {plus_minus(star.imag, star_std.imag)} Hz, {fit.poles.size} poles, "
-                  f"rms residual {fit.rms_residual:.2e} kg (damping: {analysis.damping_model})")
+                  f"rms residual {fit.rms_residual:.2e} kg (damping: {analysis.damping_model}"
+                  f"{', hidden modes' if analysis.hidden_modes else ''})")
     m = _plot(widget, 1, "M (kg)", "frequency (Hz)")
     rest = _plot(widget, 2, "data - model (kg)", "frequency (Hz)")
     rest.setXLink(m)

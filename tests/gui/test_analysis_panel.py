@@ -1,5 +1,6 @@
-"""The Analysis tab's damping model: a packing campaign analysed with either model, the one
-its views use said beside the selector, as ``effmass analyze --damping`` states it."""
+"""The Analysis tab's damping model and "hidden modes": a packing campaign analysed with
+either model, with and without the resolution floor, what its views use said beside the
+selector, as ``effmass analyze --damping`` and ``--hidden-modes`` state it."""
 
 from __future__ import annotations
 
@@ -50,3 +51,43 @@ def test_the_damping_model_chosen_states_the_std_the_views_show(qtbot, packing_d
     star, std = first.omega_star / _TWO_PI, first.omega_star_std / _TWO_PI
     assert f"Re f* = {plus_minus(star.real, std.real)} Hz" in _note(panel)
     assert _note(panel) != free_note and _note(panel).endswith("(damping: proportional)")
+
+
+def test_hidden_modes_widen_the_std_the_views_show_and_say_so(qtbot, packing_demo_campaign):
+    campaign = Campaign.open(packing_demo_campaign)
+    panel = AnalysisPanel(campaign.analysis)
+    qtbot.addWidget(panel)
+    assert panel.hidden_modes.text() == "hidden modes" and not panel.hidden_modes.isChecked()
+    assert "closer than the data separate" in panel.hidden_modes.toolTip()
+    assert "never for a clean sample" in panel.hidden_modes.toolTip()
+    panel.hidden_modes.setChecked(True)               # nothing analysed yet: nothing re-run
+    assert panel.analysis is None
+    panel.hidden_modes.setChecked(False)
+    panel.damping.setCurrentText("proportional")
+    qtbot.mouseClick(panel.analyse_button, Qt.MouseButton.LeftButton)
+    plain = panel.analysis
+    assert not plain.hidden_modes
+    plain_note = _note(panel)
+
+    panel.hidden_modes.setChecked(True)               # analysed again, the damping model kept
+    hidden = panel.analysis
+    assert hidden is not plain and hidden.hidden_modes and hidden.damping_model == "proportional"
+    assert panel.message.text() == ("2 runs analysed, std with the proportional damping model and a "
+                                    "resolution floor for hidden modes")
+    expected = Campaign.open(packing_demo_campaign).analysis({"proportional_damping": True, "hidden_modes": True})
+    for shown, cli, before in zip(by_stress(hidden), by_stress(expected), by_stress(plain)):
+        assert shown.fit.omega_star_std == cli.fit.omega_star_std
+        assert shown.fit.omega_star == before.fit.omega_star     # same poles, wider std
+        assert shown.fit.omega_star_std.real > before.fit.omega_star_std.real
+        assert shown.fit.omega_star_std.imag > before.fit.omega_star_std.imag
+    first = by_stress(hidden)[0].fit
+    star, std = first.omega_star / _TWO_PI, first.omega_star_std / _TWO_PI
+    assert f"Re f* = {plus_minus(star.real, std.real)} Hz" in _note(panel)
+    assert _note(panel).endswith("(damping: proportional, hidden modes)")
+    assert plain_note.endswith("(damping: proportional)")
+
+    panel.hidden_modes.setChecked(False)              # and back
+    assert not panel.analysis.hidden_modes
+    assert panel.message.text() == "2 runs analysed, std with the proportional damping model"
+    assert [r.fit.omega_star_std for r in by_stress(panel.analysis)] == \
+        [r.fit.omega_star_std for r in by_stress(plain)]
