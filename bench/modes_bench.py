@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from effmass.analysis.design import pole_model, predicted_covariance, relative_std
 from effmass.analysis.errors import AnalysisError
 from effmass.analysis.pole_fit import fit_poles
 from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep, coarse_frequencies
@@ -48,6 +49,26 @@ OUT = Path(__file__).resolve().parents[1] / "docs" / "bench"
 
 
 SOFTENING = 0.02
+
+
+def noise_rel_std(fit, spectrum) -> float:
+    """The noise part of a run's std(|omega*|)/|omega*|: the Fisher-predicted one of the fit's
+    pole model at the run's own frequencies and per-point noise (``mass_std``), with
+    ``M(0) = M0`` at the median noise when M0 is known, as app/adaptive_sweep.py designs with.
+    The fit's stated std adds the model-order term (analysis.poles) and the excess of the
+    residual over the noise; this part is what a plan's points and records control. NaN where
+    the points do not determine the model."""
+    if spectrum.mass_std is None:
+        return float("nan")
+    ok = np.isfinite(spectrum.mass) & np.isfinite(spectrum.mass_std)
+    f, sigma = spectrum.f_hz[ok], spectrum.mass_std[ok]
+    sigma0 = float(np.median(sigma)) if spectrum.static_mass_kg is not None else None
+    model = pole_model(fit, (float(np.min(f)), float(np.max(f))))
+    try:
+        covariance = predicted_covariance(model, 2 * np.pi * f, sigma, sigma0)
+    except AnalysisError:
+        return float("nan")
+    return relative_std(model, covariance, model.star_index)
 
 
 def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
@@ -102,14 +123,17 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
         wall = time.perf_counter() - wall
     mode = f"{mode} (softening {softening:g})" if softening else mode
     row = {"plant": plant, "seed": seed, "mode": mode, "sweep_s": sweep_s, "wall_s": wall, **extra}
+    spectrum = spectrum_of(read_run(out))
     try:
-        fit = fit_poles(spectrum_of(read_run(out)))
+        fit = fit_poles(spectrum)
     except AnalysisError as exc:     # a run whose fit vouches for no resonance: a miss
         nan = float("nan")
         return {**row, "points": int(read_run(out).completed_points), "rel_std": nan,
-                "f_star_hz": nan, "error_hz": nan, "z": nan, "fit_error": str(exc)}
+                "noise_rel_std": nan, "f_star_hz": nan, "error_hz": nan, "z": nan,
+                "fit_error": str(exc)}
     return {**row, "points": int(fit.f_hz.size),
-            "rel_std": fit.abs_omega_star_std / fit.abs_omega_star, "f_star_hz": fit.f_star_hz,
+            "rel_std": fit.abs_omega_star_std / fit.abs_omega_star,
+            "noise_rel_std": noise_rel_std(fit, spectrum), "f_star_hz": fit.f_star_hz,
             "error_hz": (fit.abs_omega_star - truth) / (2 * np.pi),
             "z": (fit.abs_omega_star - truth) / fit.abs_omega_star_std}
 
@@ -154,7 +178,8 @@ def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print,
             for r in done:
                 progress(f"{plant} seed {seed} {r['mode']}: {r['sweep_s']:.1f} s "
                          f"({r['sweep_s'] / std['sweep_s']:.2f} of standard), rel std "
-                         f"{r['rel_std']:.2e}, error/std {r['z']:+.2f}, wall {r['wall_s']:.0f} s",
+                         f"{r['rel_std']:.2e} (noise part {r['noise_rel_std']:.2e}), error/std "
+                         f"{r['z']:+.2f}, wall {r['wall_s']:.0f} s",
                          flush=True)
             rows += done
             stored(rows)
@@ -213,6 +238,13 @@ def _within(group, k: float) -> str:
     return f"{np.mean(np.abs([r['z'] for r in group]) <= k):.0%}"
 
 
+def _noise_ratio(row, base) -> float:
+    """The run's noise std over the standard run's of its plant and seed (NaN if either is
+    missing: results stored before the noise part was measured, or no fit)."""
+    ref = base[(row["plant"], row["seed"])].get("noise_rel_std", np.nan)
+    return row.get("noise_rel_std", np.nan) / ref
+
+
 def report(rows, command: str, date: str) -> str:
     lines = ["# Sweep modes", "",
              f"Reading of {date}. Written by `{command}` (bench/modes_bench.py); machine: "
@@ -225,10 +257,14 @@ def report(rows, command: str, date: str) -> str:
     lines += ["## Coverage and time per plant and mode", "",
               "Fraction of the repeats whose |error of |omega*|| is within 1/2/3 reported std "
               "(a Gaussian error: 68/95/99.7 %); time and std relative to the standard run of the "
-              "same plant and seed (median, max).", "",
+              "same plant and seed (median, max). The noise std is the noise part of the std: the "
+              "Fisher-predicted std(|omega*|)/|omega*| of the run's fitted pole model at its own "
+              "frequencies and per-point noise (bench.modes_bench.noise_rel_std), without the "
+              "analysis' model-order term.", "",
               "| plant | mode | runs | within 1 std | within 2 std | within 3 std | time / standard "
-              "(median, max) | std / standard's (median, max) | standard's std reached |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "(median, max) | std / standard's (median, max) | standard's std reached | noise std "
+              "/ standard's noise std (median, max) | standard's noise std reached |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for plant in dict.fromkeys(r["plant"] for r in rows):
         for mode in modes:
             group = [r for r in rows if r["plant"] == plant and r["mode"] == mode]
@@ -236,20 +272,35 @@ def report(rows, command: str, date: str) -> str:
                 continue
             t = [r["sweep_s"] / base[(plant, r["seed"])]["sweep_s"] for r in group]
             u = [r["rel_std"] / base[(plant, r["seed"])]["rel_std"] for r in group]
+            v = [_noise_ratio(r, base) for r in group]
             lines.append(f"| {plant} | {mode} | {len(group)} | {_within(group, 1)} | "
                          f"{_within(group, 2)} | {_within(group, 3)} | {np.median(t):.3f}, "
                          f"{np.max(t):.3f} | {np.median(u):.2f}, {np.max(u):.2f} | "
-                         f"{sum(x <= 1.0001 for x in u)} of {len(u)} |")
+                         f"{sum(x <= 1.0001 for x in u)} of {len(u)} | {np.nanmedian(v):.2f}, "
+                         f"{np.nanmax(v):.2f} | {sum(x <= 1.0001 for x in v)} of {len(v)} |")
     for mode, target in (("adaptive", 1 / 3), ("multisine", 0.1)):
         t = [r["sweep_s"] / base[(r["plant"], r["seed"])]["sweep_s"] for r in rows
              if r["mode"] == mode]
         if t:
             lines += ["", f"- {mode} time / standard time over all plants: median "
                           f"{np.median(t):.3f}, max {np.max(t):.3f} (target <= {target:.3g})"]
+    for mode, target in (("adaptive", 1 / 3), ("multisine", 0.1)):
+        group = [r for r in rows if r["mode"] == mode]
+        if group:
+            t = np.array([r["sweep_s"] / base[(r["plant"], r["seed"])]["sweep_s"] for r in group])
+            u = np.array([r["rel_std"] / base[(r["plant"], r["seed"])]["rel_std"] for r in group])
+            v = np.array([_noise_ratio(r, base) for r in group])
+            fast = t <= target
+            lines += ["", f"- {mode} runs within {target:.3g} of the standard's time that reach "
+                          f"the standard's noise std, over all plants: {np.sum(fast & (v <= 1.0001))} "
+                          f"of {len(group)} ({np.mean(fast & (v <= 1.0001)):.0%}); that reach its "
+                          f"stated std: {np.sum(fast & (u <= 1.0001))} of {len(group)} "
+                          f"({np.mean(fast & (u <= 1.0001)):.0%})"]
     lines += ["", "## Every run", "",
               "| plant | seed | mode | points | sweep time (s) | time / standard | std(|w*|)/|w*| | "
-              "error f* (Hz) | error / std | wall (s) | stages (role, cycles, points, s) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "error f* (Hz) | error / std | wall (s) | stages (role, cycles, points, s) | noise "
+              "std(|w*|)/|w*| |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         stages = "; ".join(f"{a} {b:g} {c} {d}" for a, b, c, d in r.get("stages", []))
         if "confirmed" in r:
@@ -260,7 +311,8 @@ def report(rows, command: str, date: str) -> str:
         ref = base[(r["plant"], r["seed"])]["sweep_s"]
         lines.append(f"| {r['plant']} | {r['seed']} | {r['mode']} | {r['points']} | "
                      f"{r['sweep_s']:.1f} | {r['sweep_s'] / ref:.2f} | {r['rel_std']:.2e} | "
-                     f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} |")
+                     f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} | "
+                     f"{r.get('noise_rel_std', np.nan):.2e} |")
     lines += [f"- {r['plant']} seed {r['seed']} {r['mode']}: no fit ({r['fit_error']})"
               for r in rows if "fit_error" in r]
     ms = [r for r in rows if r["mode"].startswith("multisine")]
