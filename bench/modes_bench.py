@@ -245,6 +245,12 @@ def _noise_ratio(row, base) -> float:
     return row.get("noise_rel_std", np.nan) / ref
 
 
+def _median_max(values) -> str:
+    """Median and max of the finite values (a run without a fit has none), or n/a."""
+    finite = [x for x in values if np.isfinite(x)]
+    return f"{np.median(finite):.2f}, {np.max(finite):.2f}" if finite else "n/a"
+
+
 def report(rows, command: str, date: str) -> str:
     lines = ["# Sweep modes", "",
              f"Reading of {date}. Written by `{command}` (bench/modes_bench.py); machine: "
@@ -276,8 +282,8 @@ def report(rows, command: str, date: str) -> str:
             lines.append(f"| {plant} | {mode} | {len(group)} | {_within(group, 1)} | "
                          f"{_within(group, 2)} | {_within(group, 3)} | {np.median(t):.3f}, "
                          f"{np.max(t):.3f} | {np.median(u):.2f}, {np.max(u):.2f} | "
-                         f"{sum(x <= 1.0001 for x in u)} of {len(u)} | {np.nanmedian(v):.2f}, "
-                         f"{np.nanmax(v):.2f} | {sum(x <= 1.0001 for x in v)} of {len(v)} |")
+                         f"{sum(x <= 1.0001 for x in u)} of {len(u)} | {_median_max(v)} | "
+                         f"{sum(x <= 1.0001 for x in v)} of {len(v)} |")
     for mode, target in (("adaptive", 1 / 3), ("multisine", 0.1)):
         t = [r["sweep_s"] / base[(r["plant"], r["seed"])]["sweep_s"] for r in rows
              if r["mode"] == mode]
