@@ -441,8 +441,9 @@ NOTES = """
   10 of 50 runs within 1/3 of the time (6 of 30 on the presets, 4 of 20 on the packings);
   median ratio 1.2-6.4 per plant, up to 27. It is not asked for it: its target is the
   standard's stated std, it stops when its fit's stated std gets there, and at that point its
-  noise part is 0.1-37 % of that target (about 200 points against the standard's 1490 at the
-  same noise per point). Asking it for the noise part would need the plan to stop on the
+  noise part is 0.01-37 % of that target (49 runs; packing:tungsten:1000 seed 8 stopped after
+  6 design stages at 2.7 times it), with about 200 points against the standard's 1490 at the
+  same noise per point. Asking it for the noise part would need the plan to stop on the
   predicted noise std instead of the fit's (its design calibrates the prediction up to the
   fit's std: analysis.design.design_stage, kappa); that is not measured here. Under this
   reading neither target is met: adaptive 20 % of the runs, multisine 38 %.
