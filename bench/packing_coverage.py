@@ -60,19 +60,24 @@ from effmass.simulators.plant.packing.geometry import PackingSpec
 from effmass.simulators.plant.packing.sample import PackingSample
 
 SETS = ("train", "test", "holdout")
-VARIANTS = {"default": {}, "proportional damping": {"proportional_damping": True}}
+VARIANTS = {"default": {}, "proportional damping": {"proportional_damping": True},
+            "hidden modes": {"hidden_modes": True},
+            "proportional damping, hidden modes": {"proportional_damping": True, "hidden_modes": True}}
 """Fit options of each variant of the analysis (``analysis.poles.DEFAULTS``)."""
+FIRST_VARIANTS = ("default", "proportional damping")   # what a run fits unless --variants says
 FIRST_TABLE_GRAINS = 100      # the size whose table is the "coverage" section (the first one made)
 LISTED_MISSES = 8             # omega*'s misses beyond 3 std listed per set in the docs (all in the json)
 CLUSTER_SHARE = 0.1           # exact modes near omega* holding this share of its residue join its cluster
 SPREAD_PERCENTILE = 90        # the cluster's spread is reported by its median and this percentile
 
 
-def outputs(grains: int) -> tuple[str, str]:
-    """The docs section and json file name of the table at ``grains`` grains."""
-    if grains == FIRST_TABLE_GRAINS:
+def outputs(grains: int, tag: str | None = None) -> tuple[str, str]:
+    """The docs section and json file name of the table at ``grains`` grains (``tag``: of a
+    run of other variants, kept beside that size's first table)."""
+    if grains == FIRST_TABLE_GRAINS and tag is None:
         return "coverage", "packing_coverage.json"
-    return f"coverage-{grains}", f"packing_coverage_{grains}.json"
+    suffix = f"{grains}" if tag is None else f"{grains}-{tag}"
+    return f"coverage-{suffix}", f"packing_coverage_{suffix.replace('-', '_')}.json"
 
 
 def prepare_packing(n_grains, material, seed, stresses, cache_folder) -> int:
@@ -126,6 +131,7 @@ def _cases(seeds, stresses, noise, noise_seeds):
 
 
 def run(args) -> dict:
+    variants = {name: VARIANTS[name] for name in args.variants}
     sets = {name: _cases(getattr(args, f"{name}_seeds"), args.stresses, args.noise, getattr(args, f"{name}_noise_seeds"))
             for name in SETS}
     cluster = None
@@ -143,7 +149,7 @@ def run(args) -> dict:
         futures = {(name, variant): [client.submit(case_after, packings[seed], args.grains, args.material, seed,
                                                    stress, noise, nseed, args.cache, options, pure=False)
                                      for seed, stress, noise, nseed in cases]
-                   for name, cases in sets.items() for variant, options in VARIANTS.items()}
+                   for name, cases in sets.items() for variant, options in variants.items()}
         everything = [f for fs in futures.values() for f in fs]
         done, _ = wait(everything, timeout=args.timeout_s)
         for f in everything:
@@ -157,12 +163,12 @@ def run(args) -> dict:
         if cluster is not None:
             cluster.close()
     elapsed = time.perf_counter() - started
-    return {"elapsed_s": elapsed, "command": args.command, "grains": args.grains, "material": args.material, "stresses": args.stresses,
-            "noise": args.noise, "variants": VARIANTS,
+    return {"elapsed_s": elapsed, "command": args.command, "tag": args.tag, "grains": args.grains, "material": args.material, "stresses": args.stresses,
+            "noise": args.noise, "variants": variants,
             "sets": {f"{name}/{variant}": summarise(sets[name], *gathered[name, variant], {
                 "set": name, "variant": variant, "seeds": getattr(args, f"{name}_seeds"),
                 "noise_seeds": getattr(args, f"{name}_noise_seeds")})
-                for name in SETS for variant in VARIANTS}}
+                for name in SETS for variant in variants}}
 
 
 def _group(rows, refused) -> dict:
@@ -202,13 +208,17 @@ def _cell(c, k):
 def markdown(s: dict) -> str:
     command = s.get("command", f"python -m bench.packing_coverage --grains {s['grains']}")
     title = "## Coverage of the stated std on packing ensembles (Dask)"
-    if s["grains"] != FIRST_TABLE_GRAINS:
+    if s["grains"] != FIRST_TABLE_GRAINS or s.get("tag"):
         title += f", N = {s['grains']}"
+    if s.get("tag"):
+        title += f" ({', '.join(s['variants'])})"
     lines = [title, "",
              f"Command: `{command}` ({s['material']}, N = {s['grains']}, "
              f"stresses {', '.join(f'{x / 1e3:g} kPa' for x in s['stresses'])}, noise {s['noise']} of max |M|, "
-             f"on a 2-worker LocalCluster, {s['elapsed_s']:.0f} s; each set fitted with the default method "
-             f"and with the option `proportional_damping=True`).", ""]
+             f"on a 2-worker LocalCluster, {s['elapsed_s']:.0f} s; each set fitted with the fit options "
+             + ", ".join(f"{name} {options or '(the default method)'}"
+                         for name, options in s.get("variants", {v: VARIANTS[v] for v in FIRST_VARIANTS}).items())
+             + ").", ""]
     for key, t in s["sets"].items():
         lines += [f"**{key}**: packing seeds {t['seeds']}, noise seeds {t['noise_seeds']}: {t['cases']} cases, "
                   f"{t['finished']} finished, {len(t['failed_fits'])} fits refused (no resonance vouched for), "
@@ -346,9 +356,9 @@ def centroid_markdown(s: dict) -> str:
     """The section "coverage[-N]-centroid" from the json's ``"centroid"``."""
     c = s["centroid"]
     lines = [f"## Coverage at N = {s['grains']}: omega* scored against its cluster's centroid (a diagnostic)", "",
-             f"Command: `{c['command']}` ({c['date']}; rescored from `docs/bench/{outputs(s['grains'])[1]}` "
+             f"Command: `{c['command']}` ({c['date']}; rescored from `docs/bench/{outputs(s['grains'], s.get('tag'))[1]}` "
              f"and the cached packings, exact modes recomputed, nothing refitted; the fits are those of section "
-             f"{outputs(s['grains'])[0]}).", "",
+             f"{outputs(s['grains'], s.get('tag'))[0]}).", "",
              f"The cluster of the simulator's omega* = p*: the resonant exact modes with |Re p_n − Re p*| ≤ γ = "
              f"|Im p*| holding ≥ {c['share']:g} of |A*| (p* included); its centroid p_c = Σ A_n p_n / Σ A_n "
              "(complex residues) is the one pole matching the cluster's first two moments far from it. The fit's "
@@ -397,6 +407,10 @@ def main(argv=None) -> None:
     parser.add_argument("--noise", type=float, nargs="+", default=[1e-4, 1e-3, 3e-3])
     parser.add_argument("--cache", default=None, help="packing cache folder (default: the user cache)")
     parser.add_argument("--timeout-s", type=float, default=3600.0)
+    parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(FIRST_VARIANTS),
+                        help="the analysis variants fitted (default: %(default)s)")
+    parser.add_argument("--tag", default=None,
+                        help="name of this run's own section and json (a run of other variants)")
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--render", action="store_true",
                       help="only rewrite the tables from docs/bench/packing_coverage[_N].json")
@@ -404,7 +418,7 @@ def main(argv=None) -> None:
                       help="only score the stored fits against omega*'s cluster centroid (no refitting)")
     args = parser.parse_args(argv)
     args.command = " ".join(["python -m bench.packing_coverage", *(sys.argv[1:] if argv is None else argv)])
-    section, name = outputs(args.grains)
+    section, name = outputs(args.grains, args.tag)
     path = pathlib.Path(DOCS) / name
     if args.render or args.rescore:
         s = json.loads(path.read_text())

@@ -81,3 +81,8 @@ def test_the_fits_are_rescored_against_the_centroid_by_stress():
     text = centroid_markdown(s)
     assert "`python -m bench.packing_coverage --grains 1000 --rescore`" in text
     assert "| test | default | 3200 kPa | 1 | 1.00 | 35.36 | 35.4 | 0.00 / 0.00 / 0.00 |" in text
+
+
+def test_a_run_of_other_variants_has_its_own_section_and_json():
+    assert outputs(1000, "hidden") == ("coverage-1000-hidden", "packing_coverage_1000_hidden.json")
+    assert outputs(100, "hidden") == ("coverage-100-hidden", "packing_coverage_100_hidden.json")
