@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from effmass.analysis.design import pole_model, predicted_covariance, relative_std
+from effmass.analysis.design import PoleModel, pole_model, predicted_covariance, relative_std
 from effmass.analysis.errors import AnalysisError
 from effmass.analysis.pole_fit import fit_poles
 from effmass.app.adaptive_sweep import AdaptiveOptions, AdaptiveSweep, coarse_frequencies
-from effmass.app.combined_sweep import measure_combined
+from effmass.app.combined_sweep import PRIOR_REL, measure_combined
 from effmass.app.commands.wiring import simulated_session
 from effmass.app.multisine_sweep import MultisineOptions, measure_multisine
 from effmass.app.plan import FrequencyPlan, SweepSettings
@@ -58,21 +58,50 @@ def noise_rel_std(fit, spectrum) -> float:
     The fit's stated std adds the model-order term (analysis.poles) and the excess of the
     residual over the noise; this part is what a plan's points and records control. NaN where
     the points do not determine the model."""
+    return noise_rel_std_at(pole_model(fit, (float(np.min(fit.f_hz)), float(np.max(fit.f_hz)))),
+                            spectrum)
+
+
+def noise_rel_std_at(model: PoleModel, spectrum, prior_rel=None) -> float:
+    """:func:`noise_rel_std` for a given pole model: with one model for every run of a plant
+    and seed (the standard run's fit) the figure says what the runs' points and noise give,
+    whatever model each run's own fit settled on. ``prior_rel``: the vague prior of
+    ``analysis.design.predicted_covariance`` (a plan's points need not pin every small mode of
+    another run's model)."""
     if spectrum.mass_std is None:
         return float("nan")
     ok = np.isfinite(spectrum.mass) & np.isfinite(spectrum.mass_std)
     f, sigma = spectrum.f_hz[ok], spectrum.mass_std[ok]
     sigma0 = float(np.median(sigma)) if spectrum.static_mass_kg is not None else None
-    model = pole_model(fit, (float(np.min(f)), float(np.max(f))))
     try:
-        covariance = predicted_covariance(model, 2 * np.pi * f, sigma, sigma0)
+        covariance = predicted_covariance(model, 2 * np.pi * f, sigma, sigma0, prior_rel)
     except AnalysisError:
         return float("nan")
     return relative_std(model, covariance, model.star_index)
 
 
+def stored_model(fit) -> dict:
+    """The fit's poles and residues (modes, then background) as a results row keeps them."""
+    model = pole_model(fit, (float(np.min(fit.f_hz)), float(np.max(fit.f_hz))))
+    return {"poles": [[p.real, p.imag] for p in model.poles],
+            "residues": [[a.real, a.imag] for a in model.residues],
+            "star_index": model.star_index}
+
+
+def model_of(stored: dict) -> PoleModel:
+    """:func:`stored_model` back as a design model (only omega*'s std is read from it)."""
+    poles = np.array([complex(*p) for p in stored["poles"]])
+    weights = np.zeros(poles.size)
+    weights[stored["star_index"]] = 1.0
+    return PoleModel(poles, np.array([complex(*a) for a in stored["residues"]]), weights,
+                     int(stored["star_index"]))
+
+
 def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
-             softening: float = 0.0) -> dict:
+             softening: float = 0.0, reference=None) -> dict:
+    """One run and its fit; ``reference`` (a :func:`stored_model`, the standard run's of the
+    linear plant) is the model its ``noise_rel_std_ref`` is computed at (the standard run's:
+    its own fit's; none on the amplitude-dependent plant, whose model differs)."""
     folder.mkdir(parents=True, exist_ok=True)
     with simulated_session(folder / f"rig-{mode}-{softening:g}", preset=plant, fast=True,
                            seed=seed, timing="realistic", softening=softening) as (sim, _, rig):
@@ -124,6 +153,8 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
     mode = f"{mode} (softening {softening:g})" if softening else mode
     row = {"plant": plant, "seed": seed, "mode": mode, "sweep_s": sweep_s, "wall_s": wall, **extra}
     spectrum = spectrum_of(read_run(out))
+    if reference is not None:
+        row["noise_rel_std_ref"] = noise_rel_std_at(model_of(reference), spectrum, PRIOR_REL)
     try:
         fit = fit_poles(spectrum)
     except AnalysisError as exc:     # a run whose fit vouches for no resonance: a miss
@@ -131,6 +162,9 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
         return {**row, "points": int(read_run(out).completed_points), "rel_std": nan,
                 "noise_rel_std": nan, "f_star_hz": nan, "error_hz": nan, "z": nan,
                 "fit_error": str(exc)}
+    if mode == "standard":
+        row["model"] = stored_model(fit)
+        row["noise_rel_std_ref"] = noise_rel_std_at(model_of(row["model"]), spectrum, PRIOR_REL)
     return {**row, "points": int(fit.f_hz.size),
             "rel_std": fit.abs_omega_star_std / fit.abs_omega_star,
             "noise_rel_std": noise_rel_std(fit, spectrum), "f_star_hz": fit.f_star_hz,
@@ -171,14 +205,17 @@ def run(plants, repeats, modes=MODES, softening_repeats=2, progress=print,
                         progress(f"{plant} seed {seed}: no adaptive run (the standard run's fit "
                                  "vouched for no resonance: no uncertainty to reach)")
                         continue
-                    done.append(_retried(progress, plant, seed, mode, Path(d), target=target))
+                    ref = std.get("model")
+                    done.append(_retried(progress, plant, seed, mode, Path(d), target=target,
+                                         reference=ref))
                     if seed < softening_repeats and mode != "adaptive":
                         done.append(_retried(progress, plant, seed, mode, Path(d),
                                              softening=SOFTENING))
             for r in done:
                 progress(f"{plant} seed {seed} {r['mode']}: {r['sweep_s']:.1f} s "
                          f"({r['sweep_s'] / std['sweep_s']:.2f} of standard), rel std "
-                         f"{r['rel_std']:.2e} (noise part {r['noise_rel_std']:.2e}), error/std "
+                         f"{r['rel_std']:.2e} (noise part {r['noise_rel_std']:.2e}, at the "
+                         f"standard's model {r.get('noise_rel_std_ref', np.nan):.2e}), error/std "
                          f"{r['z']:+.2f}, wall {r['wall_s']:.0f} s",
                          flush=True)
             rows += done
@@ -238,11 +275,11 @@ def _within(group, k: float) -> str:
     return f"{np.mean(np.abs([r['z'] for r in group]) <= k):.0%}"
 
 
-def _noise_ratio(row, base) -> float:
-    """The run's noise std over the standard run's of its plant and seed (NaN if either is
-    missing: results stored before the noise part was measured, or no fit)."""
-    ref = base[(row["plant"], row["seed"])].get("noise_rel_std", np.nan)
-    return row.get("noise_rel_std", np.nan) / ref
+def _noise_ratio(row, base, key="noise_rel_std") -> float:
+    """The run's noise std (``key``) over the standard run's of its plant and seed (NaN if
+    either is missing: results stored before it was measured, or no fit)."""
+    ref = base[(row["plant"], row["seed"])].get(key, np.nan)
+    return row.get(key, np.nan) / ref
 
 
 def _median_max(values) -> str:
@@ -266,11 +303,18 @@ def report(rows, command: str, date: str) -> str:
               "same plant and seed (median, max). The noise std is the noise part of the std: the "
               "Fisher-predicted std(|omega*|)/|omega*| of the run's fitted pole model at its own "
               "frequencies and per-point noise (bench.modes_bench.noise_rel_std), without the "
-              "analysis' model-order term.", "",
+              "analysis' model-order term. At the standard's model: the same at the pole model "
+              "of the standard run's fit (of the same plant and seed) for every run, so that the "
+              "ratio compares the runs' points and noise alone, not the models their fits chose "
+              "(with the vague prior of app.combined_sweep.PRIOR_REL: the points of one plan need "
+              "not pin every small mode of another's model; not computed on the amplitude-"
+              "dependent plant).",
+              "",
               "| plant | mode | runs | within 1 std | within 2 std | within 3 std | time / standard "
               "(median, max) | std / standard's (median, max) | standard's std reached | noise std "
-              "/ standard's noise std (median, max) | standard's noise std reached |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "/ standard's noise std (median, max) | standard's noise std reached | the same at "
+              "the standard's model (median, max) | reached there |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for plant in dict.fromkeys(r["plant"] for r in rows):
         for mode in modes:
             group = [r for r in rows if r["plant"] == plant and r["mode"] == mode]
@@ -279,11 +323,13 @@ def report(rows, command: str, date: str) -> str:
             t = [r["sweep_s"] / base[(plant, r["seed"])]["sweep_s"] for r in group]
             u = [r["rel_std"] / base[(plant, r["seed"])]["rel_std"] for r in group]
             v = [_noise_ratio(r, base) for r in group]
+            w = [_noise_ratio(r, base, "noise_rel_std_ref") for r in group]
             lines.append(f"| {plant} | {mode} | {len(group)} | {_within(group, 1)} | "
                          f"{_within(group, 2)} | {_within(group, 3)} | {np.median(t):.3f}, "
                          f"{np.max(t):.3f} | {np.median(u):.2f}, {np.max(u):.2f} | "
                          f"{sum(x <= 1.0001 for x in u)} of {len(u)} | {_median_max(v)} | "
-                         f"{sum(x <= 1.0001 for x in v)} of {len(v)} |")
+                         f"{sum(x <= 1.0001 for x in v)} of {len(v)} | {_median_max(w)} | "
+                         f"{sum(x <= 1.0001 for x in w)} of {len(w)} |")
     for mode, target in (("adaptive", 1 / 3), ("multisine", 0.1)):
         t = [r["sweep_s"] / base[(r["plant"], r["seed"])]["sweep_s"] for r in rows
              if r["mode"] == mode]
@@ -296,17 +342,20 @@ def report(rows, command: str, date: str) -> str:
             t = np.array([r["sweep_s"] / base[(r["plant"], r["seed"])]["sweep_s"] for r in group])
             u = np.array([r["rel_std"] / base[(r["plant"], r["seed"])]["rel_std"] for r in group])
             v = np.array([_noise_ratio(r, base) for r in group])
+            w = np.array([_noise_ratio(r, base, "noise_rel_std_ref") for r in group])
             fast = t <= target
             lines += ["", f"- {mode} runs within {target:.3g} of the standard's time that reach "
                           f"the standard's noise std, over all plants: {np.sum(fast & (v <= 1.0001))} "
                           f"of {len(group)} ({np.mean(fast & (v <= 1.0001)):.0%}); that reach its "
                           f"stated std: {np.sum(fast & (u <= 1.0001))} of {len(group)} "
-                          f"({np.mean(fast & (u <= 1.0001)):.0%})"]
+                          f"({np.mean(fast & (u <= 1.0001)):.0%}); that reach its noise std at "
+                          f"the standard's model: {np.sum(fast & (w <= 1.0001))} of {len(group)} "
+                          f"({np.mean(fast & (w <= 1.0001)):.0%})"]
     lines += ["", "## Every run", "",
               "| plant | seed | mode | points | sweep time (s) | time / standard | std(|w*|)/|w*| | "
               "error f* (Hz) | error / std | wall (s) | stages (role, cycles, points, s) | noise "
-              "std(|w*|)/|w*| |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "std(|w*|)/|w*| | the same at the standard's model |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         stages = "; ".join(f"{a} {b:g} {c} {d}" for a, b, c, d in r.get("stages", []))
         if "confirmed" in r:
@@ -318,7 +367,8 @@ def report(rows, command: str, date: str) -> str:
         lines.append(f"| {r['plant']} | {r['seed']} | {r['mode']} | {r['points']} | "
                      f"{r['sweep_s']:.1f} | {r['sweep_s'] / ref:.2f} | {r['rel_std']:.2e} | "
                      f"{r['error_hz']:+.2f} | {r['z']:+.2f} | {r['wall_s']:.0f} | {stages} | "
-                     f"{r.get('noise_rel_std', np.nan):.2e} |")
+                     f"{r.get('noise_rel_std', np.nan):.2e} | "
+                     f"{r.get('noise_rel_std_ref', np.nan):.2e} |")
     lines += [f"- {r['plant']} seed {r['seed']} {r['mode']}: no fit ({r['fit_error']})"
               for r in rows if "fit_error" in r]
     ms = [r for r in rows if r["mode"].startswith("multisine")]
