@@ -13,7 +13,11 @@ plant, and each on the plant with the amplitude dependence (``softening`` 0.02, 
 preset or a simulated packing (``packing:<material>:<grains>``, as ``effmass demo
 --sample``). Time is the instrument clock
 (virtual seconds); the error is against the plant's exact omega*; coverage is the fraction of
-the repeats whose error is within 1, 2 and 3 of the reported std. ``--modes`` runs a subset
+the repeats whose error is within 1, 2 and 3 of the reported std. Beside each run's stated
+std, its noise part (:func:`noise_rel_std`, the Fisher-predicted std at its own fit's model,
+points and noise) and the same at the standard run's model (:func:`noise_rel_std_at`): a plan
+is asked to reach the standard's stated std, and is also scored on both noise parts (in the
+time of its target). ``--modes`` runs a subset
 (the standard always runs: the others are measured against it); ``--out`` writes elsewhere
 than docs/bench (trials). Not part of the test suite.
 """

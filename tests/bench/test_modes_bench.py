@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.modes_bench import noise_rel_std, report
+from bench.modes_bench import model_of, noise_rel_std, noise_rel_std_at, report, stored_model
 from effmass.analysis.model import oscillator_pole
 from effmass.analysis.pole_fit import fit_poles
 from effmass.analysis.synthetic import noisy_spectrum
@@ -36,10 +36,23 @@ def test_the_noise_part_halves_with_the_noise():
     assert np.isnan(noise_rel_std(fit, dataclasses.replace(spectrum, mass_std=None)))
 
 
-def _row(mode, seed, sweep_s, rel_std, noise):
+def test_a_stored_model_gives_the_noise_part_back_and_the_vague_prior_barely_moves_it():
+    spectrum, _ = noisy_spectrum(F_HZ, [POLE], [RESIDUE], 1e-3, seed=2)
+    fit = fit_poles(spectrum)
+    model = model_of(stored_model(fit))
+    assert noise_rel_std_at(model, spectrum) == pytest.approx(noise_rel_std(fit, spectrum), rel=1e-12)
+    # The pole is pinned by the points to 1e-5: a prior of its own size adds nothing visible.
+    assert noise_rel_std_at(model, spectrum, 1.0) == pytest.approx(noise_rel_std(fit, spectrum), rel=1e-3)
+    # Another run's points at the same model: a quarter of them, about twice the std.
+    sparse = dataclasses.replace(spectrum, f_hz=spectrum.f_hz[::4], mass=spectrum.mass[::4],
+                                 mass_std=spectrum.mass_std[::4])
+    assert noise_rel_std_at(model, sparse) == pytest.approx(2 * noise_rel_std(fit, spectrum), rel=0.1)
+
+
+def _row(mode, seed, sweep_s, rel_std, noise, at_standard):
     row = {"plant": "p", "seed": seed, "mode": mode, "sweep_s": sweep_s, "wall_s": 1.0,
-           "points": 10, "rel_std": rel_std, "noise_rel_std": noise, "f_star_hz": 5000.0,
-           "error_hz": 0.0, "z": 0.0}
+           "points": 10, "rel_std": rel_std, "noise_rel_std": noise,
+           "noise_rel_std_ref": at_standard, "f_star_hz": 5000.0, "error_hz": 0.0, "z": 0.0}
     if mode == "multisine":
         row.update(drive_vpp=2.0, crest_factor=2.0, median_line_z=0.83, star_band="1-2",
                    flagged_bands=[], distortion_to_noise=[1.0])
@@ -47,16 +60,21 @@ def _row(mode, seed, sweep_s, rel_std, noise):
 
 
 def test_the_report_counts_the_runs_that_reach_the_standards_noise_std_in_time():
-    rows = [_row("standard", 0, 30.0, 1e-3, 2e-4), _row("standard", 1, 30.0, 1e-4, 2e-4),
-            # adaptive: both stds in time, then the noise std only; multisine: the noise std
-            # only, in time; then both, too late
-            _row("adaptive", 0, 9.0, 5e-4, 1e-4), _row("adaptive", 1, 9.0, 5e-4, 1e-4),
-            _row("multisine", 0, 2.0, 2e-3, 1e-4), _row("multisine", 1, 3.3, 1e-5, 1e-4)]
+    rows = [_row("standard", 0, 30.0, 1e-3, 2e-4, 2e-4), _row("standard", 1, 30.0, 1e-4, 2e-4, 1e-4),
+            # adaptive: both stds in time, then the noise std only; at the standard's model
+            # neither; multisine: the noise std only (and at the standard's model), in time;
+            # then both, too late
+            _row("adaptive", 0, 9.0, 5e-4, 1e-4, 3e-4), _row("adaptive", 1, 9.0, 5e-4, 1e-4, 3e-4),
+            _row("multisine", 0, 2.0, 2e-3, 1e-4, 1e-4), _row("multisine", 1, 3.3, 1e-5, 1e-4, 1e-4)]
     text = report(rows, "cmd", "now")
     coverage = "| 2 | 100% | 100% | 100% |"
-    assert f"| p | adaptive {coverage} 0.300, 0.300 | 2.75, 5.00 | 1 of 2 | 0.50, 0.50 | 2 of 2 |" in text
-    assert f"| p | multisine {coverage} 0.088, 0.110 | 1.05, 2.00 | 1 of 2 | 0.50, 0.50 | 2 of 2 |" in text
+    assert (f"| p | adaptive {coverage} 0.300, 0.300 | 2.75, 5.00 | 1 of 2 | 0.50, 0.50 | 2 of 2 | "
+            "2.25, 3.00 | 0 of 2 |") in text
+    assert (f"| p | multisine {coverage} 0.088, 0.110 | 1.05, 2.00 | 1 of 2 | 0.50, 0.50 | 2 of 2 | "
+            "0.75, 1.00 | 2 of 2 |") in text
     assert ("- adaptive runs within 0.333 of the standard's time that reach the standard's noise "
-            "std, over all plants: 2 of 2 (100%); that reach its stated std: 1 of 2 (50%)") in text
+            "std, over all plants: 2 of 2 (100%); that reach its stated std: 1 of 2 (50%); that "
+            "reach its noise std at the standard's model: 0 of 2 (0%)") in text
     assert ("- multisine runs within 0.1 of the standard's time that reach the standard's noise "
-            "std, over all plants: 1 of 2 (50%); that reach its stated std: 0 of 2 (0%)") in text
+            "std, over all plants: 1 of 2 (50%); that reach its stated std: 0 of 2 (0%); that "
+            "reach its noise std at the standard's model: 1 of 2 (50%)") in text
