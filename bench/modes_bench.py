@@ -477,30 +477,37 @@ NOTES = """
   "error" is against the small-amplitude pole, while at the stepped sine's 10 m/s^2 the
   resonance has moved down already (the amplitude dependence itself), so the stepped points of
   the combined runs sit below that truth too; coverage there is not meaningful.
-- The noise part (reading of 05:09 UTC; the notes above quote the 04:31 one: the sessions
-  are not bit-reproducible, and in this reading glass's adaptive coverage is 50/60/80 %,
-  seeds 6 and 9 at +7.3 and +5.6 std with stated stds of 3e-5 and 4e-5). The standard plan's
-  noise part is a small share of its stated std: median 0.5-2.6 % on the presets and the
-  100-grain packing, 15 % on the 1000-grain one (there up to all of it: some fits have no
-  model-order term). It still moves 4-47x between the seeds of one plant (tungsten 8.5e-6 to
-  2.1e-4), because it is the noise given the fitted model: where the fit puts a second mode
-  under omega*'s peak the two trade off (tungsten, a separate session: a mode at 3695-135i Hz
-  beside omega* at 3630-146i gave 2.8e-4, fits with no mode within 400 Hz of omega* 0.9-1.1e-5).
-  So this ratio compares the fitted models too, less than the stated std does but by factors.
-  Multisine: its noise part is about the standard's (median ratio 0.80-1.25 on the presets,
-  1.07-1.13 on the packings) in 1/16 to 1/28 of the time on the presets, from 1117 lines at
-  the per-line noise the standard has per point; being about equal, it reaches the standard's
-  in 19 of 50 runs within 1/10 of the time (15 of 30 on the presets, 4 of 20 on the packings,
-  where 7 runs also take more than 1/10). Adaptive: it reaches the standard's noise part in
-  10 of 50 runs within 1/3 of the time (6 of 30 on the presets, 4 of 20 on the packings);
-  median ratio 1.2-6.4 per plant, up to 27. It is not asked for it: its target is the
-  standard's stated std, it stops when its fit's stated std gets there, and at that point its
-  noise part is 0.01-37 % of that target (49 runs; packing:tungsten:1000 seed 8 stopped after
-  6 design stages at 2.7 times it), with about 200 points against the standard's 1490 at the
-  same noise per point. Asking it for the noise part would need the plan to stop on the
-  predicted noise std instead of the fit's (its design calibrates the prediction up to the
-  fit's std: analysis.design.design_stage, kappa); that is not measured here. Under this
-  reading neither target is met: adaptive 20 % of the runs, multisine 38 %.
+- The noise part (reading of 05:24 UTC; the notes above quote the 04:31 one, and the
+  sessions are not bit-reproducible: stated-std figures move between readings, e.g. glass's
+  adaptive coverage 70/90/100 % then, 50/60/80 % at 05:09, 80/80/100 % now). The standard
+  plan's own noise part is a small share of its stated std: median 0.6-2.1 % on the presets
+  and 3.9 % on the 100-grain packing, 14 % on the 1000-grain one (there up to all of it). At
+  each run's own fit it still moves 3-96x between the seeds of one plant, because it is the
+  noise given the fitted model: where the fit puts a second mode under omega*'s peak the two
+  trade off (tungsten, a separate session: a mode at 3695-135i Hz beside omega* at 3630-146i
+  gave 2.8e-4, fits with no mode within 400 Hz of omega* 0.9-1.1e-5). That ratio thus still
+  compares models: adaptive 2.2-2.9 median on the presets, up to 74 (100-grain packing);
+  multisine 0.87-1.23.
+  At the standard run's model (every run of a plant and seed scored on one model: what the
+  points and their noise give) the spread is gone: the multisine is 1.05-1.13 times the
+  standard's (median per plant; 0.92-1.24 over all 50 runs), about sqrt(1490/1117) = 1.15,
+  the standard's points against the multisine's excited lines at about the same noise each;
+  the adaptive plan 1.59-1.74 (0.47-2.16). So within their time targets the standard's noise
+  std is reached by the multisine in 3 of 50 runs (6 %) and by the adaptive plan in none (the
+  six adaptive runs that reach it took 0.35-1.45 of the standard's time, each with 1-6 design
+  stages); at each run's own model, in 17 and 5 of 50 (34 %, 10 %). Neither target is
+  met under this reading. Per second the plans do gather more: the multisine 12.6 times the
+  standard's information about omega* (median, 7.3-26.6), the adaptive plan 1.6 times
+  (0.7-5.5), i.e. the multisine needs about 1.2-1.3 times its periods (and the adaptive plan about
+  2.7 times its information, at 0.19-0.31 of the time now) to reach the standard's noise std.
+  The adaptive plan is not asked for it: its target is the standard's stated std, it stops
+  when its fit's stated std gets there, and its noise part is then a median 4 % of that
+  target (0.1 %-14x; three runs stopped after 6 design stages). Asking it for the noise part
+  would need the plan to stop on the predicted noise std instead of the fit's (its design
+  calibrates the prediction up to the fit's std: analysis.design.design_stage, kappa): not
+  measured here. The vague prior (every pole and residue known to within its size) lowers the
+  standard's own figure by up to 46 % (100-grain packing; 0-27 % on the presets) where small
+  modes near omega* are poorly pinned; it is the same for every run of a plant and seed.
 """
 
 
