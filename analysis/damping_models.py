@@ -36,12 +36,13 @@ HIDDEN_MODES = ("the sample hides modes closer than the data separate (packings 
                 "Cramer-Rao bound")
 
 
-def hidden_modes_fit_options(hidden_modes: bool) -> dict:
-    """The pole fit's options (``analysis.command.analyze``'s ``fit_options``) that state, or
-    not, that the sample hides modes closer than the data separate."""
-    return {"hidden_modes": True} if hidden_modes else {}
+def uncertainty_fit_options(model: str, hidden_modes: bool) -> dict:
+    """The pole fit's options (``analysis.command.analyze``'s ``fit_options``) of the damping
+    ``model`` and of the statement, or not, that the sample hides modes closer than the data
+    separate: what ``--damping`` and ``--hidden-modes`` (and the Analysis tab's two fields) mean."""
+    return {**damping_fit_options(model), **({"hidden_modes": True} if hidden_modes else {})}
 
 
 def hidden_modes_of(fit_options: dict | None) -> bool:
-    """Whether ``fit_options`` (`hidden_modes_fit_options`) state that the sample hides modes."""
+    """Whether ``fit_options`` (`uncertainty_fit_options`) state that the sample hides modes."""
     return bool((fit_options or {}).get("hidden_modes"))

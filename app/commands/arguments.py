@@ -12,7 +12,7 @@ from effmass.analysis.damping_models import (
     DAMPING_MODELS,
     HIDDEN_MODES,
     damping_fit_options,
-    hidden_modes_fit_options,
+    uncertainty_fit_options,
 )
 from effmass.app.errors import PlanError, UsageError
 from effmass.app.plan import MODE_OPTIONS, MODES, FrequencyPlan, SweepSettings, check_workload
@@ -231,4 +231,4 @@ def fit_options_from_args(args) -> dict:
                             (args.hidden_modes, "--hidden-modes")):
             if given:
                 raise UsageError(f"{flag} is an option of --method default; leave it out with --method {method}")
-    return {**damping_fit_options(args.damping), **hidden_modes_fit_options(args.hidden_modes)}
+    return uncertainty_fit_options(args.damping, args.hidden_modes)

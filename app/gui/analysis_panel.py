@@ -21,8 +21,7 @@ from PySide6.QtWidgets import (
 from effmass.analysis.damping_models import (
     DAMPING_MODELS,
     HIDDEN_MODES,
-    damping_fit_options,
-    hidden_modes_fit_options,
+    uncertainty_fit_options,
 )
 from effmass.analysis.errors import AnalysisError
 from effmass.app.errors import EffmassError
@@ -96,8 +95,8 @@ class AnalysisPanel(QWidget):
     def refresh(self) -> None:
         """Analyse the campaign's completed runs again and redraw every view."""
         try:
-            self.analysis = self._analyse({**damping_fit_options(self.damping.currentText()),
-                                           **hidden_modes_fit_options(self.hidden_modes.isChecked())})
+            self.analysis = self._analyse(uncertainty_fit_options(self.damping.currentText(),
+                                                                  self.hidden_modes.isChecked()))
         except (EffmassError, AnalysisError) as exc:
             self.message.setText(f"cannot analyse: {exc}")
             return
