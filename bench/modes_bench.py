@@ -137,14 +137,8 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
                                        zip(edges[:-1], edges[1:], result.distortion_flagged) if bad],
                      "star_band": next(f"{lo:.0f}-{hi:.0f}" for lo, hi in zip(edges[:-1], edges[1:])
                                        if lo <= star_hz < hi),
-                     "distortion_to_noise": [round(float(x), 2) for x in result.distortion_ratio]}
-            run = read_run(out)
-            line_z = np.abs(run.mass - sim.plant.true_mass(run.f_hz)) / run.mass_std
-            extra["median_line_z"] = float(np.median(line_z))
-            meta = run.run["metadata"]
-            extra.update({key: meta[key] for key in ("periods", "late_replies", "clock_error",
-                                                     "clock_error_std")},
-                         clock_error_true=sim.digitizer.frontend.clock_error)
+                     "distortion_to_noise": [round(float(x), 2) for x in result.distortion_ratio],
+                     "clock_error_true": sim.digitizer.frontend.clock_error}
         else:
             result = AdaptiveSweep(rig, out, FrequencyPlan(), SweepSettings(),
                                    AdaptiveOptions(target_rel_std=target), sample=sample,
@@ -154,16 +148,23 @@ def _measure(plant: str, seed: int, mode: str, folder: Path, target=None,
                      "reason": result.reason, "check": result.check}
         sweep_s = sim.clock.now() - t0
         wall = time.perf_counter() - wall
+    run = read_run(out)
+    if mode == "multisine":
+        line_z = np.abs(run.mass - sim.plant.true_mass(run.f_hz)) / run.mass_std
+        meta = run.run["metadata"]
+        extra.update({key: meta[key] for key in ("periods", "late_replies", "clock_error",
+                                                 "clock_error_std")},
+                     median_line_z=float(np.median(line_z)))
     mode = f"{mode} (softening {softening:g})" if softening else mode
     row = {"plant": plant, "seed": seed, "mode": mode, "sweep_s": sweep_s, "wall_s": wall, **extra}
-    spectrum = spectrum_of(read_run(out))
+    spectrum = spectrum_of(run)
     if reference is not None:
         row["noise_rel_std_ref"] = noise_rel_std_at(model_of(reference), spectrum, PRIOR_REL)
     try:
         fit = fit_poles(spectrum)
     except AnalysisError as exc:     # a run whose fit vouches for no resonance: a miss
         nan = float("nan")
-        return {**row, "points": int(read_run(out).completed_points), "rel_std": nan,
+        return {**row, "points": int(run.completed_points), "rel_std": nan,
                 "noise_rel_std": nan, "f_star_hz": nan, "error_hz": nan, "z": nan,
                 "fit_error": str(exc)}
     if mode == "standard":
